@@ -1,0 +1,16 @@
+"""swarm-env: a PettingZoo quadrotor-swarm environment under strikes, with the paper's
+consensus + NFTSM continuous coverage control as the reference policy.
+
+>>> import swarm_env
+>>> env = swarm_env.parallel_env(strikes=[(5.0, ["uav_26"])])
+>>> observations, infos = env.reset(seed=0)
+"""
+
+from swarm_env.config import EnvConfig, StrikeConfig, make_config
+from swarm_env.engine import SwarmEngine
+from swarm_env.env import env, parallel_env, raw_env
+
+__version__ = "0.1.0"
+
+__all__ = ["EnvConfig", "StrikeConfig", "SwarmEngine", "env", "make_config",
+           "parallel_env", "raw_env", "__version__"]

@@ -1,0 +1,130 @@
+"""Coverage geometry: formation frame, target shape, holes, footprint coverage, distances.
+
+Conventions (DESIGN.md section 4):
+
+- **Formation frame.** Slots move with the formation: slot ``s`` sits at
+  ``origin + E_s`` horizontally and at the nominal altitude ``z0``. The ``origin`` is the
+  mean of ``p_i - E_(slot_i)`` over *inliers*, the alive UAVs within half a spacing of
+  where the previous origin, advanced at the commanded velocity, puts their slot (so a UAV
+  flying off to repair does not drag the frame). When fewer than half the alive UAVs are
+  inliers (e.g. a scattered start), all alive UAVs are used.
+- **Target shape** with ``n`` alive UAVs: all slots but the ``N - n`` trailing ones, in the
+  fixed order of :func:`trailing_order` (depends only on the heading and ``n``).
+- **Hole**: a target slot with no alive UAV within ``fill_radius`` horizontally and
+  ``fill_altitude_tolerance`` vertically of it.
+- **Coverage**: mean over target slots of the best overlap (fraction of the slot's
+  footprint area) of any alive UAV's square footprint with the slot's footprint. A UAV's
+  footprint side grows linearly with altitude (clipped to [0, 2] x nominal) when
+  ``footprint_scales_with_altitude`` is set. A perfect formation has coverage 1.0.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def heading_of(velocity) -> np.ndarray:
+    """Unit horizontal heading of a formation velocity; +x when the velocity is zero."""
+    v = np.asarray(velocity, dtype=float)[:2]
+    norm = np.hypot(v[0], v[1])
+    return np.array([1.0, 0.0]) if norm < 1e-9 else v / norm
+
+
+def trailing_order(offsets: np.ndarray, heading: np.ndarray) -> np.ndarray:
+    """Slots sorted trailing edge first: by position along the heading, corners first.
+
+    Ties along the heading (a whole trailing row) are broken by distance from the
+    formation's centre line (farthest first, so the remaining shape stays compact and
+    connected), then by side, then by slot number.
+    """
+    along = np.round(offsets @ heading, 6)
+    perp = offsets @ np.array([-heading[1], heading[0]])
+    centred = np.round(perp - perp.mean(), 6)
+    return np.lexsort((np.arange(len(offsets)), np.sign(centred), -np.abs(centred), along))
+
+
+def target_mask(num_alive: np.ndarray, rank: np.ndarray) -> np.ndarray:
+    """Target shape (..., S) bool from alive counts (...,) and each slot's trailing rank (S,)."""
+    n_slots = rank.shape[0]
+    return rank >= (n_slots - np.asarray(num_alive)[..., None])
+
+
+def update_origin(prev_origin: np.ndarray, step: np.ndarray, positions: np.ndarray,
+                  offsets_of_uav: np.ndarray, alive: np.ndarray, spacing: float) -> np.ndarray:
+    """New formation origin (..., 2) from UAV positions (..., N, 3) (see module docstring).
+
+    ``step`` (..., 2) is how far the commanded velocity moved the frame since
+    ``prev_origin``; ``offsets_of_uav`` (..., N, 2) are the UAVs' slot offsets E.
+    """
+    rel = positions[..., :2] - offsets_of_uav
+    predicted = prev_origin + step
+    dist2 = np.sum((rel - predicted[..., None, :]) ** 2, axis=-1)
+    inlier = alive & (dist2 < (0.5 * spacing) ** 2)
+    n_alive = alive.sum(axis=-1)
+    enough = inlier.sum(axis=-1) * 2 >= np.maximum(n_alive, 1)
+    weights = np.where(enough[..., None], inlier, alive).astype(float)
+    total = weights.sum(axis=-1)
+    mean = np.einsum("...n,...nk->...k", weights, rel) / np.maximum(total, 1.0)[..., None]
+    return np.where((total > 0)[..., None], mean, predicted)
+
+
+def nearest_slot(rel_xy: np.ndarray, rows: int, cols: int, spacing: float):
+    """Nearest grid slot and horizontal distance to it for frame positions (..., N, 2)."""
+    col = np.clip(np.rint(rel_xy[..., 0] / spacing), 0, cols - 1).astype(np.int64)
+    row = np.clip(np.rint(rel_xy[..., 1] / spacing), 0, rows - 1).astype(np.int64)
+    d = np.hypot(rel_xy[..., 0] - spacing * col, rel_xy[..., 1] - spacing * row)
+    return row * cols + col, d
+
+
+def filled_slots(rel: np.ndarray, alive: np.ndarray, rows: int, cols: int, spacing: float,
+                 altitude: float, fill_radius: float, altitude_tolerance: float):
+    """Which slots have an alive UAV on them, (..., S) bool, plus each UAV's nearest slot.
+
+    ``rel`` (..., N, 3) are positions relative to the formation origin (z absolute).
+    Returns ``(filled, nearest, on_slot)`` where ``on_slot`` (..., N) says the UAV is
+    within the fill tolerances of its ``nearest`` slot. Needs ``fill_radius < spacing / 2``
+    so a UAV can fill at most one slot.
+    """
+    nearest, dist = nearest_slot(rel[..., :2], rows, cols, spacing)
+    on_slot = alive & (dist <= fill_radius) & (np.abs(rel[..., 2] - altitude) <= altitude_tolerance)
+    batch = rel.shape[:-2]
+    filled = np.zeros((*batch, rows * cols), dtype=bool)
+    flat = filled.reshape(-1, rows * cols)
+    b = np.broadcast_to(np.arange(flat.shape[0]).reshape(*batch, 1), on_slot.shape)
+    flat[b[on_slot], nearest[on_slot]] = True
+    return filled, nearest, on_slot
+
+
+def footprint_coverage(rel: np.ndarray, alive: np.ndarray, offsets: np.ndarray,
+                       target: np.ndarray, side: float, altitude: float,
+                       scales_with_altitude: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Coverage fraction (...,) and best overlap per slot (..., S) (module docstring).
+
+    ``rel`` (..., N, 3) frame positions, ``offsets`` (S, 2) slot offsets, ``target``
+    (..., S) the target shape. Coverage is 1.0 when the target shape is empty.
+    """
+    half0 = 0.5 * side
+    if scales_with_altitude:
+        half = half0 * np.clip(rel[..., 2] / altitude, 0.0, 2.0)
+    else:
+        half = np.full(rel.shape[:-1], half0)
+    half = np.where(alive, half, 0.0)[..., None, :]  # (..., 1, N): dead UAVs cover nothing
+    cap = 2.0 * np.minimum(half, half0)
+    dx = np.abs(offsets[:, 0, None] - rel[..., None, :, 0])  # (..., S, N)
+    dy = np.abs(offsets[:, 1, None] - rel[..., None, :, 1])
+    ox = np.clip(half0 + half - dx, 0.0, cap)
+    oy = np.clip(half0 + half - dy, 0.0, cap)
+    best = np.max(ox * oy, axis=-1) / (side * side)
+    n_target = target.sum(axis=-1)
+    covered = np.sum(np.where(target, best, 0.0), axis=-1)
+    coverage = np.where(n_target > 0, covered / np.maximum(n_target, 1), 1.0)
+    return coverage, best
+
+
+def pair_distances(positions: np.ndarray, alive: np.ndarray) -> np.ndarray:
+    """3-D distances between UAVs (..., N, N); inf where either is dead or on the diagonal."""
+    diff = positions[..., :, None, :] - positions[..., None, :, :]
+    dist = np.sqrt(np.einsum("...k,...k->...", diff, diff))
+    both = alive[..., :, None] & alive[..., None, :]
+    n = positions.shape[-2]
+    return np.where(both & ~np.eye(n, dtype=bool), dist, np.inf)

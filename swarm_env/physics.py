@@ -1,0 +1,121 @@
+"""Physics stepping of many UAVs at once: RK4 on eq. 2 with the eq. 21 inner loop.
+
+:func:`integrate` advances ``(M, 12)`` states (``M`` = swarms x UAVs, flattened) by
+``substeps`` RK4 steps of ``sim_dt`` with the command held (zero-order hold over the control
+period). Two backends run the *same* model source from :mod:`swarm_env.dynamics`:
+
+- ``numpy``: vectorised over the UAVs, a Python loop over the substeps only;
+- ``numba``: the same functions compiled and fused into one loop per UAV (parallel over
+  UAVs), JIT-compiled on first use and cached on disk (``NUMBA_CACHE_DIR`` to move the cache).
+
+Dead UAVs (``alive == False``) are left untouched by both backends.
+"""
+
+from __future__ import annotations
+
+import types
+
+import numpy as np
+
+from swarm_env import dynamics
+
+try:  # numba is a core dependency, but the numpy path keeps working without it
+    import numba
+except ImportError:  # pragma: no cover - exercised only where numba is missing
+    numba = None
+
+_HELPERS = ("_sat", "_attitude_law", "_inputs", "_rates", "_axpy", "_rk4_combine",
+            "_disturbance", "_energy", "_rk4_substep")
+
+
+def numba_available() -> bool:
+    """Whether the compiled backend can be used."""
+    return numba is not None
+
+
+def resolve_backend(name: str) -> str:
+    """Map ``auto`` to ``numba`` when importable, else ``numpy``; check explicit names."""
+    if name == "auto":
+        return "numba" if numba is not None else "numpy"
+    if name == "numba" and numba is None:
+        raise ValueError("backend='numba' requested but numba is not installed")
+    if name not in ("numba", "numpy"):
+        raise ValueError(f"unknown physics backend {name!r}: use 'auto', 'numba' or 'numpy'")
+    return name
+
+
+def _integrate_numpy(state, cmd, alive, t, pcos, psin, mode, substeps, dt, amp, omega, p,
+                     energy):
+    idx = np.flatnonzero(alive)
+    if idx.size == 0:
+        return
+    s = tuple(state[idx].T.copy())
+    c = tuple(cmd[idx].T)
+    pc, ps = pcos[idx].T, psin[idx].T
+    t0 = t[idx]
+    acc = np.zeros(idx.size)
+    for k in range(substeps):
+        s, de = dynamics._rk4_substep(s, c, mode, t0 + k * dt, dt, amp, omega, pc, ps, p)
+        acc += de
+    state[idx] = np.stack(s, axis=1)
+    energy[idx] += acc
+
+
+def _build_numba_kernel():
+    """Compile the dynamics helpers with numba, wired to each other, and the fused loop."""
+    namespace = dict(vars(dynamics))
+    for name in _HELPERS:
+        func = getattr(dynamics, name)
+        clone = types.FunctionType(func.__code__, namespace, name, func.__defaults__)
+        namespace[name] = numba.njit(cache=True)(clone)
+    substep = namespace["_rk4_substep"]
+
+    @numba.njit(parallel=True, cache=True)
+    def kernel(state, cmd, alive, t, pcos, psin, mode, substeps, dt, amp, omega, p, energy):
+        for i in numba.prange(state.shape[0]):
+            if not alive[i]:
+                continue
+            s = (state[i, 0], state[i, 1], state[i, 2], state[i, 3], state[i, 4],
+                 state[i, 5], state[i, 6], state[i, 7], state[i, 8], state[i, 9],
+                 state[i, 10], state[i, 11])
+            c = (cmd[i, 0], cmd[i, 1], cmd[i, 2], cmd[i, 3])
+            pc = pcos[i]
+            ps = psin[i]
+            acc = 0.0
+            for k in range(substeps):
+                s, de = substep(s, c, mode, t[i] + k * dt, dt, amp, omega, pc, ps, p)
+                acc += de
+            for j in range(12):
+                state[i, j] = s[j]
+            energy[i] += acc
+
+    return kernel
+
+
+_numba_kernel = None
+
+
+def _get_numba_kernel():
+    global _numba_kernel
+    if _numba_kernel is None:
+        _numba_kernel = _build_numba_kernel()
+    return _numba_kernel
+
+
+def integrate(state: np.ndarray, cmd: np.ndarray, alive: np.ndarray, t: np.ndarray,
+              phase_cos: np.ndarray, phase_sin: np.ndarray, mode: int, substeps: int,
+              dt: float, amplitude: float, frequency: float, params: np.ndarray,
+              energy: np.ndarray, backend: str = "numpy") -> None:
+    """Advance UAV states in place by ``substeps`` RK4 steps of ``dt`` seconds.
+
+    Shapes: ``state`` (M, 12) float64, ``cmd`` (M, 4) (see ``dynamics.MODE_*``),
+    ``alive`` (M,) bool, ``t`` (M,) start time of each UAV's episode clock (s),
+    ``phase_cos``/``phase_sin`` (M, 6) disturbance phases, ``energy`` (M,) accumulates
+    the integral of ``|U|^2`` (m^2/s^3 and rad^2/s^3). ``params`` from ``dynamics.pack_params``.
+    """
+    args = (state, cmd, alive, t, phase_cos, phase_sin, int(mode), int(substeps), float(dt),
+            float(amplitude), float(frequency), params, energy)
+    if backend == "numba":
+        _get_numba_kernel()(*args)
+    else:
+        _integrate_numpy(*args)

@@ -1,0 +1,128 @@
+"""Top-view rendering of one swarm to an RGB array, and a headless-safe pygame window.
+
+The frame follows the formation: target slots (light squares), holes (red squares),
+communication links (grey lines), UAVs coloured by altitude (blue = 20 m below the nominal
+altitude, red = 20 m above) and recent strikes (black crosses at the struck positions).
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+WHITE = np.array([255, 255, 255], dtype=np.uint8)
+SLOT = np.array([225, 232, 240], dtype=np.uint8)
+HOLE = np.array([235, 80, 80], dtype=np.uint8)
+LINK = np.array([150, 150, 150], dtype=np.uint8)
+STRIKE = np.array([20, 20, 20], dtype=np.uint8)
+STRIKE_MEMORY = 5.0  # seconds a strike stays drawn
+
+
+def altitude_colour(dz: np.ndarray) -> np.ndarray:
+    """RGB colour (..., 3) uint8 for altitude offsets dz (m): blue -20 m, green 0, red +20 m."""
+    u = np.clip((np.asarray(dz) + 20.0) / 40.0, 0.0, 1.0)[..., None]
+    low, mid, high = np.array([40, 90, 220]), np.array([40, 170, 80]), np.array([220, 60, 40])
+    rgb = np.where(u < 0.5, low + (mid - low) * (2 * u), mid + (high - mid) * (2 * u - 1))
+    return rgb.astype(np.uint8)
+
+
+class _Canvas:
+    def __init__(self, size: int, centre: np.ndarray, extent: float):
+        self.img = np.empty((size, size, 3), dtype=np.uint8)
+        self.img[:] = WHITE
+        self.size = size
+        self.scale = size / extent
+        self.centre = centre
+
+    def px(self, xy: np.ndarray) -> np.ndarray:
+        """World (x, y) -> pixel (col, row), y pointing up."""
+        d = (np.asarray(xy, dtype=float) - self.centre) * self.scale + self.size / 2
+        return np.stack([d[..., 0], self.size - 1 - d[..., 1]], axis=-1)
+
+    def rect(self, xy, half: float, colour) -> None:
+        c = self.px(xy)
+        h = half * self.scale
+        c0, c1 = np.clip(np.rint([c[0] - h, c[0] + h]).astype(int), 0, self.size)
+        r0, r1 = np.clip(np.rint([c[1] - h, c[1] + h]).astype(int), 0, self.size)
+        self.img[r0:r1, c0:c1] = colour
+
+    def line(self, a, b, colour) -> None:
+        pa, pb = self.px(a), self.px(b)
+        n = int(np.ceil(np.abs(pb - pa).max())) + 1
+        pts = np.rint(pa + (pb - pa) * np.linspace(0, 1, n)[:, None]).astype(int)
+        ok = (pts >= 0).all(axis=1) & (pts < self.size).all(axis=1)
+        self.img[pts[ok, 1], pts[ok, 0]] = colour
+
+    def disc(self, xy, radius_px: float, colour) -> None:
+        c = self.px(xy)
+        r = int(np.ceil(radius_px))
+        rows = np.arange(int(c[1]) - r, int(c[1]) + r + 1)
+        cols = np.arange(int(c[0]) - r, int(c[0]) + r + 1)
+        rr, cc = np.meshgrid(rows, cols, indexing="ij")
+        mask = ((rr - c[1]) ** 2 + (cc - c[0]) ** 2 <= radius_px ** 2)
+        mask &= (rr >= 0) & (rr < self.size) & (cc >= 0) & (cc < self.size)
+        self.img[rr[mask], cc[mask]] = colour
+
+    def cross(self, xy, half_px: float, colour) -> None:
+        d = half_px / self.scale
+        for s in (1.0, -1.0):
+            self.line(np.asarray(xy) + [-d, -s * d], np.asarray(xy) + [d, s * d], colour)
+
+
+def render_swarm(engine, b: int = 0, size: int = 512) -> np.ndarray:
+    """RGB top view (size, size, 3) uint8 of swarm ``b`` of a :class:`SwarmEngine`."""
+    cfg, g = engine.config, engine.geo
+    extent = cfg.spacing * (max(cfg.rows, cfg.cols) + 2)
+    origin = g["origin"][b]
+    centre = origin + engine.offsets.mean(axis=0)
+    canvas = _Canvas(size, centre, extent)
+    half = 0.45 * cfg.spacing
+    for s in np.flatnonzero(g["target"][b]):
+        canvas.rect(g["slot_world"][b, s, :2], half, HOLE if g["holes"][b, s] else SLOT)
+    pos, alive = g["pos"][b], g["alive"][b]
+    i, j = np.nonzero(np.triu(g["adjacency"][b]))
+    for a, c in zip(i, j):
+        canvas.line(pos[a, :2], pos[c, :2], LINK)
+    colours = altitude_colour(pos[:, 2] - cfg.altitude)
+    radius = max(2.0, 0.12 * cfg.spacing * canvas.scale)
+    for k in np.flatnonzero(alive):
+        canvas.disc(pos[k, :2], radius, colours[k])
+    now = engine.time[b]
+    for rec in engine.strike_log[b]:
+        if now - rec["time"] <= STRIKE_MEMORY:
+            for p in rec["positions"]:
+                canvas.cross(np.asarray(p[:2]), 1.5 * radius, STRIKE)
+    return canvas.img
+
+
+class HumanWindow:
+    """A pygame window showing frames; uses SDL's dummy driver when there is no display."""
+
+    def __init__(self, size: int, fps: int):
+        try:
+            import pygame
+        except ImportError as exc:  # pragma: no cover - depends on the install
+            raise ImportError("render_mode='human' needs pygame: pip install 'swarm-env[plot]'"
+                              ) from exc
+        if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
+            os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+        self._pygame = pygame
+        pygame.init()
+        self.screen = pygame.display.set_mode((size, size))
+        pygame.display.set_caption("swarm-env")
+        self.clock = pygame.time.Clock()
+        self.fps = fps
+
+    def show(self, frame: np.ndarray) -> None:
+        """Blit an RGB frame and process window events."""
+        pg = self._pygame
+        pg.event.pump()
+        surface = pg.surfarray.make_surface(np.transpose(frame, (1, 0, 2)))
+        self.screen.blit(surface, (0, 0))
+        pg.display.flip()
+        self.clock.tick(self.fps)
+
+    def close(self) -> None:
+        """Close the window."""
+        self._pygame.display.quit()

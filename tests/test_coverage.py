@@ -1,0 +1,95 @@
+"""Target shape, holes, footprint coverage and the formation frame (DESIGN.md section 4)."""
+
+import numpy as np
+import pytest
+from conftest import make_engine, zero_actions
+
+from swarm_env import coverage as cov
+from swarm_env.topology import slot_offsets
+
+OFFSETS = slot_offsets(6, 6, 10.0)
+
+
+def formed_positions():
+    pos = np.zeros((1, 36, 3))
+    pos[0, :, :2] = OFFSETS
+    pos[0, :, 2] = 100.0
+    return pos
+
+
+def test_trailing_order_starts_at_the_corner_opposite_the_heading():
+    order = cov.trailing_order(OFFSETS, cov.heading_of((4.0, 4.0)))
+    assert order[0] == 0 and order[-1] == 35  # UAV 1 trails, UAV 36 leads
+    order_x = cov.trailing_order(OFFSETS, cov.heading_of((4.0, 0.0)))
+    assert set(order_x[:6]) == set(np.arange(6) * 6)  # the x = 0 column trails
+    assert order_x[0] in (0, 30)  # corners of that column go first
+    order_back = cov.trailing_order(OFFSETS, cov.heading_of((-4.0, -4.0)))
+    assert order_back[0] == 35
+
+
+def test_target_shape_drops_trailing_slots():
+    rank = np.empty(36, int)
+    rank[cov.trailing_order(OFFSETS, cov.heading_of((4.0, 4.0)))] = np.arange(36)
+    target = cov.target_mask(np.array([36, 35, 33]), rank)
+    assert target[0].all()
+    assert not target[1, 0] and target[1, 1:].all()
+    assert target[2].sum() == 33 and not target[2, 0]
+
+
+def test_perfect_formation_has_full_coverage_and_no_holes():
+    pos = formed_positions()
+    alive = np.ones((1, 36), bool)
+    target = np.ones((1, 36), bool)
+    coverage, best = cov.footprint_coverage(pos, alive, OFFSETS, target, 10.0, 100.0, True)
+    assert coverage[0] == pytest.approx(1.0)
+    filled, _, on_slot = cov.filled_slots(pos, alive, 6, 6, 10.0, 100.0, 0.5, 2.0)
+    assert filled.all() and on_slot.all()
+
+
+def test_shifted_uav_covers_half_its_slot_and_leaves_a_hole():
+    pos = formed_positions()
+    pos[0, 14, 0] += 5.0  # half a spacing towards its neighbour
+    alive = np.ones((1, 36), bool)
+    target = np.ones((1, 36), bool)
+    _, best = cov.footprint_coverage(pos, alive, OFFSETS, target, 10.0, 100.0, False)
+    assert best[0, 14] == pytest.approx(0.5)
+    filled, _, _ = cov.filled_slots(pos, alive, 6, 6, 10.0, 100.0, 0.5, 2.0)
+    assert not filled[0, 14] and filled[0].sum() == 35
+
+
+def test_footprint_grows_with_altitude():
+    pos = formed_positions()
+    pos[0, 14, 2] = 150.0
+    alive = np.zeros((1, 36), bool)
+    alive[0, 14] = True
+    target = np.ones((1, 36), bool)
+    _, best = cov.footprint_coverage(pos, alive, OFFSETS, target, 10.0, 100.0, True)
+    # 15 m footprint centred on slot 14 covers that slot and a quarter of each neighbour
+    assert best[0, 14] == pytest.approx(1.0)
+    assert best[0, 13] == pytest.approx(0.25)
+    assert best[0, 7] == pytest.approx(0.0625)
+
+
+def test_formation_frame_ignores_a_uav_flying_away():
+    pos = formed_positions() + np.array([3.0, 2.0, 0.0])
+    alive = np.ones((1, 36), bool)
+    pos[0, 0, :2] += (40.0, 30.0)
+    origin = cov.update_origin(np.array([[3.0, 2.0]]), np.zeros((1, 2)), pos,
+                               OFFSETS[None], alive, 10.0)
+    np.testing.assert_allclose(origin, [[3.0, 2.0]])
+
+
+def test_arriving_uav_takes_over_the_vacant_slot_and_its_links():
+    """Topology reconstruction: UAV 1 placed on struck UAV 26's slot takes slot 26."""
+    engine = make_engine(strikes=[(0.1, ["uav_26"])], disturbance_phase="zero",
+                         quadrotor={"disturbance_amplitude": 0.0})
+    engine.step(zero_actions(engine))
+    assert engine.geo["holes"][0].sum() == 1 and engine.geo["holes"][0, 25]
+    engine.state[0, 0, :2] = engine.geo["slot_world"][0, 25, :2]  # moves with the frame
+    engine.state[0, 0, 2] = 100.0
+    engine.step(zero_actions(engine))
+    assert engine.slot_of[0, 0] == 25
+    assert engine.geo["holes"][0].sum() == 0
+    assert engine.geo["coverage"][0] == pytest.approx(1.0, abs=1e-3)
+    assert set(np.flatnonzero(engine.geo["adjacency"][0, 0]) + 1) == {20, 25, 27, 32}
+    assert engine.geo["connected"][0]

@@ -1,0 +1,105 @@
+"""Strike process: schedules, random modes, holes and the death contract."""
+
+import numpy as np
+import pytest
+from conftest import make_engine
+
+import swarm_env
+
+
+def test_scheduled_strike_removes_exactly_the_named_uav_at_the_named_time():
+    # no disturbance: the zero-action formation stays perfect, so coverage is exact
+    env = swarm_env.parallel_env(strikes=[(2.0, ["uav_26"])], max_cycles=40,
+                                 quadrotor={"disturbance_amplitude": 0.0})
+    env.reset(seed=0)
+    for step in range(1, 41):
+        actions = {a: np.zeros(3) for a in env.agents}
+        _, _, terms, truncs, infos = env.step(actions)
+        t = infos["uav_1"]["metrics"]["time"]
+        if step < 20:
+            assert not any(terms.values()) and len(env.agents) == 36
+            assert infos["uav_1"]["metrics"]["holes"] == 0
+        elif step == 20:
+            assert t == pytest.approx(2.0)
+            assert [a for a, d in terms.items() if d] == ["uav_26"]
+            assert "uav_26" not in env.agents and len(env.agents) == 35
+            metrics = infos["uav_26"]["metrics"]
+            assert metrics["holes"] == 1 and metrics["num_alive"] == 35
+            # 35 target slots (trailing slot of UAV 1 dropped), one of them empty
+            assert metrics["coverage"] == pytest.approx(34 / 35, abs=1e-6)
+        else:
+            assert "uav_26" not in terms and "uav_26" not in env.agents
+    assert all(truncs.values()) and env.agents == []
+
+
+def test_striking_the_trailing_corner_leaves_no_hole():
+    engine = make_engine(strikes=[(0.5, [1])])
+    for _ in range(5):
+        engine.step(np.zeros((1, 36, 3)))
+    assert not engine.alive[0, 0]
+    assert engine.geo["holes"][0].sum() == 0
+    assert engine.episode_metrics(0)["strikes"][0]["reconfiguration_time"] == 0.0
+
+
+def test_schedule_accepts_names_and_numbers_and_several_uavs():
+    engine = make_engine(strikes=[(0.2, ["uav_8", 15]), (0.3, "uav_22")])
+    for _ in range(3):
+        engine.step(np.zeros((1, 36, 3)))
+    assert set(np.flatnonzero(~engine.alive[0]) + 1) == {8, 15, 22}
+    assert engine.geo["holes"][0].sum() == 3
+
+
+def _strike_victims(seed, **strikes):
+    engine = make_engine(seed=seed, max_cycles=200, strikes=strikes)
+    hits = []
+    for _ in range(200):
+        result = engine.step(np.zeros((1, 36, 3)))
+        hits.extend((float(engine.time[0]), int(i)) for i in np.flatnonzero(result.died[0]))
+    return hits, engine
+
+
+def test_random_strikes_are_reproducible_and_respect_the_rate():
+    a, _ = _strike_victims(3, rate=0.2, start_time=1.0)
+    b, _ = _strike_victims(3, rate=0.2, start_time=1.0)
+    c, _ = _strike_victims(4, rate=0.2, start_time=1.0)
+    assert a == b and a != c
+    assert all(t >= 1.0 for t, _ in a)
+    counts = [len(_strike_victims(s, rate=0.2, start_time=0.0)[0]) for s in range(20)]
+    assert 2.0 < np.mean(counts) < 6.0  # Poisson mean 0.2 * 20 s = 4
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_targeting_modes(seed):
+    interior, _ = _strike_victims(seed, rate=1.0, uavs_per_strike=2, targeting="interior",
+                                  max_strikes=4)
+    for _, i in interior:
+        assert 1 <= i % 6 <= 4 and 1 <= i // 6 <= 4
+    region = (8, 9, 14, 15)
+    hits, _ = _strike_victims(seed, rate=1.0, targeting="region", region=region)
+    assert {i + 1 for _, i in hits} <= set(region) and len(hits) == 4
+    cluster, engine = _strike_victims(seed, rate=0.01, uavs_per_strike=3,
+                                      targeting="cluster", max_strikes=1, start_time=0.0)
+    cluster = [i for _, i in cluster]
+    if cluster:
+        pos = engine.state[0, cluster, :2]
+        spread = np.linalg.norm(pos[:, None] - pos[None], axis=-1).max()
+        assert len(cluster) == 3 and spread < 21.0
+
+
+def test_max_strikes_caps_the_random_process():
+    hits, _ = _strike_victims(0, rate=5.0, max_strikes=2, uavs_per_strike=3)
+    assert len(hits) == 6
+
+
+def test_dead_agents_never_come_back_over_a_random_episode():
+    env = swarm_env.parallel_env(strikes={"rate": 1.0, "uavs_per_strike": 2}, max_cycles=150)
+    env.reset(seed=11)
+    dead: set[str] = set()
+    rng = np.random.default_rng(0)
+    while env.agents:
+        actions = {a: rng.uniform(-1, 1, 3) for a in env.agents}
+        _, _, terms, _, _ = env.step(actions)
+        assert not (set(terms) & dead), "a dead agent was stepped again"
+        assert not (set(env.agents) & dead), "a dead agent came back"
+        dead |= {a for a, d in terms.items() if d}
+    assert len(dead) > 10
