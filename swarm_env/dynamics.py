@@ -197,3 +197,30 @@ def _rk4_substep(s, cmd, mode, t, dt, amp, omega, pc, ps, p):
     k4 = _rates(s4, u4, d1, p)
     energy = dt / 6.0 * (_energy(u1) + 2.0 * _energy(u2) + 2.0 * _energy(u3) + _energy(u4))
     return _rk4_combine(s, k1, k2, k3, k4, dt), energy
+
+
+prange = range  # numba.prange in the compiled copy (see physics._build_numba_kernel)
+
+
+def _integrate_loop(state, cmd, alive, t, pcos, psin, mode, substeps, dt, amp, omega, p,
+                    energy):
+    """Per-UAV fused loop over the substeps; compiled by numba, parallel over UAVs.
+
+    Lives in this module so that editing the model invalidates numba's on-disk cache.
+    """
+    for i in prange(state.shape[0]):
+        if not alive[i]:
+            continue
+        s = (state[i, 0], state[i, 1], state[i, 2], state[i, 3], state[i, 4],
+             state[i, 5], state[i, 6], state[i, 7], state[i, 8], state[i, 9],
+             state[i, 10], state[i, 11])
+        c = (cmd[i, 0], cmd[i, 1], cmd[i, 2], cmd[i, 3])
+        pc = pcos[i]
+        ps = psin[i]
+        acc = 0.0
+        for k in range(substeps):
+            s, de = _rk4_substep(s, c, mode, t[i] + k * dt, dt, amp, omega, pc, ps, p)
+            acc += de
+        for j in range(12):
+            state[i, j] = s[j]
+        energy[i] += acc

@@ -62,34 +62,20 @@ def _integrate_numpy(state, cmd, alive, t, pcos, psin, mode, substeps, dt, amp, 
 
 
 def _build_numba_kernel():
-    """Compile the dynamics helpers with numba, wired to each other, and the fused loop."""
-    namespace = dict(vars(dynamics))
+    """Compile the dynamics helpers and the fused loop with numba, wired to each other.
+
+    Each function is cloned with a namespace holding the compiled siblings, so the numpy
+    path keeps the plain Python functions. The clones keep their code objects, so numba's
+    on-disk cache (keyed on ``dynamics.py``) is reused across processes.
+    """
+    namespace = dict(vars(dynamics), prange=numba.prange)
     for name in _HELPERS:
         func = getattr(dynamics, name)
         clone = types.FunctionType(func.__code__, namespace, name, func.__defaults__)
         namespace[name] = numba.njit(cache=True)(clone)
-    substep = namespace["_rk4_substep"]
-
-    @numba.njit(parallel=True, cache=True)
-    def kernel(state, cmd, alive, t, pcos, psin, mode, substeps, dt, amp, omega, p, energy):
-        for i in numba.prange(state.shape[0]):
-            if not alive[i]:
-                continue
-            s = (state[i, 0], state[i, 1], state[i, 2], state[i, 3], state[i, 4],
-                 state[i, 5], state[i, 6], state[i, 7], state[i, 8], state[i, 9],
-                 state[i, 10], state[i, 11])
-            c = (cmd[i, 0], cmd[i, 1], cmd[i, 2], cmd[i, 3])
-            pc = pcos[i]
-            ps = psin[i]
-            acc = 0.0
-            for k in range(substeps):
-                s, de = substep(s, c, mode, t[i] + k * dt, dt, amp, omega, pc, ps, p)
-                acc += de
-            for j in range(12):
-                state[i, j] = s[j]
-            energy[i] += acc
-
-    return kernel
+    loop = dynamics._integrate_loop
+    clone = types.FunctionType(loop.__code__, namespace, loop.__name__)
+    return numba.njit(parallel=True, cache=True)(clone)
 
 
 _numba_kernel = None
