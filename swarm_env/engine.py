@@ -94,7 +94,9 @@ class SwarmEngine:
         self.coverage_sum = np.zeros(B)
         self.formation_error_sum = np.zeros(B)
         self.strike_log: list[list[dict]] = [[] for _ in range(B)]
-        self._unrestored: list[list[int]] = [[] for _ in range(B)]
+        # strikes whose reconfiguration time is not final yet, and the restored flag
+        self._open_strikes: list[list[int]] = [[] for _ in range(B)]
+        self._restored = np.ones(B, dtype=bool)
         self._started = False
 
     # ------------------------------------------------------------------ reset
@@ -226,7 +228,12 @@ class SwarmEngine:
                 "positions": self.state[b, hit, :3].tolist(),
                 "reconfiguration_time": None,
             })
-            self._unrestored[b].append(len(self.strike_log[b]) - 1)
+            log = self.strike_log[b]
+            # strikes restored before this one are final; this one opens a new repair
+            self._open_strikes[b] = [k for k in self._open_strikes[b]
+                                     if log[k]["reconfiguration_time"] is None]
+            self._open_strikes[b].append(len(log) - 1)
+            self._restored[b] = False  # the next metrics update re-checks restoration
         return died
 
     # --------------------------------------------------------------- geometry
@@ -337,7 +344,7 @@ class SwarmEngine:
         self.formation_error_sum[idx] = 0.0
         for b in idx:
             self.strike_log[b] = []
-            self._unrestored[b] = []
+            self._open_strikes[b] = []
 
     def formation_error_pct(self) -> np.ndarray:
         """Mean horizontal distance of UAVs in target slots to their slot, % of spacing (B,)."""
@@ -360,12 +367,17 @@ class SwarmEngine:
         self._prev_near[idx] = g["near"][idx]
         self.coverage_sum[idx] += g["coverage"][idx]
         self.formation_error_sum[idx] += self.formation_error_pct()[idx]
+        # A strike's reconfiguration time runs until the target shape is hole-free with
+        # coverage >= restored_coverage and stays so (until the next strike or the end):
+        # a restoration that is lost again is undone.
         restored = (n_holes == 0) & (g["coverage"][idx] >= self.config.restored_coverage)
-        for b in idx[restored]:
-            for k in self._unrestored[b]:
+        for j in np.flatnonzero(restored != self._restored[idx]):
+            b, now = idx[j], bool(restored[j])
+            for k in self._open_strikes[b]:
                 rec = self.strike_log[b][k]
-                rec["reconfiguration_time"] = float(self.time[b] - rec["time"])
-            self._unrestored[b] = []
+                rec["reconfiguration_time"] = float(self.time[b] - rec["time"]) if now \
+                    else None
+        self._restored[idx] = restored
 
     def step_metrics(self, b: int) -> dict:
         """Per-step metrics of swarm ``b`` (plain Python numbers)."""
