@@ -179,7 +179,7 @@ class EnvConfig:
     scatter_z: tuple[float, float] = (0.0, 50.0)
     action_mode: str = "acceleration"
     accel_limit_xy: float = 8.0
-    accel_limit_z: float = 5.0
+    accel_limit_z: float = 8.0
     torque_limit: float = 50.0
     footprint: float | None = None
     footprint_scales_with_altitude: bool = True
