@@ -1,0 +1,134 @@
+"""The paper's consensus + NFTSM continuous coverage control (CCC) on swarm-env.
+
+    python baselines/ccc_policy.py --eval                      # the paper's experiment
+    python baselines/ccc_policy.py --eval --scenario several --episodes 20 --json out.json
+    python baselines/ccc_policy.py --eval --plot figures/
+
+``--eval`` runs the scenario (default ``paper``: eq. 31 start, formation, UAV 26 struck at
+120 s once the formation has settled, repair by UAV 1), prints per-episode results, a
+summary (mean and 95% interval) and, for ``paper``, the paper's figures next to ours.
+
+JSON report keys: ``scenario``, ``seeds``, ``settings`` (CCC planner settings),
+``episodes`` (per episode: ``seed``, ``metrics`` = the env's episode metrics, ``plans`` =
+every repair plan with ``t_b``, ``heading_deg``, ``leap_height``, ``xd``/``yd`` = [slope,
+intercept] and ``zd`` = [t^2, t, 1] coefficients with t from the plan's ``t_start``,
+``events`` = the planner's decisions, ``post_strike`` = hole-seconds, minimum distance and
+maximum attitude after the first strike), ``summary`` (mean / ci_low / ci_high per metric)
+and, for ``paper``, ``paper_comparison`` (rows of quantity, paper, ours, interpretation,
+reproduces).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+from pathlib import Path
+
+from tqdm import tqdm
+
+from swarm_env.config import make_config
+from swarm_env.evaluation import run_episode, strike_summary, summarize
+from swarm_env.policies import CCCPolicy, CCCSettings
+from swarm_env.reproduction import format_rows, paper_comparison
+from swarm_env.scenarios import EVAL_SEEDS, SCENARIOS, get_scenario
+
+
+def run(scenario: str = "paper", episodes: int = 1, seed: int = EVAL_SEEDS[0],
+        json_path: str | None = None, plot_dir: str | None = None, progress: bool = True,
+        control_dt: float = 0.1, quiet: bool = False) -> dict:
+    """Evaluate CCC on ``episodes`` seeds of ``scenario``; return (and maybe save) the report."""
+    get_scenario(scenario)
+    seeds = [seed + k for k in range(episodes)]
+    results = []
+    bar = tqdm(seeds, desc=f"CCC on {scenario}", disable=not progress or episodes == 1,
+               file=sys.stderr)
+    for k, s in enumerate(bar):
+        kwargs = get_scenario(scenario).env_kwargs(s, control_dt=control_dt)
+        policy = CCCPolicy(make_config(**kwargs))
+        results.append(run_episode(policy, scenario, s, record=(k == 0),
+                                   control_dt=control_dt))
+    report = {
+        "scenario": scenario,
+        "seeds": seeds,
+        "settings": dataclasses.asdict(CCCSettings()),
+        "episodes": [{
+            "seed": r.seed,
+            "metrics": r.metrics,
+            "plans": [p.to_dict() for p in r.plans],
+            "events": r.events,
+            "post_strike": {k: v for k, v in strike_summary(r).items() if k != "strikes"},
+        } for r in results],
+        "summary": summarize(results),
+    }
+    if scenario == "paper":
+        report["paper_comparison"] = paper_comparison(results[0])
+    if not quiet:
+        _print_report(report, results)
+    if json_path:
+        Path(json_path).parent.mkdir(parents=True, exist_ok=True)
+        Path(json_path).write_text(json.dumps(report, indent=2, default=float))
+        print(f"wrote {json_path}")
+    if plot_dir:
+        from swarm_env.plots import plot_episode
+        paths = plot_episode(results[0], plot_dir, prefix=f"{scenario}_")
+        print(f"wrote {len(paths)} figures to {plot_dir}")
+    return report
+
+
+def _print_report(report: dict, results) -> None:
+    print(f"CCC on scenario '{report['scenario']}' ({SCENARIOS[report['scenario']].description})")
+    for ep in report["episodes"]:
+        m = ep["metrics"]
+        rec = [s["reconfiguration_time"] for s in m["strikes"]]
+        print(f"  seed {ep['seed']}: struck {[u for s in m['strikes'] for u in s['uavs']]}, "
+              f"reconfiguration {rec} s, hole-seconds {m['hole_seconds']:.1f}, "
+              f"min distance {m['min_distance']:.2f} m, collisions {m['collision_events']}, "
+              f"final coverage {m['coverage_final']:.4f}")
+        for p in ep["plans"]:
+            print(f"    plan {p['uav']} -> slot {p['slot']}: t_b = {p['t_b']:.2f} s, "
+                  f"heading {p['heading_deg']:.1f} deg, leap {p['leap_height']:.0f} m; "
+                  f"{p['polynomials']}")
+    print("summary (mean [95% interval]):")
+    for key, v in report["summary"].items():
+        print(f"  {key:<28}{v['mean']:>12.4g}  [{v['ci_low']:.4g}, {v['ci_high']:.4g}]")
+    if "paper_comparison" in report:
+        print("the paper's figures next to ours:")
+        print(format_rows(report["paper_comparison"]))
+
+
+def main(argv=None) -> dict | None:
+    parser = argparse.ArgumentParser(description="The paper's CCC reference policy on "
+                                                 "swarm-env")
+    parser.add_argument("--eval", action="store_true",
+                        help="run the evaluation (the paper's experiment by default)")
+    parser.add_argument("--scenario", default="paper", choices=sorted(SCENARIOS),
+                        help="strike scenario (default: paper)")
+    parser.add_argument("--episodes", type=_positive_int, default=1,
+                        help="episodes, on seeds --seed, --seed + 1, ... (default 1)")
+    parser.add_argument("--seed", type=int, default=EVAL_SEEDS[0],
+                        help=f"first seed (default {EVAL_SEEDS[0]}, the first held-out seed)")
+    parser.add_argument("--json", metavar="PATH", help="write the report as JSON")
+    parser.add_argument("--plot", metavar="DIR", help="write Fig. 4-12 style PNGs of episode 1")
+    parser.add_argument("--control-dt", type=float, default=0.1,
+                        help="control period in s (default 0.1, the env's default)")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    args = parser.parse_args(argv)
+    if not args.eval:
+        parser.error("nothing to do: pass --eval")
+    if not 0 < args.control_dt <= 1.0:
+        parser.error("--control-dt must be in (0, 1] s")
+    return run(args.scenario, args.episodes, args.seed, args.json, args.plot,
+               progress=not args.no_progress, control_dt=args.control_dt)
+
+
+def _positive_int(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+if __name__ == "__main__":
+    main()

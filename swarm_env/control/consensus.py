@@ -1,0 +1,63 @@
+"""Consensus formation law of eq. 13 over the 4-connected topology's Laplacian.
+
+Horizontal channels are double integrators::
+
+    u_vx = -a1 (v_x - v0_x) - L v_x - a2 (L x - L E_x)      (same for y with g1, g2)
+
+the vertical channel is first order, a climb-rate command::
+
+    z' = u_z = -b1 (z - z0) - b2 (L z - L E_z)
+
+Through the 6-DOF model the climb-rate command becomes an acceleration with the Table 1
+time constant ``tau_z``: ``a_z = (u_z - v_z) / tau_z``. Drag is fed forward (``+ Gamma v / m``,
+as eq. 18 does) so the realised acceleration is the law's. Batch-first: ``(..., N, k)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class ConsensusGains:
+    """Table 2 gains of eq. 13 and the Table 1 vertical time constant."""
+
+    a1: float = 1.0  # x velocity consensus gain alpha_1
+    a2: float = 1.0  # x position consensus gain alpha_2
+    g1: float = 1.0  # y velocity gain gamma_1
+    g2: float = 1.0  # y position gain gamma_2
+    b1: float = 0.05  # altitude gain beta_1
+    b2: float = 0.05  # altitude consensus gain beta_2
+    tau_z: float = 0.1  # s, climb-rate response time (Table 1 tau_z)
+
+    def validate(self) -> ConsensusGains:
+        """Every gain must be a finite number > 0 (eq. 13 needs positive gains)."""
+        for name, value in vars(self).items():
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"ConsensusGains.{name} must be a finite number > 0 "
+                                 f"(got {value!r})")
+        return self
+
+
+def consensus_acceleration(pos: np.ndarray, vel: np.ndarray, offsets: np.ndarray,
+                           laplacian: np.ndarray, v0: np.ndarray, z0: float,
+                           gains: ConsensusGains, drag: np.ndarray | None = None) -> np.ndarray:
+    """Desired world acceleration (..., N, 3) in m/s^2 of eq. 13.
+
+    ``pos``, ``vel`` (..., N, 3) world states; ``offsets`` (..., N, 3) formation offsets
+    E_d (z offset 0 for a flat grid); ``laplacian`` (..., N, N) of the current topology;
+    ``v0`` (2,) formation velocity (m/s); ``z0`` altitude (m); ``drag`` (3,) Gamma/m
+    (1/s) fed forward, or None.
+    """
+    lap_v = laplacian @ vel
+    lap_e = laplacian @ (pos - offsets)
+    acc = np.empty(np.broadcast_shapes(pos.shape, vel.shape))
+    acc[..., 0] = -gains.a1 * (vel[..., 0] - v0[0]) - lap_v[..., 0] - gains.a2 * lap_e[..., 0]
+    acc[..., 1] = -gains.g1 * (vel[..., 1] - v0[1]) - lap_v[..., 1] - gains.g2 * lap_e[..., 1]
+    climb = -gains.b1 * (pos[..., 2] - z0) - gains.b2 * lap_e[..., 2]
+    acc[..., 2] = (climb - vel[..., 2]) / gains.tau_z
+    if drag is not None:
+        acc += np.asarray(drag) * vel
+    return acc

@@ -1,0 +1,144 @@
+"""PNG figures of one recorded episode, in the spirit of the paper's Fig. 4-12.
+
+Needs matplotlib (``pip install 'swarm-env[plot]'``); uses the non-interactive Agg backend.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from swarm_env.evaluation import EpisodeResult
+
+
+def _pyplot():
+    try:
+        import matplotlib
+    except ImportError as exc:
+        raise ImportError("plots need matplotlib: pip install 'swarm-env[plot]'") from exc
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def _masked(values: np.ndarray, alive: np.ndarray) -> np.ndarray:
+    return np.where(alive, values, np.nan)
+
+
+def plot_episode(result: EpisodeResult, out_dir: str | Path, prefix: str = "") -> list[Path]:
+    """Write the figures of a recorded episode to ``out_dir``; return the PNG paths."""
+    if result.trace is None:
+        raise ValueError("plot_episode needs an episode recorded with record=True")
+    plt = _pyplot()
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    tr = result.trace.arrays()
+    t, pos, vel, att, alive = tr["time"], tr["position"], tr["velocity"], tr["attitude"], \
+        tr["alive"]
+    strike_times = [s["time"] for s in result.metrics["strikes"]]
+    paths = []
+
+    def save(fig, name):
+        path = out / f"{prefix}{name}.png"
+        fig.tight_layout()
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        paths.append(path)
+
+    def mark_strikes(ax):
+        for ts in strike_times:
+            ax.axvline(ts, color="k", ls=":", lw=0.8)
+
+    fig = plt.figure(figsize=(7, 6))
+    ax = fig.add_subplot(projection="3d")
+    for i in range(pos.shape[1]):
+        p = _masked(pos[:, i], alive[:, i, None])
+        ax.plot(p[:, 0], p[:, 1], p[:, 2], lw=0.7)
+    ax.set(xlabel="x (m)", ylabel="y (m)", zlabel="z (m)",
+           title="Fig. 4: UAV trajectories")
+    save(fig, "fig04_trajectories")
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    early = t <= min(t[-1], 30.0)
+    ax.plot(t[early], tr["min_distance"][early], label="minimum over all pairs")
+    ax.axhline(1.843, color="r", ls="--", lw=0.8, label="paper: 1.843 m")
+    ax.set(xlabel="t (s)", ylabel="distance (m)",
+           title="Fig. 5: inter-UAV distance at the start of the cluster")
+    ax.legend()
+    save(fig, "fig05_distances")
+
+    fig, axes = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    for k, ax in enumerate(axes):
+        ax.plot(t, _masked(vel[..., k], alive), lw=0.6)
+        ax.set(ylabel=f"v{'xy'[k]} (m/s)")
+        mark_strikes(ax)
+    axes[0].set_title("Fig. 6-7: velocity components of every UAV")
+    axes[1].set_xlabel("t (s)")
+    save(fig, "fig06_07_velocity")
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.plot(t, _masked(pos[..., 2], alive), lw=0.6)
+    mark_strikes(ax)
+    ax.set(xlabel="t (s)", ylabel="z (m)", title="Fig. 8: altitude of every UAV")
+    save(fig, "fig08_altitude")
+
+    fig, axes = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    for k, ax in enumerate(axes):
+        ax.plot(t, _masked(pos[..., k], alive), lw=0.6)
+        ax.set(ylabel=f"{'xy'[k]} (m)")
+        mark_strikes(ax)
+    axes[0].set_title("Fig. 9-10: position components of every UAV")
+    axes[1].set_xlabel("t (s)")
+    save(fig, "fig09_10_positions")
+
+    plans = result.plans
+    if plans:
+        plan = plans[0]
+        ref = np.array([plan.reference(ti)[0] for ti in t])
+        window = (t >= plan.t_start - 2.0) & (t <= plan.t_start + plan.duration + 8.0)
+        u = plan.uav
+        fig, axes = plt.subplots(4, 1, figsize=(7, 9), sharex=True)
+        for k, ax in enumerate(axes[:3]):
+            ax.plot(t[window], pos[window, u, k], label=f"uav_{u + 1}")
+            ax.plot(t[window], ref[window, k], "--", label="plan (eq. 15-16)")
+            ax.set(ylabel=f"{'xyz'[k]} (m)")
+        axes[0].legend()
+        axes[0].set_title(f"Fig. 11: repair of slot {plan.slot + 1} by uav_{u + 1}: "
+                          "tracking and attitude")
+        for k, name in enumerate(("roll", "pitch", "yaw")):
+            axes[3].plot(t[window], att[window, u, k], label=name)
+        axes[3].set(xlabel="t (s)", ylabel="attitude (rad)")
+        axes[3].legend()
+        save(fig, "fig11_repair_tracking")
+
+        fig, axes = plt.subplots(1, 3, figsize=(12, 4.2))
+        moments = [plan.t_start - 0.1, plan.t_start + 0.5 * plan.duration,
+                   min(plan.t_start + plan.duration + 2.0, t[-1])]
+        for ax, moment in zip(axes, moments):
+            k = int(np.argmin(np.abs(t - moment)))
+            rel = pos[k, :, :2] - tr["origin"][k]
+            live = alive[k]
+            ax.scatter(rel[live, 0], rel[live, 1], c=pos[k, live, 2], cmap="coolwarm",
+                       vmin=80, vmax=125, s=30)
+            for p in plans:
+                if p.t_start <= t[k]:
+                    ax.scatter(*(rel[p.uav]), marker="*", s=160, c="k")
+            dead = ~live
+            if dead.any():
+                ax.scatter(rel[dead, 0], rel[dead, 1], marker="x", c="r", s=60)
+            ax.set(title=f"t = {t[k]:.1f} s", xlabel="x - origin (m)", aspect="equal")
+        axes[0].set_ylabel("y - origin (m)")
+        fig.suptitle("Fig. 12: reconfiguration in the formation frame (x = struck, "
+                     "* = repair UAV, colour = altitude)")
+        save(fig, "fig12_reconfiguration")
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.plot(t, tr["coverage"], label="coverage")
+    ax2 = ax.twinx()
+    ax2.plot(t, tr["holes"], color="tab:red", lw=0.8, label="holes")
+    mark_strikes(ax)
+    ax.set(xlabel="t (s)", ylabel="coverage", title="Coverage and holes")
+    ax2.set_ylabel("holes")
+    save(fig, "coverage_holes")
+    return paths
