@@ -44,7 +44,8 @@ def paper_comparison(result: EpisodeResult, velocity: tuple[float, float] = (4.0
     t_z = first_time_staying_below(t, z_err, 1.0, strike)
     form_err = tr["formation_error_pct"][before][-1] if before.any() else float("nan")
     min_all = float(np.min(tr["min_distance"][before]))
-    min_after0 = float(np.min(tr["min_distance"][before & (t > 0)]))
+    min_half = float(np.min(tr["min_distance"][before & (t >= 0.5)]))
+    min_one = float(np.min(tr["min_distance"][before & (t >= 1.0)]))
     rows = [
         _row("velocity convergence to (4, 4) m/s", "converges (Fig. 6-7)",
              f"every UAV within 2% from t = {t_v:.1f} s",
@@ -57,7 +58,8 @@ def paper_comparison(result: EpisodeResult, velocity: tuple[float, float] = (4.0
              "mean horizontal distance to own slot just before the strike (zero-phase "
              "disturbance: every UAV is pushed alike)", bool(form_err <= 0.8)),
         _row("minimum inter-UAV distance during formation", f"{PAPER['min_distance']} m",
-             f"{min_all:.3f} m at t = 0; {min_after0:.3f} m after the start",
+             f"{min_all:.3f} m at t = 0; {min_half:.2f} m from t = 0.5 s, {min_one:.2f} m "
+             "from t = 1 s",
              "minimum 3-D distance over all pairs before the strike; eq. 31 itself puts "
              "UAVs 28 and 30 at (40, 40, 5) and (40, 40, 6), 1.0 m apart",
              bool(min_all >= PAPER["min_distance"])),
