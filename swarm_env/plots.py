@@ -68,14 +68,18 @@ def plot_episode(result: EpisodeResult, out_dir: str | Path, prefix: str = "") -
     ax.legend()
     save(fig, "fig05_distances")
 
-    fig, axes = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
-    for k, ax in enumerate(axes):
-        ax.plot(t, _masked(vel[..., k], alive), lw=0.6)
-        ax.set(ylabel=f"v{'xy'[k]} (m/s)")
-        mark_strikes(ax)
-    axes[0].set_title("Fig. 6-7: velocity components of every UAV")
-    axes[1].set_xlabel("t (s)")
-    save(fig, "fig06_07_velocity")
+    def xy_components(values, unit, title, name):
+        fig, axes = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+        for k, ax in enumerate(axes):
+            ax.plot(t, _masked(values[..., k], alive), lw=0.6)
+            ax.set(ylabel=f"{'xy'[k]} ({unit})")
+            mark_strikes(ax)
+        axes[0].set_title(title)
+        axes[1].set_xlabel("t (s)")
+        save(fig, name)
+
+    xy_components(vel, "m/s", "Fig. 6-7: velocity components of every UAV",
+                  "fig06_07_velocity")
 
     fig, ax = plt.subplots(figsize=(7, 4))
     ax.plot(t, _masked(pos[..., 2], alive), lw=0.6)
@@ -83,14 +87,8 @@ def plot_episode(result: EpisodeResult, out_dir: str | Path, prefix: str = "") -
     ax.set(xlabel="t (s)", ylabel="z (m)", title="Fig. 8: altitude of every UAV")
     save(fig, "fig08_altitude")
 
-    fig, axes = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
-    for k, ax in enumerate(axes):
-        ax.plot(t, _masked(pos[..., k], alive), lw=0.6)
-        ax.set(ylabel=f"{'xy'[k]} (m)")
-        mark_strikes(ax)
-    axes[0].set_title("Fig. 9-10: position components of every UAV")
-    axes[1].set_xlabel("t (s)")
-    save(fig, "fig09_10_positions")
+    xy_components(pos, "m", "Fig. 9-10: position components of every UAV",
+                  "fig09_10_positions")
 
     plans = result.plans
     if plans:
