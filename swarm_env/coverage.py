@@ -95,6 +95,42 @@ def filled_slots(rel: np.ndarray, alive: np.ndarray, rows: int, cols: int, spaci
     return filled, nearest, on_slot
 
 
+def interval_overlap(half0, half, cap, distance):
+    """Overlap length (m) of intervals of half-widths half0 and half whose centres are
+    ``distance`` apart, capped at ``cap`` (the shorter interval's length).
+
+    Scalar-style: runs on numpy arrays here and compiled on scalars in
+    :mod:`swarm_env.kernels`.
+    """
+    return np.minimum(np.maximum(half0 + half - distance, 0.0), cap)
+
+
+def claim_slots(slot_of, alive, nearest, on_slot) -> None:
+    """Topology reconstruction of one swarm, in place on ``slot_of`` (N,) int.
+
+    A UAV sitting on a slot (``on_slot`` (N,) bool, its ``nearest`` (N,) slot) that is
+    vacant, or whose alive owner is away from it, takes the slot over; the previous owner
+    (if alive) gets the claimant's old slot, so alive UAVs always own distinct slots.
+    Scalar loops: called from Python by the numpy engine only for swarms with a claim
+    (rare), and compiled by :mod:`swarm_env.kernels`.
+    """
+    n = slot_of.shape[0]
+    for i in range(n):
+        target = nearest[i]
+        if not on_slot[i] or target == slot_of[i]:
+            continue
+        owner = -1
+        for j in range(n):
+            if alive[j] and slot_of[j] == target:
+                owner = j
+                break
+        if owner >= 0:
+            if on_slot[owner] and nearest[owner] == target:
+                continue  # the owner is on its slot: no takeover
+            slot_of[owner] = slot_of[i]
+        slot_of[i] = target
+
+
 def footprint_coverage(rel: np.ndarray, alive: np.ndarray, offsets: np.ndarray,
                        target: np.ndarray, side: float, altitude: float,
                        scales_with_altitude: bool) -> tuple[np.ndarray, np.ndarray]:
@@ -112,9 +148,8 @@ def footprint_coverage(rel: np.ndarray, alive: np.ndarray, offsets: np.ndarray,
     cap = 2.0 * np.minimum(half, half0)
     dx = np.abs(offsets[:, 0, None] - rel[..., None, :, 0])  # (..., S, N)
     dy = np.abs(offsets[:, 1, None] - rel[..., None, :, 1])
-    ox = np.clip(half0 + half - dx, 0.0, cap)
-    oy = np.clip(half0 + half - dy, 0.0, cap)
-    best = np.max(ox * oy, axis=-1) / (side * side)
+    best = np.max(interval_overlap(half0, half, cap, dx) * interval_overlap(half0, half, cap, dy),
+                  axis=-1) / (side * side)
     n_target = target.sum(axis=-1)
     covered = np.sum(np.where(target, best, 0.0), axis=-1)
     coverage = np.where(n_target > 0, covered / np.maximum(n_target, 1), 1.0)

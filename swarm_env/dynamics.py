@@ -75,12 +75,16 @@ def desired_attitude(accel: np.ndarray, gravity: float, yaw: float = 0.0):
     disturbances act on top of it. Returns ``(U1, phi_d, theta_d)``, each shape (...).
     The asin argument is clamped to [-1, 1] as the paper prescribes.
     """
-    ax, ay, az = accel[..., 0], accel[..., 1], accel[..., 2] + gravity
+    return _desired_attitude(accel[..., 0], accel[..., 1], accel[..., 2] + gravity,
+                             np.sin(yaw), np.cos(yaw))
+
+
+def _desired_attitude(ax, ay, az, sin_yaw, cos_yaw):
+    """Eq. 19 on the components of a + g e_z (scalar style, see the module docstring)."""
     thrust = np.sqrt(ax * ax + ay * ay + az * az)
-    sy, cy = np.sin(yaw), np.cos(yaw)
     safe = np.maximum(thrust, 1e-9)
-    roll = np.arcsin(np.clip((ax * sy - ay * cy) / safe, -1.0, 1.0))
-    pitch = np.arctan((ax * cy + ay * sy) / az)
+    roll = np.arcsin(np.minimum(np.maximum((ax * sin_yaw - ay * cos_yaw) / safe, -1.0), 1.0))
+    pitch = np.arctan((ax * cos_yaw + ay * sin_yaw) / az)
     return thrust, roll, pitch
 
 

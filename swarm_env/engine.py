@@ -9,6 +9,13 @@ One control step (``control_dt``): hold the commands, run ``substeps`` RK4 physi
 (:mod:`swarm_env.physics`), advance the clocks, fire due strikes, update the formation
 frame, let UAVs that arrived on a vacant slot take it over (topology reconstruction),
 recompute topology, holes and coverage, then rewards and episode metrics.
+
+Two implementations of the per-step work after the physics, chosen by ``config.backend``
+(the same switch as the physics): ``numpy`` runs the readable, vectorised reference code
+of :mod:`swarm_env.coverage`, :mod:`swarm_env.topology`, :mod:`swarm_env.observation` and
+:mod:`swarm_env.reward`; ``numba`` (the default when installed) runs their compiled
+counterparts in :mod:`swarm_env.kernels`, one ``prange`` loop over swarms. Both give the
+same results to float rounding (``tests/test_kernels.py``).
 """
 
 from __future__ import annotations
@@ -18,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from swarm_env import coverage as cov
-from swarm_env import dynamics, physics, topology
+from swarm_env import dynamics, kernels, physics, topology
 from swarm_env.config import EnvConfig
 from swarm_env.initial import initial_states
 from swarm_env.observation import OBS_DIM, build_observations, build_state, state_dim
@@ -81,7 +88,6 @@ class SwarmEngine:
         self.strikes = [StrikeProcess(cfg.strikes, cfg.rows, cfg.cols,
                                       self.offsets @ self.heading, self.horizon)
                         for _ in range(B)]
-        self.geo: dict[str, np.ndarray] = {}
         self._prev_adjacency = np.zeros((B, N, N), dtype=bool)
         self._cut = np.zeros((B, N), dtype=bool)
         self._connected = np.ones(B, dtype=bool)
@@ -95,6 +101,16 @@ class SwarmEngine:
         self.formation_error_sum = np.zeros(B)
         self.strike_log: list[list[dict]] = [[] for _ in range(B)]
         self._unrestored: list[list[int]] = [[] for _ in range(B)]
+        self._n_unrestored = np.zeros(B, dtype=np.int64)
+        self._next_strike = np.full(B, np.inf)
+        self.geo = _empty_geometry(B, N)
+        self._compiled = self.backend == "numba"
+        if self._compiled:
+            self._geometry = kernels.Geometry(**self.geo)
+            self._constants = kernels.pack_constants(cfg)
+            self._obs_layout = kernels.observation_layout()
+            self._command_constants = kernels.pack_command_constants(cfg)
+        self._rank_fraction = self.rank / max(N - 1, 1)
         self._started = False
 
     # ------------------------------------------------------------------ reset
@@ -105,9 +121,7 @@ class SwarmEngine:
         sequence of ints/None per swarm. A swarm without a seed keeps drawing from its
         generator (fresh entropy on its first reset), as Gymnasium does.
         """
-        idx = np.arange(self.num_swarms) if indices is None else np.asarray(indices, dtype=int)
-        if idx.size and (idx.min() < 0 or idx.max() >= self.num_swarms):
-            raise ValueError(f"swarm indices must be in 0..{self.num_swarms - 1}")
+        idx = np.arange(self.num_swarms) if indices is None else self._swarm_indices(indices)
         if seeds is None or isinstance(seeds, (int, np.integer)):
             seed_list = [None if seeds is None else int(seeds) + k for k in range(idx.size)]
         else:
@@ -128,6 +142,7 @@ class SwarmEngine:
             self.phase_cos[b], self.phase_sin[b] = np.cos(phase), np.sin(phase)
             self.state[b] = initial_states(cfg, self.offsets, rng)
             self.strikes[b].reset(rng)
+            self._next_strike[b] = self.strikes[b].next_time
         self.alive[idx] = True
         self.slot_of[idx] = np.arange(N)
         self.time[idx] = 0.0
@@ -140,8 +155,18 @@ class SwarmEngine:
         self._reset_metrics(idx)
         self._refresh(idx)
         self._prev_near[idx] = self.geo["near"][idx]
-        self._update_metrics(idx, first=True)
+        self.episode_min_distance[idx] = self.geo["min_distance"][idx]
         self._started = True
+
+    def _swarm_indices(self, indices) -> np.ndarray:
+        """Validated 1-D int64 array of swarm numbers; ValueError when out of range."""
+        idx = np.atleast_1d(np.asarray(indices))
+        if idx.ndim != 1 or (idx.size and idx.dtype.kind not in "iu"):
+            raise ValueError(f"swarm indices must be a 1-D sequence of integers, got {indices!r}")
+        idx = idx.astype(np.int64)
+        if idx.size and (idx.min() < 0 or idx.max() >= self.num_swarms):
+            raise ValueError(f"swarm indices must be in 0..{self.num_swarms - 1}")
+        return idx
 
     # ------------------------------------------------------------------- step
     def step(self, actions: np.ndarray) -> StepResult:
@@ -157,21 +182,30 @@ class SwarmEngine:
         expected = (self.num_swarms, self.num_uavs, self.act_dim)
         if a.shape != expected:
             raise ValueError(f"actions must have shape {expected}, got {a.shape}")
-        bad = self.alive & ~np.isfinite(a).all(axis=-1)
-        if bad.any():
-            b, i = np.argwhere(bad)[0]
+        cfg = self.config
+        B, N = self.num_swarms, self.num_uavs
+        if self._compiled:
+            clipped = np.empty_like(a)
+            cmd = np.empty((B, N, 4))
+            bad = kernels.driver("prepare", B)(a, self.alive, self._command_constants,
+                                               clipped, cmd)
+        else:
+            flags = self.alive & ~np.isfinite(a).all(axis=-1)
+            bad = int(np.argmax(flags)) if flags.any() else -1
+        if bad >= 0:
+            b, i = divmod(bad, N)
             raise ValueError(f"non-finite action for uav_{i + 1} in swarm {b}: {a[b, i]}")
         finished = self.finished()
         if finished.any():
             raise ValueError(f"swarm(s) {np.flatnonzero(finished).tolist()} finished their "
                              "episode; reset them before stepping")
-        cfg = self.config
-        a = np.where(self.alive[..., None], np.clip(a, -1.0, 1.0), 0.0)
-        self.last_action = a
+        if not self._compiled:
+            clipped = np.where(self.alive[..., None], np.clip(a, -1.0, 1.0), 0.0)
+            cmd = self.commands(clipped)
+        a = self.last_action = clipped
         receives = self.alive.copy()
-        B, N = self.num_swarms, self.num_uavs
         physics.integrate(
-            self.state.reshape(B * N, 12), self.commands(a).reshape(B * N, 4),
+            self.state.reshape(B * N, 12), cmd.reshape(B * N, 4),
             self.alive.reshape(-1), np.repeat(self.time, N), self.phase_cos.reshape(B * N, 6),
             self.phase_sin.reshape(B * N, 6), self.mode, cfg.substeps, cfg.sim_dt,
             cfg.quad.disturbance_amplitude, cfg.quad.disturbance_frequency, self.params,
@@ -179,15 +213,28 @@ class SwarmEngine:
         self.steps += 1
         self.time = self.steps * cfg.control_dt
         died = self._fire_strikes()
-        offsets_of_uav = self.offsets[self.slot_of]
-        self.origin = cov.update_origin(self.origin, self.formation_velocity * cfg.control_dt,
-                                        self.state[..., :3], offsets_of_uav, self.alive,
-                                        cfg.spacing)
-        everyone = np.arange(B)
-        self._refresh(everyone)
-        terms = reward_terms(self.geo, a, cfg.reward, cfg.spacing, receives)
-        rewards = sum(terms.values())
-        self._update_metrics(everyone)
+        if self._compiled:
+            weighted = np.empty((len(REWARD_TERMS), B, N))
+            rewards = np.empty((B, N))
+            restored = np.empty(B, dtype=bool)
+            kernels.driver("step", B)(
+                self.state, self.alive, self.slot_of, self.origin, self.time,
+                self._constants, self.offsets, self.rank, self.neighbours, self._geometry,
+                self._prev_adjacency, self._prev_alive, self._connected, self._cut, a,
+                receives, weighted, rewards, self._prev_near, self.episode_min_distance,
+                self.hole_seconds, self.disconnected_seconds, self.collision_events,
+                self.coverage_sum, self.formation_error_sum, restored)
+            terms = dict(zip(REWARD_TERMS, weighted))
+        else:
+            offsets_of_uav = self.offsets[self.slot_of]
+            self.origin = cov.update_origin(
+                self.origin, self.formation_velocity * cfg.control_dt, self.state[..., :3],
+                offsets_of_uav, self.alive, cfg.spacing)
+            self._refresh(np.arange(B))
+            terms = reward_terms(self.geo, a, cfg.reward, cfg.spacing, receives)
+            rewards = sum(terms.values())
+            restored = self._update_metrics()
+        self._log_restored(np.flatnonzero(restored & (self._n_unrestored > 0)))
         truncated = self.steps >= self.max_cycles
         done = truncated | ~self.alive.any(axis=-1)
         return StepResult(rewards, terms, died, truncated, done)
@@ -212,10 +259,11 @@ class SwarmEngine:
     # ---------------------------------------------------------------- strikes
     def _fire_strikes(self) -> np.ndarray:
         died = np.zeros((self.num_swarms, self.num_uavs), dtype=bool)
-        due = np.flatnonzero(np.array([s.next_time for s in self.strikes]) <= self.time + 1e-9)
+        due = np.flatnonzero(self._next_strike <= self.time + 1e-9)
         for b in due:
             hit = self.strikes[b].fire(self.time[b], self.alive[b], self.slot_of[b],
                                        self.state[b, :, :3])
+            self._next_strike[b] = self.strikes[b].next_time
             if hit.size == 0:
                 continue
             died[b, hit] = True
@@ -227,33 +275,27 @@ class SwarmEngine:
                 "reconfiguration_time": None,
             })
             self._unrestored[b].append(len(self.strike_log[b]) - 1)
+            self._n_unrestored[b] += 1
         return died
 
     # --------------------------------------------------------------- geometry
     def _claim_slots(self, idx, nearest, on_slot) -> None:
-        """UAVs sitting on a slot that is vacant, or whose owner is away, take it over.
-
-        The previous owner (if alive) gets the claimant's old slot, so alive UAVs always
-        own distinct slots. Runs only when some UAV arrived on a new slot (rare).
-        """
-        claims = np.argwhere(on_slot & (nearest != self.slot_of[idx]))
-        for bl, i in claims:
+        """Topology reconstruction (``coverage.claim_slots``) of the swarms with a claim."""
+        claims = (on_slot & (nearest != self.slot_of[idx])).any(axis=-1)
+        for bl in np.flatnonzero(claims):  # rare: a UAV arrived on a new slot
             b = idx[bl]
-            target = nearest[bl, i]
-            owners = np.flatnonzero(self.alive[b] & (self.slot_of[b] == target))
-            if owners.size:
-                j = owners[0]
-                if on_slot[bl, j] and nearest[bl, j] == target:
-                    continue  # the owner is on its slot: no takeover
-                self.slot_of[b, j] = self.slot_of[b, i]
-            self.slot_of[b, i] = target
+            cov.claim_slots(self.slot_of[b], self.alive[b], nearest[bl], on_slot[bl])
 
     def _refresh(self, idx: np.ndarray) -> None:
         """Recompute topology, holes, coverage and distances for swarms ``idx``."""
+        if self._compiled:
+            kernels.driver("refresh", idx.size)(
+                idx, self.state, self.alive, self.slot_of, self.origin, self.time,
+                self._constants, self.offsets, self.rank, self.neighbours, self._geometry,
+                self._prev_adjacency, self._prev_alive, self._connected, self._cut)
+            return
         cfg = self.config
-        B, N = self.num_swarms, self.num_uavs
-        if not self.geo:
-            self.geo = _empty_geometry(B, N)
+        N = self.num_uavs
         pos = self.state[idx, :, :3]
         alive = self.alive[idx]
         rel = pos.copy()
@@ -311,14 +353,29 @@ class SwarmEngine:
         g["owner"][idx] = owner
         g["slot_world"][idx] = slot_world
         g["slot_distance"][idx] = np.linalg.norm(error, axis=-1)
-        g["slot_distance_xy"][idx] = np.linalg.norm(error[..., :2], axis=-1)
+        g["slot_distance_xy"][idx] = distance_xy = np.linalg.norm(error[..., :2], axis=-1)
+        in_target = np.take_along_axis(target, slot_of, axis=1) & alive
+        total = np.sum(np.where(in_target, distance_xy, 0.0), axis=-1)
+        g["formation_error_pct"][idx] = (100.0 * total / np.maximum(in_target.sum(axis=-1), 1)
+                                         / cfg.spacing)
         g["origin"][idx] = self.origin[idx]
         g["time"][idx] = self.time[idx]
 
-    def observations(self) -> np.ndarray:
-        """Per-agent observations (B, N, obs_dim) float32 (a dead UAV sees its frozen state)."""
-        g = dict(self.geo, rank=self.rank / max(self.num_uavs - 1, 1),
-                 neighbours=self.neighbours, formation_velocity=self.formation_velocity)
+    def observations(self, indices=None) -> np.ndarray:
+        """Per-agent observations (B, N, obs_dim) float32 (a dead UAV sees its frozen state).
+
+        With ``indices`` (swarm numbers), only those swarms: (len(indices), N, obs_dim).
+        """
+        idx = np.arange(self.num_swarms) if indices is None else self._swarm_indices(indices)
+        if self._compiled:
+            out = np.empty((idx.size, self.num_uavs, self.obs_dim), dtype=np.float32)
+            kernels.driver("observe", idx.size)(
+                idx, self._geometry, self._constants, self._obs_layout, self._rank_fraction,
+                self.neighbours, out)
+            return out
+        geo = self.geo if indices is None else {k: v[idx] for k, v in self.geo.items()}
+        g = dict(geo, rank=self._rank_fraction, neighbours=self.neighbours,
+                 formation_velocity=self.formation_velocity)
         return build_observations(g, self.config.spacing, self.config.obs_clip)
 
     def global_state(self) -> np.ndarray:
@@ -335,37 +392,41 @@ class SwarmEngine:
         self.collision_events[idx] = 0
         self.coverage_sum[idx] = 0.0
         self.formation_error_sum[idx] = 0.0
+        self._n_unrestored[idx] = 0
         for b in idx:
             self.strike_log[b] = []
             self._unrestored[b] = []
 
     def formation_error_pct(self) -> np.ndarray:
         """Mean horizontal distance of UAVs in target slots to their slot, % of spacing (B,)."""
-        g = self.geo
-        in_target = np.take_along_axis(g["target"], g["slot_of"], axis=1) & g["alive"]
-        total = np.sum(np.where(in_target, g["slot_distance_xy"], 0.0), axis=-1)
-        return 100.0 * total / np.maximum(in_target.sum(axis=-1), 1) / self.config.spacing
+        return self.geo["formation_error_pct"].copy()
 
-    def _update_metrics(self, idx: np.ndarray, first: bool = False) -> None:
+    def _update_metrics(self) -> np.ndarray:
+        """Accumulate the episode metrics of a step (numpy path); return the restored swarms.
+
+        A swarm is restored when it has no hole and its coverage is at least
+        ``restored_coverage``; (B,) bool.
+        """
         g, dt = self.geo, self.config.control_dt
-        self.episode_min_distance[idx] = np.minimum(self.episode_min_distance[idx],
-                                                    g["min_distance"][idx])
-        if first:
-            return
-        n_holes = g["holes"][idx].sum(axis=-1)
-        self.hole_seconds[idx] += n_holes * dt
-        self.disconnected_seconds[idx] += (~g["connected"][idx]) * dt
-        onsets = g["near"][idx] & ~self._prev_near[idx]
-        self.collision_events[idx] += onsets.sum(axis=(-1, -2)) // 2
-        self._prev_near[idx] = g["near"][idx]
-        self.coverage_sum[idx] += g["coverage"][idx]
-        self.formation_error_sum[idx] += self.formation_error_pct()[idx]
-        restored = (n_holes == 0) & (g["coverage"][idx] >= self.config.restored_coverage)
-        for b in idx[restored]:
+        np.minimum(self.episode_min_distance, g["min_distance"], out=self.episode_min_distance)
+        n_holes = g["holes"].sum(axis=-1)
+        self.hole_seconds += n_holes * dt
+        self.disconnected_seconds += (~g["connected"]) * dt
+        onsets = g["near"] & ~self._prev_near
+        self.collision_events += onsets.sum(axis=(-1, -2)) // 2
+        self._prev_near[:] = g["near"]
+        self.coverage_sum += g["coverage"]
+        self.formation_error_sum += g["formation_error_pct"]
+        return (n_holes == 0) & (g["coverage"] >= self.config.restored_coverage)
+
+    def _log_restored(self, swarms: np.ndarray) -> None:
+        """Stamp the reconfiguration time of the pending strikes of the restored ``swarms``."""
+        for b in swarms:
             for k in self._unrestored[b]:
                 rec = self.strike_log[b][k]
                 rec["reconfiguration_time"] = float(self.time[b] - rec["time"])
             self._unrestored[b] = []
+            self._n_unrestored[b] = 0
 
     def step_metrics(self, b: int) -> dict:
         """Per-step metrics of swarm ``b`` (plain Python numbers)."""
@@ -377,7 +438,7 @@ class SwarmEngine:
             "connected": bool(g["connected"][b]),
             "num_alive": int(self.alive[b].sum()),
             "min_distance": float(g["min_distance"][b]),
-            "formation_error_pct": float(self.formation_error_pct()[b]),
+            "formation_error_pct": float(g["formation_error_pct"][b]),
         }
 
     def episode_metrics(self, b: int) -> dict:
@@ -397,7 +458,7 @@ class SwarmEngine:
             "energy": float(self.energy[b].sum()),
             "coverage_mean": float(self.coverage_sum[b] / steps),
             "coverage_final": float(self.geo["coverage"][b]),
-            "formation_error_pct": float(self.formation_error_pct()[b]),
+            "formation_error_pct": float(self.geo["formation_error_pct"][b]),
             "formation_error_pct_mean": float(self.formation_error_sum[b] / steps),
             "uavs_lost": int(self.num_uavs - self.alive[b].sum()),
             "strikes": strikes,
@@ -407,7 +468,8 @@ class SwarmEngine:
 
 
 def _empty_geometry(B: int, N: int) -> dict[str, np.ndarray]:
-    """Preallocated per-step geometry arrays (see SwarmEngine._refresh)."""
+    """Preallocated per-step geometry arrays (see SwarmEngine._refresh), in the order of
+    ``kernels.GEOMETRY_FIELDS``."""
     f, i, b = float, np.int64, bool
     spec = {
         "pos": ((B, N, 3), f), "vel": ((B, N, 3), f), "att": ((B, N, 3), f),
@@ -416,9 +478,10 @@ def _empty_geometry(B: int, N: int) -> dict[str, np.ndarray]:
         "best_overlap": ((B, N), f), "near": ((B, N, N), b), "near_count": ((B, N), i),
         "min_distance": ((B,), f), "adjacency": ((B, N, N), b), "connected": ((B,), b),
         "cut": ((B, N), b), "owner": ((B, N), i), "slot_world": ((B, N, 3), f),
-        "slot_distance": ((B, N), f), "slot_distance_xy": ((B, N), f), "origin": ((B, 2), f),
-        "time": ((B,), f),
+        "slot_distance": ((B, N), f), "slot_distance_xy": ((B, N), f),
+        "formation_error_pct": ((B,), f), "origin": ((B, 2), f), "time": ((B,), f),
     }
+    assert tuple(spec) == kernels.GEOMETRY_FIELDS
     return {k: np.zeros(shape, dtype=dt) for k, (shape, dt) in spec.items()}
 
 

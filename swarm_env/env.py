@@ -109,7 +109,10 @@ class raw_env(ParallelEnv, EzPickle):  # noqa: N801 - PettingZoo's naming conven
         obs = self.engine.observations()[0]
         observations = {a: obs[k] for k, a in enumerate(self.agents)}
         metrics = self.engine.step_metrics(0)
-        infos = {a: self._agent_info(k, metrics, None) for k, a in enumerate(self.agents)}
+        slots = self.engine.slot_of[0].tolist()
+        zeros = [0.0] * len(REWARD_TERMS)
+        infos = {a: self._agent_info(slots[k], zeros, metrics, None)
+                 for k, a in enumerate(self.agents)}
         self._render_if_human()
         return observations, infos
 
@@ -129,24 +132,24 @@ class raw_env(ParallelEnv, EzPickle):  # noqa: N801 - PettingZoo's naming conven
         result = engine.step(batch)
         obs = engine.observations()[0]
         truncated = bool(result.truncated[0])
-        died = result.died[0]
         metrics = engine.step_metrics(0)
         episode = None
         if truncated or not engine.alive[0].any():
             episode = engine.episode_metrics(0)
         observations, rewards, terminations, truncations, infos = {}, {}, {}, {}, {}
         reward_list = result.rewards[0].tolist()
-        died_list = died.tolist()
-        term_lists = {name: values[0].tolist() for name, values in result.terms.items()}
+        died_list = result.died[0].tolist()
+        term_rows = np.stack([result.terms[name][0] for name in REWARD_TERMS], axis=-1).tolist()
+        slots = engine.slot_of[0].tolist()
+        index = self._index
         for agent in self.agents:
-            k = self._index[agent]
+            k = index[agent]
             observations[agent] = obs[k]
             rewards[agent] = reward_list[k]
             terminations[agent] = died_list[k]
             truncations[agent] = truncated and not died_list[k]
-            infos[agent] = self._agent_info(k, metrics, term_lists, episode)
-        self.agents = [] if truncated else [a for a in self.agents
-                                            if not died[self._index[a]]]
+            infos[agent] = self._agent_info(slots[k], term_rows[k], metrics, episode)
+        self.agents = [] if truncated else [a for a in self.agents if not died_list[index[a]]]
         self._alive_set = set(self.agents)
         self._render_if_human()
         return observations, rewards, terminations, truncations, infos
@@ -178,14 +181,11 @@ class raw_env(ParallelEnv, EzPickle):  # noqa: N801 - PettingZoo's naming conven
         batch[0, [self._index[a] for a, _ in given]] = values
         return batch
 
-    def _agent_info(self, k: int, metrics: dict, terms: dict | None,
-                    episode: dict | None = None) -> dict:
-        info = {
-            "slot": int(self.engine.slot_of[0, k]) + 1,
-            "reward_terms": {name: terms[name][k] if terms else 0.0
-                             for name in REWARD_TERMS},
-            "metrics": metrics,
-        }
+    @staticmethod
+    def _agent_info(slot: int, terms: list, metrics: dict, episode: dict | None) -> dict:
+        """One agent's info: owned slot (1-based), weighted reward terms, shared metrics."""
+        info = {"slot": slot + 1, "reward_terms": dict(zip(REWARD_TERMS, terms)),
+                "metrics": metrics}
         if episode is not None:
             info["episode"] = episode
         return info

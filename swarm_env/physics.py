@@ -6,7 +6,8 @@ period). Two backends run the *same* model source from :mod:`swarm_env.dynamics`
 
 - ``numpy``: vectorised over the UAVs, a Python loop over the substeps only;
 - ``numba``: the same functions compiled and fused into one loop per UAV (parallel over
-  UAVs), JIT-compiled on first use and cached on disk (``NUMBA_CACHE_DIR`` to move the cache).
+  UAVs from ``PARALLEL_FROM_UAVS`` on, serial below), JIT-compiled on first use and cached
+  on disk (``NUMBA_CACHE_DIR`` to move the cache).
 
 Dead UAVs (``alive == False``) are left untouched by both backends.
 """
@@ -61,45 +62,55 @@ def _integrate_numpy(state, cmd, alive, t, pcos, psin, mode, substeps, dt, amp, 
     energy[idx] += acc
 
 
-def _build_numba_kernel():
-    """Compile the dynamics helpers with numba, wired to each other, and the fused loop."""
-    namespace = dict(vars(dynamics))
-    for name in _HELPERS:
-        func = getattr(dynamics, name)
-        clone = types.FunctionType(func.__code__, namespace, name, func.__defaults__)
-        namespace[name] = numba.njit(cache=True)(clone)
-    substep = namespace["_rk4_substep"]
-
-    @numba.njit(parallel=True, cache=True)
-    def kernel(state, cmd, alive, t, pcos, psin, mode, substeps, dt, amp, omega, p, energy):
-        for i in numba.prange(state.shape[0]):
-            if not alive[i]:
-                continue
-            s = (state[i, 0], state[i, 1], state[i, 2], state[i, 3], state[i, 4],
-                 state[i, 5], state[i, 6], state[i, 7], state[i, 8], state[i, 9],
-                 state[i, 10], state[i, 11])
-            c = (cmd[i, 0], cmd[i, 1], cmd[i, 2], cmd[i, 3])
-            pc = pcos[i]
-            ps = psin[i]
-            acc = 0.0
-            for k in range(substeps):
-                s, de = substep(s, c, mode, t[i] + k * dt, dt, amp, omega, pc, ps, p)
-                acc += de
-            for j in range(12):
-                state[i, j] = s[j]
-            energy[i] += acc
-
-    return kernel
+def _fused_kernel(state, cmd, alive, t, pcos, psin, mode, substeps, dt, amp, omega, p, energy):
+    """All substeps of every alive UAV, one UAV per loop iteration (compiled by numba)."""
+    for i in numba.prange(state.shape[0]):
+        if not alive[i]:
+            continue
+        s = (state[i, 0], state[i, 1], state[i, 2], state[i, 3], state[i, 4],
+             state[i, 5], state[i, 6], state[i, 7], state[i, 8], state[i, 9],
+             state[i, 10], state[i, 11])
+        c = (cmd[i, 0], cmd[i, 1], cmd[i, 2], cmd[i, 3])
+        pc = pcos[i]
+        ps = psin[i]
+        acc = 0.0
+        for k in range(substeps):
+            s, de = _numba_substep(s, c, mode, t[i] + k * dt, dt, amp, omega, pc, ps, p)
+            acc += de
+        for j in range(12):
+            state[i, j] = s[j]
+        energy[i] += acc
 
 
-_numba_kernel = None
+_numba_substep = None  # the compiled dynamics._rk4_substep, set by _get_numba_kernel
+_numba_kernels: dict[bool, object] = {}
+
+# UAVs from which the parallel build pays for its thread start-up.
+PARALLEL_FROM_UAVS = 1024
 
 
-def _get_numba_kernel():
-    global _numba_kernel
-    if _numba_kernel is None:
-        _numba_kernel = _build_numba_kernel()
-    return _numba_kernel
+def _get_numba_kernel(parallel: bool = True):
+    """Compile the dynamics helpers with numba, wired to each other, and the fused loop.
+
+    The kernel is a module-level function (a closure would miss numba's disk cache and
+    recompile in every process). numba's cache keys on the function name, not on the
+    ``parallel`` option (numba#6845), so the serial build is a renamed copy.
+    """
+    global _numba_substep
+    if parallel not in _numba_kernels:
+        if _numba_substep is None:
+            namespace = dict(vars(dynamics))
+            for name in _HELPERS:
+                func = getattr(dynamics, name)
+                clone = types.FunctionType(func.__code__, namespace, name, func.__defaults__)
+                namespace[name] = numba.njit(cache=True)(clone)
+            _numba_substep = namespace["_rk4_substep"]
+        func = _fused_kernel
+        if not parallel:
+            func = types.FunctionType(func.__code__, func.__globals__, "_fused_kernel_serial")
+            func.__qualname__ = func.__name__
+        _numba_kernels[parallel] = numba.njit(parallel=parallel, cache=True)(func)
+    return _numba_kernels[parallel]
 
 
 def integrate(state: np.ndarray, cmd: np.ndarray, alive: np.ndarray, t: np.ndarray,
@@ -116,6 +127,6 @@ def integrate(state: np.ndarray, cmd: np.ndarray, alive: np.ndarray, t: np.ndarr
     args = (state, cmd, alive, t, phase_cos, phase_sin, int(mode), int(substeps), float(dt),
             float(amplitude), float(frequency), params, energy)
     if backend == "numba":
-        _get_numba_kernel()(*args)
+        _get_numba_kernel(state.shape[0] >= PARALLEL_FROM_UAVS)(*args)
     else:
         _integrate_numpy(*args)

@@ -1,0 +1,130 @@
+"""The compiled per-step kernels (swarm_env.kernels) equal the numpy reference path."""
+
+import numpy as np
+import pytest
+
+from swarm_env import kernels
+from swarm_env.config import make_config
+from swarm_env.engine import SwarmEngine
+from swarm_env.reward import REWARD_TERMS
+
+pytestmark = pytest.mark.skipif(not kernels.numba_available(), reason="numba not installed")
+
+B = 4
+
+
+def _episode_log(backend, steps, teleport_at=None, scale=0.3, **kwargs):
+    """Run B swarms for ``steps`` control steps with seeded random actions; log everything.
+
+    Finished swarms are reset (auto-reset), and their episode metrics logged. At step
+    ``teleport_at`` UAV 1 of every swarm is put on the first hole (or its own slot's
+    neighbour), which makes it claim that slot (topology reconstruction).
+    """
+    engine = SwarmEngine(make_config(backend=backend, **kwargs), B)
+    engine.reset(seeds=11)
+    rng = np.random.default_rng(5)
+    log = [("reset", engine.observations(), {k: v.copy() for k, v in engine.geo.items()})]
+    episodes = []
+    for t in range(steps):
+        if t == teleport_at:
+            for b in range(B):
+                holes = np.flatnonzero(engine.geo["holes"][b])
+                slot = holes[0] if holes.size else 7
+                engine.state[b, 0, :3] = engine.geo["slot_world"][b, slot]
+        result = engine.step(rng.uniform(-1, 1, (B, 36, engine.act_dim)) * scale)
+        log.append(("step", engine.observations(), {k: v.copy() for k, v in engine.geo.items()},
+                    result.rewards, result.terms, result.died, engine.global_state(),
+                    engine.energy.copy()))
+        finished = np.flatnonzero(engine.finished())
+        episodes.extend(engine.episode_metrics(b) for b in finished)
+        if finished.size:
+            engine.reset(indices=finished)
+            log.append(("reset", engine.observations(ended := finished),
+                        {k: v[ended].copy() for k, v in engine.geo.items()}))
+    episodes.extend(engine.episode_metrics(b) for b in range(B))
+    return log, episodes
+
+
+def _assert_same_geometry(a, b, where):
+    for key in a:
+        if a[key].dtype.kind in "bi":
+            np.testing.assert_array_equal(a[key], b[key], err_msg=f"{where}: geo[{key!r}]")
+        else:
+            np.testing.assert_allclose(a[key], b[key], rtol=1e-10, atol=1e-10,
+                                       err_msg=f"{where}: geo[{key!r}]")
+
+
+def _assert_same_metrics(a, b):
+    assert a.keys() == b.keys()
+    for key in a:
+        if isinstance(a[key], float):
+            assert a[key] == pytest.approx(b[key], rel=1e-9, abs=1e-9, nan_ok=True), key
+        else:
+            assert a[key] == b[key], key
+
+
+def _compare(steps, **kwargs):
+    ref, ref_episodes = _episode_log("numpy", steps, **kwargs)
+    fast, fast_episodes = _episode_log("numba", steps, **kwargs)
+    assert [r[0] for r in ref] == [f[0] for f in fast]
+    for t, (r, f) in enumerate(zip(ref, fast)):
+        np.testing.assert_allclose(r[1], f[1], rtol=1e-6, atol=1e-6, err_msg=f"obs at {t}")
+        _assert_same_geometry(r[2], f[2], f"entry {t}")
+        if r[0] == "step":
+            np.testing.assert_allclose(r[3], f[3], rtol=1e-10, atol=1e-12)
+            for name in REWARD_TERMS:
+                np.testing.assert_allclose(r[4][name], f[4][name], rtol=1e-10, atol=1e-12)
+            np.testing.assert_array_equal(r[5], f[5])
+            np.testing.assert_allclose(r[6], f[6], rtol=1e-6, atol=1e-6)
+            np.testing.assert_allclose(r[7], f[7], rtol=1e-10)
+    assert len(ref_episodes) == len(fast_episodes)
+    for a, b in zip(ref_episodes, fast_episodes):
+        _assert_same_metrics(a, b)
+    return ref, ref_episodes
+
+
+def test_random_strikes_scatter_start_and_auto_resets():
+    log, episodes = _compare(140, initial="scatter", max_cycles=60,
+                             strikes={"rate": 0.5, "uavs_per_strike": 2})
+    assert sum(e["uavs_lost"] for e in episodes) > 20
+    assert any(np.any(entry[5]) for entry in log if entry[0] == "step")
+
+
+def test_cluster_strikes_comm_radius_and_collisions():
+    _, episodes = _compare(90, max_cycles=90, comm_radius=12.0, scale=1.0,
+                           strikes={"rate": 0.3, "targeting": "cluster", "uavs_per_strike": 3})
+    assert sum(e["collision_events"] for e in episodes) > 0
+    assert any(not e["disconnected_seconds"] == 0.0 for e in episodes)
+
+
+def test_thrust_torque_fixed_footprint_and_slot_takeover():
+    """A calm formation, a strike, then UAV 1 put on the hole: it claims the slot and the
+    strike counts as repaired (reconfiguration time) in both paths."""
+    log, episodes = _compare(40, max_cycles=40, teleport_at=10, scale=0.0,
+                             action_mode="thrust_torque", footprint=15.0,
+                             footprint_scales_with_altitude=False,
+                             quadrotor={"disturbance_amplitude": 0.0},
+                             strikes=[(0.5, ["uav_15"])])
+    after = log[12][2]
+    assert (after["slot_of"][:, 0] == 14).all()  # uav_1 took over uav_15's slot
+    assert all(e["strikes"][0]["reconfiguration_time"] is not None for e in episodes[:B])
+
+
+def test_non_finite_actions_of_dead_uavs_are_ignored_in_both_paths():
+    for backend in ("numpy", "numba"):
+        engine = SwarmEngine(make_config(backend=backend, strikes=[(0.1, ["uav_3"])]), 2)
+        engine.reset(seeds=0)
+        engine.step(np.zeros((2, 36, 3)))
+        actions = np.zeros((2, 36, 3))
+        actions[:, 2] = np.nan  # uav_3 is dead in both swarms
+        engine.step(actions)
+        actions[1, 4, 0] = np.inf
+        before = engine.state.copy()
+        with pytest.raises(ValueError, match="uav_5 in swarm 1"):
+            engine.step(actions)
+        np.testing.assert_array_equal(before, engine.state)
+
+
+def test_kernels_guard_the_observation_layout():
+    starts = kernels.observation_layout()
+    assert starts[kernels.O_SLOT] == 0 and starts[kernels.O_ALIVE] == 50
