@@ -1,0 +1,40 @@
+"""The benchmark script runs end to end in --quick mode (no timing assertions)."""
+
+import importlib.util
+from pathlib import Path
+
+import pytest
+
+BENCH = Path(__file__).resolve().parents[1] / "bench" / "bench_env.py"
+
+
+@pytest.fixture(scope="module")
+def bench():
+    spec = importlib.util.spec_from_file_location("bench_env", BENCH)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_quick_run_with_ppo_writes_a_results_table(bench, tmp_path):
+    pytest.importorskip("stable_baselines3")
+    pytest.importorskip("supersuit")
+    out = tmp_path / "RESULTS.md"
+    result = bench.main(["--quick", "--ppo", "--output", str(out)])
+    text = out.read_text()
+    assert "## Batched engine" in text and "## PPO wall-clock" in text
+    assert [row["B"] for row in result["batched"]] == [1, 4]
+    for row in result["batched"]:
+        assert row["engine"] > 0 and row["physics"] > 0 and row["overhead"] > 0
+    assert result["ppo"]["SwarmVecEnv"]["ppo_timesteps_per_s"] > 0
+    assert result["ppo"]["SuperSuit"]["ppo_timesteps_per_s"] > 0
+    assert "Versions: python" in text and "load average" in text
+
+
+def test_quick_run_without_peers_and_bad_arguments(bench):
+    result = bench.main(["--quick", "--no-peers", "--sizes", "2"])
+    assert [row["B"] for row in result["batched"]] == [2] and "vmas" not in result["batched"][0]
+    assert "mpe2" not in result["single"]
+    for bad in (["--sizes", "0"], ["--sizes", "a,b"], ["--repeats", "0"]):
+        with pytest.raises(SystemExit):
+            bench.main(bad)
