@@ -88,7 +88,8 @@ class SwarmEngine:
         self.strikes = [StrikeProcess(cfg.strikes, cfg.rows, cfg.cols,
                                       self.offsets @ self.heading, self.horizon)
                         for _ in range(B)]
-        self._prev_adjacency = np.zeros((B, N, N), dtype=bool)
+        self._prev_adjacency = np.zeros((B, N, N), dtype=bool)  # topology cache (numpy)
+        self._prev_links = np.full((B, N, 4), -2, dtype=np.int64)  # topology cache (numba)
         self._cut = np.zeros((B, N), dtype=bool)
         self._connected = np.ones(B, dtype=bool)
         self._prev_alive = np.zeros((B, N), dtype=bool)
@@ -220,7 +221,7 @@ class SwarmEngine:
             kernels.driver("step", B)(
                 self.state, self.alive, self.slot_of, self.origin, self.time,
                 self._constants, self.offsets, self.rank, self.neighbours, self._geometry,
-                self._prev_adjacency, self._prev_alive, self._connected, self._cut, a,
+                self._prev_links, self._prev_alive, self._connected, self._cut, a,
                 receives, weighted, rewards, self._prev_near, self.episode_min_distance,
                 self.hole_seconds, self.disconnected_seconds, self.collision_events,
                 self.coverage_sum, self.formation_error_sum, restored)
@@ -292,7 +293,7 @@ class SwarmEngine:
             kernels.driver("refresh", idx.size)(
                 idx, self.state, self.alive, self.slot_of, self.origin, self.time,
                 self._constants, self.offsets, self.rank, self.neighbours, self._geometry,
-                self._prev_adjacency, self._prev_alive, self._connected, self._cut)
+                self._prev_links, self._prev_alive, self._connected, self._cut)
             return
         cfg = self.config
         N = self.num_uavs

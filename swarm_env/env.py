@@ -136,20 +136,20 @@ class raw_env(ParallelEnv, EzPickle):  # noqa: N801 - PettingZoo's naming conven
         episode = None
         if truncated or not engine.alive[0].any():
             episode = engine.episode_metrics(0)
-        observations, rewards, terminations, truncations, infos = {}, {}, {}, {}, {}
+        agents, index = self.agents, self._index
+        live = [index[a] for a in agents]
         reward_list = result.rewards[0].tolist()
         died_list = result.died[0].tolist()
-        term_rows = np.stack([result.terms[name][0] for name in REWARD_TERMS], axis=-1).tolist()
+        term_rows = list(zip(*[result.terms[name][0].tolist() for name in REWARD_TERMS]))
         slots = engine.slot_of[0].tolist()
-        index = self._index
-        for agent in self.agents:
-            k = index[agent]
-            observations[agent] = obs[k]
-            rewards[agent] = reward_list[k]
-            terminations[agent] = died_list[k]
-            truncations[agent] = truncated and not died_list[k]
-            infos[agent] = self._agent_info(slots[k], term_rows[k], metrics, episode)
-        self.agents = [] if truncated else [a for a in self.agents if not died_list[index[a]]]
+        died = [died_list[k] for k in live]
+        observations = dict(zip(agents, obs[live]))
+        rewards = dict(zip(agents, [reward_list[k] for k in live]))
+        terminations = dict(zip(agents, died))
+        truncations = dict(zip(agents, [truncated and not d for d in died]))
+        infos = {a: self._agent_info(slots[k], term_rows[k], metrics, episode)
+                 for a, k in zip(agents, live)}
+        self.agents = [] if truncated else [a for a, d in zip(agents, died) if not d]
         self._alive_set = set(self.agents)
         self._render_if_human()
         return observations, rewards, terminations, truncations, infos
@@ -159,10 +159,11 @@ class raw_env(ParallelEnv, EzPickle):  # noqa: N801 - PettingZoo's naming conven
         engine = self.engine
         batch = np.zeros((1, engine.num_uavs, engine.act_dim))
         given = [(a, v) for a, v in actions.items() if v is not None]
-        for agent in actions:
-            if agent not in self._alive_set:
-                self._check_agent(agent)
-                raise ValueError(f"action given for {agent}, which is dead")
+        if not self._alive_set.issuperset(actions):
+            for agent in actions:
+                if agent not in self._alive_set:
+                    self._check_agent(agent)
+                    raise ValueError(f"action given for {agent}, which is dead")
         if not given:
             return batch
         try:

@@ -10,26 +10,29 @@ hundred numpy calls (at B = 1 those calls cost 20x the physics). The engine pick
 give the same trajectories, observations, rewards and metrics on episodes with strikes.
 
 Formulas that read the same on arrays and scalars are shared, not copied: the footprint
-overlap (:func:`swarm_env.coverage.interval_overlap`) and the slot takeover
-(:func:`swarm_env.coverage.claim_slots`) are the numpy path's own functions, compiled here.
-What differs is only the loop structure, plus two exact shortcuts: footprint overlaps are
-evaluated only for the slots a footprint can reach, and the communication graph is walked
-over each UAV's four grid links instead of a dense matrix product.
+overlap (:func:`swarm_env.coverage.interval_overlap`), the slot takeover
+(:func:`swarm_env.coverage.claim_slots`) and eq. 19 (``dynamics._desired_attitude``) are
+the numpy path's own functions, compiled here.
+What differs is only the loop structure, plus exact shortcuts: footprint overlaps are
+evaluated only for the slots a footprint can reach, the communication graph is kept as
+each UAV's four grid links (compared with the last step's to detect a topology change,
+and walked instead of a dense matrix product), and square roots of pair distances are
+taken only where they can decide something.
 
-Every kernel is compiled on first use and cached on disk (``cache=True``; set
-``NUMBA_CACHE_DIR`` to move the cache). Each driver exists twice from one source: a
+Every kernel is compiled on first use and cached on disk (:func:`swarm_env.jit.njit_cached`;
+set ``NUMBA_CACHE_DIR`` to move the cache). Each driver exists twice from one source: a
 ``parallel=True`` build for many swarms and a serial build for a few (thread start-up
 costs more than the work at B = 1).
 """
 
 from __future__ import annotations
 
-import types
 from collections import namedtuple
 
 import numpy as np
 
 from swarm_env import coverage, dynamics
+from swarm_env.jit import njit_cached
 from swarm_env.observation import OBS_DIM, OBS_SLICES, VELOCITY_SCALE
 from swarm_env.reward import REWARD_TERMS
 
@@ -184,7 +187,7 @@ def _connected_without(links, alive, removed):
 
 
 def _refresh(b, state, alive, slot_of, origin, time, c, offsets, rank, neighbours, g,
-             prev_adjacency, prev_alive, connected_cache, cut_cache):
+             prev_links, prev_alive, connected_cache, cut_cache):
     """Kernel form of ``SwarmEngine._refresh`` for swarm b: writes row b of ``g``."""
     n = alive.shape[1]
     n_slots = offsets.shape[0]
@@ -263,8 +266,11 @@ def _refresh(b, state, alive, slot_of, origin, time, c, offsets, rank, neighbour
             covered += best[s]
     g.coverage[b] = covered / n_target if n_target > 0 else 1.0
 
-    # pair distances (coverage.pair_distances): near pairs, their count, the minimum
+    # pair distances (coverage.pair_distances): near pairs, their count, the minimum.
+    # Exact shortcuts: sqrt is monotonic, so the minimum distance is the root of the
+    # minimum square; the root is taken only for pairs that can be nearer than `safe`.
     safe = c[C_SAFE]
+    screen = safe * safe * (1.0 + 1e-9)
     near = g.near[b]
     near[:, :] = False
     g.near_count[b, :] = 0
@@ -278,14 +284,14 @@ def _refresh(b, state, alive, slot_of, origin, time, c, offsets, rank, neighbour
             dx = state[b, i, 0] - state[b, j, 0]
             dy = state[b, i, 1] - state[b, j, 1]
             dz = state[b, i, 2] - state[b, j, 2]
-            d = np.sqrt(dx * dx + dy * dy + dz * dz)
-            closest = min(closest, d)
-            if d < safe:
+            d2 = dx * dx + dy * dy + dz * dz
+            closest = min(closest, d2)
+            if d2 < screen and np.sqrt(d2) < safe:
                 near[i, j] = True
                 near[j, i] = True
                 g.near_count[b, i] += 1
                 g.near_count[b, j] += 1
-    g.min_distance[b] = closest
+    g.min_distance[b] = np.sqrt(closest)
 
     # owners, links (topology.uav_adjacency), cached connectivity and cut vertices
     owner = g.owner[b]
@@ -294,41 +300,35 @@ def _refresh(b, state, alive, slot_of, origin, time, c, offsets, rank, neighbour
         if alive[b, i]:
             owner[slot_of[b, i]] = i
     comm = c[C_COMM]
-    links = np.full((n, 4), -1, dtype=np.int64)
-    adjacency = g.adjacency[b]
-    adjacency[:, :] = False
-    for i in range(n):
-        if not alive[b, i]:
-            continue
-        for k in range(4):
-            t = neighbours[slot_of[b, i], k]
-            if t < 0 or owner[t] < 0:
-                continue
-            j = owner[t]
-            if comm > 0:
-                dx = state[b, i, 0] - state[b, j, 0]
-                dy = state[b, i, 1] - state[b, j, 1]
-                dz = state[b, i, 2] - state[b, j, 2]
-                if dx * dx + dy * dy + dz * dz > comm * comm:
-                    continue
-            links[i, k] = j
-            adjacency[i, j] = True
+    links = prev_links[b]  # (N, 4): the UAV linked in each grid direction, -1 for none
     changed = False
     for i in range(n):
         if alive[b, i] != prev_alive[b, i]:
             changed = True
-            break
-        for j in range(n):
-            if adjacency[i, j] != prev_adjacency[b, i, j]:
+        for k in range(4):
+            j = -1
+            t = neighbours[slot_of[b, i], k]
+            if alive[b, i] and t >= 0 and owner[t] >= 0:
+                j = owner[t]
+                if comm > 0:
+                    dx = state[b, i, 0] - state[b, j, 0]
+                    dy = state[b, i, 1] - state[b, j, 1]
+                    dz = state[b, i, 2] - state[b, j, 2]
+                    if dx * dx + dy * dy + dz * dz > comm * comm:
+                        j = -1
+            if links[i, k] != j:
+                links[i, k] = j
                 changed = True
-                break
-        if changed:
-            break
-    if changed:
+    if changed:  # the topology changed: adjacency, connectivity and cut vertices anew
+        adjacency = g.adjacency[b]
+        adjacency[:, :] = False
+        for i in range(n):
+            for k in range(4):
+                if links[i, k] >= 0:
+                    adjacency[i, links[i, k]] = True
         connected_cache[b] = _connected_without(links, alive[b], -1)
         for v in range(n):
             cut_cache[b, v] = alive[b, v] and not _connected_without(links, alive[b], v)
-        prev_adjacency[b] = adjacency
         prev_alive[b] = alive[b]
     g.connected[b] = connected_cache[b]
 
@@ -413,10 +413,11 @@ def _metrics(b, g, c, n_holes, prev_near, m_min_distance, m_hole_seconds, m_disc
     n = g.alive.shape[1]
     onsets = 0
     for i in range(n):
-        for j in range(n):
-            if g.near[b, i, j] and not prev_near[b, i, j]:
-                onsets += 1
-            prev_near[b, i, j] = g.near[b, i, j]
+        if g.near_count[b, i] > 0:
+            for j in range(n):
+                if g.near[b, i, j] and not prev_near[b, i, j]:
+                    onsets += 1
+    prev_near[b] = g.near[b]
     m_collisions[b] += onsets // 2
     m_coverage_sum[b] += g.coverage[b]
     m_formation_sum[b] += g.formation_error_pct[b]
@@ -531,7 +532,7 @@ def _prepare_driver(actions, alive, k, clipped, cmd):
 
 
 def _step_driver(state, alive, slot_of, origin, time, c, offsets, rank, neighbours, g,
-                 prev_adjacency, prev_alive, connected_cache, cut_cache, actions, receives,
+                 prev_links, prev_alive, connected_cache, cut_cache, actions, receives,
                  terms, rewards, prev_near, m_min_distance, m_hole_seconds, m_disconnected,
                  m_collisions, m_coverage_sum, m_formation_sum, restored):
     """After the physics of a control step: frame, geometry, rewards, metrics of all swarms."""
@@ -541,7 +542,7 @@ def _step_driver(state, alive, slot_of, origin, time, c, offsets, rank, neighbou
         _update_origin(b, state, alive, slot_of, offsets, origin, step_x, step_y,
                        c[C_SPACING])
         n_holes = _refresh(b, state, alive, slot_of, origin, time, c, offsets, rank,
-                           neighbours, g, prev_adjacency, prev_alive, connected_cache,
+                           neighbours, g, prev_links, prev_alive, connected_cache,
                            cut_cache)
         _rewards(b, g, c, actions, receives, terms, rewards)
         _metrics(b, g, c, n_holes, prev_near, m_min_distance, m_hole_seconds, m_disconnected,
@@ -549,11 +550,11 @@ def _step_driver(state, alive, slot_of, origin, time, c, offsets, rank, neighbou
 
 
 def _refresh_driver(indices, state, alive, slot_of, origin, time, c, offsets, rank, neighbours,
-                    g, prev_adjacency, prev_alive, connected_cache, cut_cache):
+                    g, prev_links, prev_alive, connected_cache, cut_cache):
     """Geometry of the swarms ``indices`` (after a reset)."""
     for k in numba.prange(indices.shape[0]):
         _refresh(indices[k], state, alive, slot_of, origin, time, c, offsets, rank,
-                 neighbours, g, prev_adjacency, prev_alive, connected_cache, cut_cache)
+                 neighbours, g, prev_links, prev_alive, connected_cache, cut_cache)
 
 
 def _observe_driver(indices, g, c, layout, rank_fraction, neighbours, out):
@@ -573,12 +574,12 @@ _compiled: dict[tuple[str, bool], object] = {}
 # Swarms from which the parallel build of a driver pays for its thread start-up.
 PARALLEL_FROM = 32
 
-if numba is not None:
-    _claim_slots = numba.njit(cache=True)(coverage.claim_slots)
-    _interval_overlap = numba.njit(cache=True)(coverage.interval_overlap)
-    _desired_attitude = numba.njit(cache=True)(dynamics._desired_attitude)
+if numba is not None:  # compiled lazily, on the first call of a driver
+    _claim_slots = njit_cached(coverage.claim_slots)
+    _interval_overlap = njit_cached(coverage.interval_overlap)
+    _desired_attitude = njit_cached(dynamics._desired_attitude)
     for _name, _func in _HELPERS.items():
-        globals()[_name] = numba.njit(cache=True)(_func)
+        globals()[_name] = njit_cached(_func)
 
 
 def driver(name: str, num_swarms: int):
@@ -588,12 +589,5 @@ def driver(name: str, num_swarms: int):
     if key not in _compiled:
         if numba is None:
             raise RuntimeError("the numba kernels need numba: pip install numba")
-        func = _DRIVERS[name]
-        if not parallel:
-            # numba's disk cache keys on the function's name, not on its options
-            # (numba#6845): the serial build gets a name of its own.
-            func = types.FunctionType(func.__code__, func.__globals__,
-                                      f"{func.__name__}_serial", func.__defaults__)
-            func.__qualname__ = func.__name__
-        _compiled[key] = numba.njit(parallel=parallel, cache=True)(func)
+        _compiled[key] = njit_cached(_DRIVERS[name], parallel=parallel)
     return _compiled[key]

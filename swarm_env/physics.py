@@ -14,11 +14,10 @@ Dead UAVs (``alive == False``) are left untouched by both backends.
 
 from __future__ import annotations
 
-import types
-
 import numpy as np
 
 from swarm_env import dynamics
+from swarm_env.jit import njit_cached
 
 try:  # numba is a core dependency, but the numpy path keeps working without it
     import numba
@@ -93,23 +92,17 @@ def _get_numba_kernel(parallel: bool = True):
     """Compile the dynamics helpers with numba, wired to each other, and the fused loop.
 
     The kernel is a module-level function (a closure would miss numba's disk cache and
-    recompile in every process). numba's cache keys on the function name, not on the
-    ``parallel`` option (numba#6845), so the serial build is a renamed copy.
+    recompile in every process); :func:`swarm_env.jit.njit_cached` keeps the cache of the
+    parallel and the serial build apart and in step with ``dynamics.py``.
     """
     global _numba_substep
     if parallel not in _numba_kernels:
         if _numba_substep is None:
             namespace = dict(vars(dynamics))
             for name in _HELPERS:
-                func = getattr(dynamics, name)
-                clone = types.FunctionType(func.__code__, namespace, name, func.__defaults__)
-                namespace[name] = numba.njit(cache=True)(clone)
+                namespace[name] = njit_cached(getattr(dynamics, name), namespace=namespace)
             _numba_substep = namespace["_rk4_substep"]
-        func = _fused_kernel
-        if not parallel:
-            func = types.FunctionType(func.__code__, func.__globals__, "_fused_kernel_serial")
-            func.__qualname__ = func.__name__
-        _numba_kernels[parallel] = numba.njit(parallel=parallel, cache=True)(func)
+        _numba_kernels[parallel] = njit_cached(_fused_kernel, parallel=parallel)
     return _numba_kernels[parallel]
 
 

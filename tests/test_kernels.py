@@ -128,3 +128,16 @@ def test_non_finite_actions_of_dead_uavs_are_ignored_in_both_paths():
 def test_kernels_guard_the_observation_layout():
     starts = kernels.observation_layout()
     assert starts[kernels.O_SLOT] == 0 and starts[kernels.O_ALIVE] == 50
+
+
+def test_compiled_names_carry_the_source_stamp_and_the_parallel_flag():
+    """numba's disk cache must not serve code compiled from other sources or options."""
+    from swarm_env import jit, physics
+    stamp = jit.source_stamp()
+    for parallel in (False, True):
+        name = physics._get_numba_kernel(parallel).py_func.__qualname__
+        assert name.endswith(stamp) and ("_parallel_" in name) == parallel
+        assert kernels.driver("observe", 64 if parallel else 1).py_func.__qualname__ == \
+            f"_observe_driver_{'parallel' if parallel else 'serial'}_{stamp}"
+    here = jit.Path(jit.__file__).parent
+    assert all((here / name).exists() for name in jit.SOURCES)
