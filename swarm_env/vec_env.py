@@ -153,7 +153,11 @@ class SwarmVecEnv(VecEnv):
         return [self._swarm_seeds[b] for b in self.swarm_of_slot]
 
     def reset(self) -> np.ndarray:
-        """Start new episodes in every swarm; observations (B * N, obs_dim) float32."""
+        """Start new episodes in every swarm; observations (B * N, obs_dim) float32.
+
+        Seeds from :meth:`seed` apply once; ``set_options`` values are not used (the env
+        has no reset options, like ``parallel_env``).
+        """
         self.engine.reset(seeds=self._swarm_seeds)
         self._swarm_seeds = [None] * self.num_swarms
         self._reset_options()
