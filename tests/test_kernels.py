@@ -39,8 +39,8 @@ def _episode_log(backend, steps, teleport_at=None, scale=0.3, **kwargs):
         episodes.extend(engine.episode_metrics(b) for b in finished)
         if finished.size:
             engine.reset(indices=finished)
-            log.append(("reset", engine.observations(ended := finished),
-                        {k: v[ended].copy() for k, v in engine.geo.items()}))
+            log.append(("reset", engine.observations(finished),
+                        {k: v[finished].copy() for k, v in engine.geo.items()}))
     episodes.extend(engine.episode_metrics(b) for b in range(B))
     return log, episodes
 
@@ -94,7 +94,7 @@ def test_cluster_strikes_comm_radius_and_collisions():
     _, episodes = _compare(90, max_cycles=90, comm_radius=12.0, scale=1.0,
                            strikes={"rate": 0.3, "targeting": "cluster", "uavs_per_strike": 3})
     assert sum(e["collision_events"] for e in episodes) > 0
-    assert any(not e["disconnected_seconds"] == 0.0 for e in episodes)
+    assert any(e["disconnected_seconds"] > 0.0 for e in episodes)
 
 
 def test_thrust_torque_fixed_footprint_and_slot_takeover():

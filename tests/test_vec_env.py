@@ -184,7 +184,8 @@ def test_rgb_images_are_one_frame_per_swarm():
 def test_ppo_smoke_run_counts_one_episode_per_swarm_under_vecnormalize(tmp_path):
     """A few hundred PPO steps; SB3's episode buffer gets one entry per swarm episode."""
     venv = SwarmVecEnv(num_swarms=2, seed=0, max_cycles=6, strikes={"rate": 1.0})
-    env = VecNormalize(venv, gamma=0.99)
+    monitor = SwarmVecMonitor(venv, filename=str(tmp_path / "ppo"))
+    env = VecNormalize(monitor, gamma=0.99)
     model = PPO("MlpPolicy", env, n_steps=12, batch_size=144, n_epochs=1, seed=0,
                 policy_kwargs={"net_arch": [16]}, device="cpu")
     model.learn(total_timesteps=2 * 2 * N * 12)
@@ -192,6 +193,7 @@ def test_ppo_smoke_run_counts_one_episode_per_swarm_under_vecnormalize(tmp_path)
     episodes = list(model.ep_info_buffer)
     assert len(episodes) == 2 * (24 // 6)  # 2 swarms x 4 episodes, not x 36 UAVs
     assert all(e["l"] == 6 and np.isfinite(e["r"]) and "metrics" in e for e in episodes)
+    assert monitor.episode_count == len(episodes)
     assert np.isfinite(env.obs_rms.mean).all() and np.isfinite(env.ret_rms.var)
 
 
