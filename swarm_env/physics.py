@@ -6,18 +6,18 @@ period). Two backends run the *same* model source from :mod:`swarm_env.dynamics`
 
 - ``numpy``: vectorised over the UAVs, a Python loop over the substeps only;
 - ``numba``: the same functions compiled and fused into one loop per UAV (parallel over
-  UAVs), JIT-compiled on first use and cached on disk (``NUMBA_CACHE_DIR`` to move the cache).
+  UAVs from ``PARALLEL_FROM_UAVS`` on, serial below), JIT-compiled on first use and cached
+  on disk (``NUMBA_CACHE_DIR`` to move the cache).
 
 Dead UAVs (``alive == False``) are left untouched by both backends.
 """
 
 from __future__ import annotations
 
-import types
-
 import numpy as np
 
 from swarm_env import dynamics
+from swarm_env.jit import njit_cached
 
 try:  # numba is a core dependency, but the numpy path keeps working without it
     import numba
@@ -61,31 +61,49 @@ def _integrate_numpy(state, cmd, alive, t, pcos, psin, mode, substeps, dt, amp, 
     energy[idx] += acc
 
 
-def _build_numba_kernel():
-    """Compile the dynamics helpers and the fused loop with numba, wired to each other.
+def _fused_kernel(state, cmd, alive, t, pcos, psin, mode, substeps, dt, amp, omega, p, energy):
+    """All substeps of every alive UAV, one UAV per loop iteration (compiled by numba)."""
+    for i in numba.prange(state.shape[0]):
+        if not alive[i]:
+            continue
+        s = (state[i, 0], state[i, 1], state[i, 2], state[i, 3], state[i, 4],
+             state[i, 5], state[i, 6], state[i, 7], state[i, 8], state[i, 9],
+             state[i, 10], state[i, 11])
+        c = (cmd[i, 0], cmd[i, 1], cmd[i, 2], cmd[i, 3])
+        pc = pcos[i]
+        ps = psin[i]
+        acc = 0.0
+        for k in range(substeps):
+            s, de = _numba_substep(s, c, mode, t[i] + k * dt, dt, amp, omega, pc, ps, p)
+            acc += de
+        for j in range(12):
+            state[i, j] = s[j]
+        energy[i] += acc
 
-    Each function is cloned with a namespace holding the compiled siblings, so the numpy
-    path keeps the plain Python functions. The clones keep their code objects, so numba's
-    on-disk cache (keyed on ``dynamics.py``) is reused across processes.
+
+_numba_substep = None  # the compiled dynamics._rk4_substep, set by _get_numba_kernel
+_numba_kernels: dict[bool, object] = {}
+
+# UAVs from which the parallel build pays for its thread start-up.
+PARALLEL_FROM_UAVS = 1024
+
+
+def _get_numba_kernel(parallel: bool = True):
+    """Compile the dynamics helpers with numba, wired to each other, and the fused loop.
+
+    The kernel is a module-level function (a closure would miss numba's disk cache and
+    recompile in every process); :func:`swarm_env.jit.njit_cached` keeps the cache of the
+    parallel and the serial build apart and in step with ``dynamics.py``.
     """
-    namespace = dict(vars(dynamics), prange=numba.prange)
-    for name in _HELPERS:
-        func = getattr(dynamics, name)
-        clone = types.FunctionType(func.__code__, namespace, name, func.__defaults__)
-        namespace[name] = numba.njit(cache=True)(clone)
-    loop = dynamics._integrate_loop
-    clone = types.FunctionType(loop.__code__, namespace, loop.__name__)
-    return numba.njit(parallel=True, cache=True)(clone)
-
-
-_numba_kernel = None
-
-
-def _get_numba_kernel():
-    global _numba_kernel
-    if _numba_kernel is None:
-        _numba_kernel = _build_numba_kernel()
-    return _numba_kernel
+    global _numba_substep
+    if parallel not in _numba_kernels:
+        if _numba_substep is None:
+            namespace = dict(vars(dynamics))
+            for name in _HELPERS:
+                namespace[name] = njit_cached(getattr(dynamics, name), namespace=namespace)
+            _numba_substep = namespace["_rk4_substep"]
+        _numba_kernels[parallel] = njit_cached(_fused_kernel, parallel=parallel)
+    return _numba_kernels[parallel]
 
 
 def integrate(state: np.ndarray, cmd: np.ndarray, alive: np.ndarray, t: np.ndarray,
@@ -102,6 +120,6 @@ def integrate(state: np.ndarray, cmd: np.ndarray, alive: np.ndarray, t: np.ndarr
     args = (state, cmd, alive, t, phase_cos, phase_sin, int(mode), int(substeps), float(dt),
             float(amplitude), float(frequency), params, energy)
     if backend == "numba":
-        _get_numba_kernel()(*args)
+        _get_numba_kernel(state.shape[0] >= PARALLEL_FROM_UAVS)(*args)
     else:
         _integrate_numpy(*args)
