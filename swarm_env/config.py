@@ -181,6 +181,7 @@ class EnvConfig:
     accel_limit_xy: float = 8.0
     accel_limit_z: float = 8.0
     torque_limit: float = 50.0
+    max_speed: float | None = 8.0
     footprint: float | None = None
     footprint_scales_with_altitude: bool = True
     fill_radius: float = 0.5
@@ -268,6 +269,8 @@ class EnvConfig:
             _fail(owner, "scatter_z", "must be (low, high) with low <= high", self.scatter_z)
         if self.footprint is not None:
             _positive(owner, footprint=self.footprint)
+        if self.max_speed is not None:
+            _positive(owner, max_speed=self.max_speed)
         if self.comm_radius is not None:
             _positive(owner, comm_radius=self.comm_radius)
             if self.comm_radius < self.spacing:

@@ -131,6 +131,45 @@ def claim_slots(slot_of, alive, nearest, on_slot) -> None:
         slot_of[i] = target
 
 
+def assign_surplus(pos, alive, slot_of, target, owner, slot_world, assigned) -> None:
+    """Match the surplus UAVs of one swarm to its vacant target slots, in place on ``assigned``.
+
+    Surplus UAVs are alive UAVs whose slot left the target shape; vacant slots are target
+    slots no alive UAV owns (there are as many of each while every alive UAV owns a
+    slot). Greedy matching, closest horizontal pair first (ties: lowest UAV, then slot),
+    so each repair candidate knows which hole is its own. ``pos`` (N, 3), ``slot_world``
+    (S, 3) world positions, ``alive`` (N,), ``slot_of`` (N,), ``target`` (S,), ``owner`` (S,)
+    (-1 for none); ``assigned`` (N,) gets the slot or -1. Scalar loops, compiled by
+    :mod:`swarm_env.kernels`; O(k^3) in the number of vacancies k.
+    """
+    n = slot_of.shape[0]
+    n_slots = target.shape[0]
+    for i in range(n):
+        assigned[i] = -1
+    taken = np.zeros(n_slots, dtype=np.bool_)
+    while True:
+        best = np.inf
+        pick_i = -1
+        pick_s = -1
+        for i in range(n):
+            if not alive[i] or target[slot_of[i]] or assigned[i] >= 0:
+                continue
+            for s in range(n_slots):
+                if not target[s] or owner[s] >= 0 or taken[s]:
+                    continue
+                dx = slot_world[s, 0] - pos[i, 0]
+                dy = slot_world[s, 1] - pos[i, 1]
+                d2 = dx * dx + dy * dy
+                if d2 < best:
+                    best = d2
+                    pick_i = i
+                    pick_s = s
+        if pick_i < 0:
+            return
+        assigned[pick_i] = pick_s
+        taken[pick_s] = True
+
+
 def footprint_coverage(rel: np.ndarray, alive: np.ndarray, offsets: np.ndarray,
                        target: np.ndarray, side: float, altitude: float,
                        scales_with_altitude: bool) -> tuple[np.ndarray, np.ndarray]:

@@ -88,6 +88,21 @@ def _desired_attitude(ax, ay, az, sin_yaw, cos_yaw):
     return thrust, roll, pitch
 
 
+def _govern_speed(ax, ay, vx, vy, max_speed, dt):
+    """Horizontal acceleration (m/s^2) trimmed so the speed stays <= max_speed (m/s).
+
+    The flight controller's speed limit (the paper's v_max): the component of the
+    commanded acceleration along the current horizontal velocity is capped at
+    ``(max_speed - |v|) / dt``, which brakes an overspeed within one control period ``dt``;
+    turning and slowing down are untouched. Scalar style, like ``_desired_attitude``.
+    """
+    speed = np.sqrt(vx * vx + vy * vy)
+    safe = np.maximum(speed, 1e-9)
+    ux, uy = vx / safe, vy / safe
+    excess = np.maximum(ax * ux + ay * uy - (max_speed - speed) / dt, 0.0)
+    return ax - excess * ux, ay - excess * uy
+
+
 def _sat(x):
     """Boundary-layer sign function of eq. 32 applied to x = H / Delta."""
     return np.minimum(np.maximum(x, -1.0), 1.0)

@@ -114,6 +114,7 @@ class SwarmEngine:
             self._obs_layout = kernels.observation_layout()
             self._command_constants = kernels.pack_command_constants(cfg)
         self._rank_fraction = self.rank / max(N - 1, 1)
+        self._max_speed = np.inf if cfg.max_speed is None else float(cfg.max_speed)
         self._started = False
 
     # ------------------------------------------------------------------ reset
@@ -190,8 +191,8 @@ class SwarmEngine:
         if self._compiled:
             clipped = np.empty_like(a)
             cmd = np.empty((B, N, 4))
-            bad = kernels.driver("prepare", B)(a, self.alive, self._command_constants,
-                                               clipped, cmd)
+            bad = kernels.driver("prepare", B)(a, self.alive, self.state,
+                                               self._command_constants, clipped, cmd)
         else:
             flags = self.alive & ~np.isfinite(a).all(axis=-1)
             bad = int(np.argmax(flags)) if flags.any() else -1
@@ -247,12 +248,21 @@ class SwarmEngine:
         return (self.steps >= self.max_cycles) | ~self.alive.any(axis=-1)
 
     def commands(self, actions: np.ndarray) -> np.ndarray:
-        """Physics commands (B, N, 4) from clipped normalised actions (see README)."""
+        """Physics commands (B, N, 4) from clipped normalised actions (see README).
+
+        In ``acceleration`` mode the commanded acceleration passes the speed limit
+        ``max_speed`` (``dynamics._govern_speed``) before eq. 19 turns it into attitude.
+        """
         cfg = self.config
         g = cfg.quad.gravity
         if self.mode == dynamics.MODE_ATTITUDE:
             limits = np.array([cfg.accel_limit_xy, cfg.accel_limit_xy, cfg.accel_limit_z])
-            thrust, roll, pitch = dynamics.desired_attitude(actions * limits, g)
+            accel = actions * limits
+            vel = self.state[..., 3:5]
+            accel[..., 0], accel[..., 1] = dynamics._govern_speed(
+                accel[..., 0], accel[..., 1], vel[..., 0], vel[..., 1], self._max_speed,
+                cfg.control_dt)
+            thrust, roll, pitch = dynamics.desired_attitude(accel, g)
             return np.stack([thrust, roll, pitch, np.zeros_like(thrust)], axis=-1)
         cmd = np.empty(actions.shape[:-1] + (4,))
         cmd[..., 0] = g * (1.0 + actions[..., 0])
@@ -368,6 +378,12 @@ class SwarmEngine:
                                          / cfg.spacing)
         g["origin"][idx] = self.origin[idx]
         g["time"][idx] = self.time[idx]
+        g["assigned"][idx] = -1
+        surplus = alive & ~np.take_along_axis(target, slot_of, axis=1)
+        for bl in np.flatnonzero(surplus.any(axis=1)):  # swarms with repairs to do
+            b = idx[bl]
+            cov.assign_surplus(pos[bl], alive[bl], slot_of[bl], target[bl], owner[bl],
+                               slot_world[bl], g["assigned"][b])
 
     def observations(self, indices=None) -> np.ndarray:
         """Per-agent observations (B, N, obs_dim) float32 (a dead UAV sees its frozen state).
@@ -494,6 +510,7 @@ def _empty_geometry(B: int, N: int) -> dict[str, np.ndarray]:
         "cut": ((B, N), b), "owner": ((B, N), i), "slot_world": ((B, N, 3), f),
         "slot_distance": ((B, N), f), "slot_distance_xy": ((B, N), f),
         "formation_error_pct": ((B,), f), "origin": ((B, 2), f), "time": ((B,), f),
+        "assigned": ((B, N), i),
     }
     assert tuple(spec) == kernels.GEOMETRY_FIELDS
     return {k: np.zeros(shape, dtype=dt) for k, (shape, dt) in spec.items()}

@@ -5,7 +5,7 @@ Agents                 ``uav_1`` ... ``uav_N`` (N = rows x cols, default 36), nu
                        row by row like the paper (``uav_26`` is "UAV No. 26")
 Action space           ``Box(-1, 1, (3,))`` desired world acceleration (default), or
                        ``Box(-1, 1, (4,))`` normalised thrust and torques
-Observation space      ``Box(-obs_clip, obs_clip, (51,))``, identical for every agent
+Observation space      ``Box(-obs_clip, obs_clip, (55,))``, identical for every agent
 State space            ``Box(-inf, inf, (15 N + 2 N + 8,))`` (620 for N = 36)
 Parallel / AEC         ``parallel_env(**kwargs)`` / ``env(**kwargs)``
 Arguments              every field of :class:`swarm_env.config.EnvConfig`, plus

@@ -46,7 +46,7 @@ GEOMETRY_FIELDS = (
     "pos", "vel", "att", "rate", "alive", "slot_of", "target", "holes", "coverage",
     "best_overlap", "near", "near_count", "min_distance", "adjacency", "connected", "cut",
     "owner", "slot_world", "slot_distance", "slot_distance_xy", "formation_error_pct",
-    "origin", "time",
+    "origin", "time", "assigned",
 )
 Geometry = namedtuple("Geometry", GEOMETRY_FIELDS)
 
@@ -58,10 +58,10 @@ NUM_CONSTANTS = C_WEIGHTS + len(REWARD_TERMS)
 # Start index of each observation block, passed to the kernel as an array so that a
 # layout change in observation.py can never meet a stale compiled cache.
 OBS_BLOCKS = ("slot_error", "velocity_error", "attitude", "angular_rate", "neighbour_+x",
-              "nearest_hole", "hole_fraction", "in_target", "trailing_rank", "cut_vertex",
-              "formation_velocity", "alive_fraction")
-(O_SLOT, O_VEL, O_ATT, O_RATE, O_NBR, O_HOLE, O_HOLE_FRAC, O_IN_TARGET, O_RANK, O_CUT,
- O_FV, O_ALIVE) = range(len(OBS_BLOCKS))
+              "nearest_hole", "assigned_hole", "hole_fraction", "in_target", "trailing_rank",
+              "cut_vertex", "formation_velocity", "alive_fraction")
+(O_SLOT, O_VEL, O_ATT, O_RATE, O_NBR, O_HOLE, O_ASSIGNED, O_HOLE_FRAC, O_IN_TARGET, O_RANK,
+ O_CUT, O_FV, O_ALIVE) = range(len(OBS_BLOCKS))
 NEIGHBOUR_BLOCK = 7
 
 
@@ -93,11 +93,13 @@ def pack_constants(config) -> np.ndarray:
 
 
 def pack_command_constants(config) -> np.ndarray:
-    """Float64 vector ``(mode, accel_limit_xy, accel_limit_z, gravity, torque_limit)``."""
+    """Float64 vector ``(mode, accel_limit_xy, accel_limit_z, gravity, torque_limit,
+    max_speed (inf when None), control_dt)``."""
     mode = dynamics.MODE_ATTITUDE if config.action_mode == "acceleration" else \
         dynamics.MODE_DIRECT
+    max_speed = np.inf if config.max_speed is None else config.max_speed
     return np.array([mode, config.accel_limit_xy, config.accel_limit_z, config.quad.gravity,
-                     config.torque_limit], dtype=float)
+                     config.torque_limit, max_speed, config.control_dt], dtype=float)
 
 
 def observation_layout() -> np.ndarray:
@@ -366,6 +368,8 @@ def _refresh(b, state, alive, slot_of, origin, time, c, offsets, rank, neighbour
     g.origin[b, 0] = ox
     g.origin[b, 1] = oy
     g.time[b] = time[b]
+    _assign_surplus(g.pos[b], g.alive[b], g.slot_of[b], g.target[b], g.owner[b],
+                    g.slot_world[b], g.assigned[b])
     return n_holes
 
 
@@ -477,6 +481,12 @@ def _observe(b, row, g, c, layout, rank_fraction, neighbours, out):
             v[o] = 1.0
             for k in range(3):
                 v[o + 1 + k] = (g.slot_world[b, pick, k] - g.pos[b, i, k]) / spacing
+        a = g.assigned[b, i]
+        if a >= 0:
+            o = layout[O_ASSIGNED]
+            v[o] = 1.0
+            for k in range(3):
+                v[o + 1 + k] = (g.slot_world[b, a, k] - g.pos[b, i, k]) / spacing
         v[layout[O_HOLE_FRAC]] = n_holes / max(n_target, 1)
         v[layout[O_IN_TARGET]] = 1.0 if g.target[b, s] else 0.0
         v[layout[O_RANK]] = rank_fraction[s]
@@ -488,7 +498,7 @@ def _observe(b, row, g, c, layout, rank_fraction, neighbours, out):
             out[row, i, k] = _clip(v[k], -clip, clip)
 
 
-def _prepare(b, actions, alive, k, clipped, cmd):
+def _prepare(b, actions, alive, state, k, clipped, cmd):
     """Kernel form of the start of ``SwarmEngine.step`` for swarm b: clipped, masked actions
     and physics commands (``SwarmEngine.commands``); returns the first alive UAV with a
     non-finite action, or -1."""
@@ -505,9 +515,10 @@ def _prepare(b, actions, alive, k, clipped, cmd):
                 x = 0.0
             clipped[b, i, j] = _clip(x, -1.0, 1.0)
         if k[0] == dynamics.MODE_ATTITUDE:
-            thrust, roll, pitch = _desired_attitude(
-                clipped[b, i, 0] * k[1], clipped[b, i, 1] * k[1], clipped[b, i, 2] * k[2] + k[3],
-                0.0, 1.0)
+            ax, ay = _govern_speed(clipped[b, i, 0] * k[1], clipped[b, i, 1] * k[1],
+                                   state[b, i, 3], state[b, i, 4], k[5], k[6])
+            thrust, roll, pitch = _desired_attitude(ax, ay, clipped[b, i, 2] * k[2] + k[3],
+                                                    0.0, 1.0)
             cmd[b, i, 0] = thrust
             cmd[b, i, 1] = roll
             cmd[b, i, 2] = pitch
@@ -520,11 +531,11 @@ def _prepare(b, actions, alive, k, clipped, cmd):
 
 
 # ----------------------------------------------------------------------------- drivers
-def _prepare_driver(actions, alive, k, clipped, cmd):
+def _prepare_driver(actions, alive, state, k, clipped, cmd):
     """Clipped actions and commands of all swarms; flat index of the first bad UAV or -1."""
     first_bad = np.empty(alive.shape[0], dtype=np.int64)
     for b in numba.prange(alive.shape[0]):
-        first_bad[b] = _prepare(b, actions, alive, k, clipped, cmd)
+        first_bad[b] = _prepare(b, actions, alive, state, k, clipped, cmd)
     for b in range(alive.shape[0]):
         if first_bad[b] >= 0:
             return b * alive.shape[1] + first_bad[b]
@@ -576,8 +587,10 @@ PARALLEL_FROM = 32
 
 if numba is not None:  # compiled lazily, on the first call of a driver
     _claim_slots = njit_cached(coverage.claim_slots)
+    _assign_surplus = njit_cached(coverage.assign_surplus)
     _interval_overlap = njit_cached(coverage.interval_overlap)
     _desired_attitude = njit_cached(dynamics._desired_attitude)
+    _govern_speed = njit_cached(dynamics._govern_speed)
     for _name, _func in _HELPERS.items():
         globals()[_name] = njit_cached(_func)
 

@@ -27,6 +27,9 @@ OBSERVATION_LAYOUT: tuple[tuple[str, int, str], ...] = (
        "velocity / 10 m/s (3); zeros when absent") for name in _NEIGHBOUR_NAMES],
     ("nearest_hole", 4, "hole present flag, vector from own position to the nearest hole / "
                         "spacing (3); zeros when there is no hole"),
+    ("assigned_hole", 4, "for a surplus UAV: flag, vector from own position to the vacant "
+                         "target slot matched to it (greedy, closest pair first) / spacing "
+                         "(3); zeros otherwise"),
     ("hole_fraction", 1, "holes / target slots"),
     ("in_target", 1, "1 if own slot is in the target shape, 0 if surplus (a repair candidate)"),
     ("trailing_rank", 1, "own slot's rank along the heading, 0 = trailing corner, 1 = leading"),
@@ -122,6 +125,13 @@ def build_observations(g: dict, spacing: float, obs_clip: float) -> np.ndarray:
     block = obs[..., OBS_SLICES["nearest_hole"]]
     block[..., 0] = any_hole
     block[..., 1:4] = np.where(any_hole[..., None], hole_vec / spacing, 0.0)
+    assigned = g["assigned"]
+    has = assigned >= 0
+    to_assigned = np.take_along_axis(g["slot_world"], np.maximum(assigned, 0)[..., None],
+                                     axis=1) - pos
+    block = obs[..., OBS_SLICES["assigned_hole"]]
+    block[..., 0] = has
+    block[..., 1:4] = np.where(has[..., None], to_assigned / spacing, 0.0)
     n_target = np.maximum(g["target"].sum(axis=-1), 1)
     obs[..., OBS_SLICES["hole_fraction"]] = (holes.sum(axis=-1) / n_target)[:, None, None]
     obs[..., OBS_SLICES["in_target"]] = np.take_along_axis(g["target"], slot, axis=1)[..., None]

@@ -131,7 +131,7 @@ def test_non_finite_actions_of_dead_uavs_are_ignored_in_both_paths():
 
 def test_kernels_guard_the_observation_layout():
     starts = kernels.observation_layout()
-    assert starts[kernels.O_SLOT] == 0 and starts[kernels.O_ALIVE] == 50
+    assert starts[kernels.O_SLOT] == 0 and starts[kernels.O_ALIVE] == 54
 
 
 def test_compiled_names_carry_the_source_stamp_and_the_parallel_flag():

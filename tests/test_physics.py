@@ -119,8 +119,8 @@ def test_desired_attitude_realises_the_commanded_acceleration(rng):
     np.testing.assert_allclose(thrust[:, None] * body_z, accel + [0, 0, 9.8], atol=1e-9)
 
 
-def _trajectory(sim_dt, seed=3):
-    engine = make_engine(seed=seed, sim_dt=sim_dt, max_cycles=100)
+def _trajectory(sim_dt, seed=3, **kwargs):
+    engine = make_engine(seed=seed, sim_dt=sim_dt, max_cycles=100, **kwargs)
     actions = np.random.default_rng(0).uniform(-1, 1, (100, 1, 36, 3))
     out = []
     for a in actions:
@@ -133,11 +133,16 @@ def test_halving_sim_dt_changes_a_10_s_trajectory_by_under_2_cm():
     """Random acceleration jumps every 0.1 s for 10 s: sim_dt 0.01 vs 0.005 s.
 
     Measured: 1.2 cm in position, 2e-5 rad in attitude (RK4 is ~4th order here; sim_dt
-    0.02 s gives 37 cm, which is why 0.01 s is the default).
+    0.02 s gives 37 cm, which is why 0.01 s is the default). The attitude bound is for the
+    integrator alone (speed limit off); with the limit on, its velocity feedback at the
+    control period amplifies the same differences to 3e-4 rad, position still 1.2 cm.
     """
-    coarse, fine = _trajectory(0.01), _trajectory(0.005)
+    coarse, fine = _trajectory(0.01, max_speed=None), _trajectory(0.005, max_speed=None)
     assert np.abs(coarse[..., :3] - fine[..., :3]).max() < 0.02
     assert np.abs(coarse[..., 6:9] - fine[..., 6:9]).max() < 1e-4
+    coarse, fine = _trajectory(0.01), _trajectory(0.005)
+    assert np.abs(coarse[..., :3] - fine[..., :3]).max() < 0.02
+    assert np.abs(coarse[..., 6:9] - fine[..., 6:9]).max() < 1e-3
 
 
 @pytest.mark.skipif(not physics.numba_available(), reason="numba not installed")
@@ -154,3 +159,33 @@ def test_numba_backend_matches_numpy(mode):
     np.testing.assert_allclose(runs[0][0], runs[1][0], rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(runs[0][1], runs[1][1], rtol=1e-12)
     np.testing.assert_array_equal(runs[0][2], runs[1][2])
+
+
+@pytest.mark.parametrize("backend", ["numpy", "numba"])
+def test_speed_limit_caps_horizontal_speed_at_max_speed(backend):
+    """Full acceleration along the heading for 8 s: speed saturates at max_speed (8 m/s).
+
+    The attitude loop's lag lets the speed overshoot by 3% (8.25 m/s) before settling.
+    """
+    if backend == "numba" and not physics.numba_available():
+        pytest.skip("numba not installed")
+    capped = make_engine(backend=backend, quadrotor={"disturbance_amplitude": 0.0})
+    free = make_engine(backend=backend, max_speed=None,
+                       quadrotor={"disturbance_amplitude": 0.0})
+    push = np.zeros((1, 36, 3))
+    push[..., :2] = 1.0 / np.sqrt(2.0)  # 8 m/s^2 along the (4, 4) m/s heading
+    speeds = []
+    for _ in range(80):
+        capped.step(push)
+        free.step(push)
+        speeds.append(np.hypot(*capped.state[0, 0, 3:5]))
+    assert max(speeds) <= 8.0 * 1.05
+    assert speeds[-1] == pytest.approx(8.0, abs=0.05)
+    assert np.hypot(*free.state[0, 0, 3:5]) > 50.0
+    # turning at the limit is allowed: a sideways push changes the heading, not the speed
+    side = np.zeros((1, 36, 3))
+    side[..., 0], side[..., 1] = 1.0 / np.sqrt(2.0), -1.0 / np.sqrt(2.0)
+    for _ in range(20):
+        capped.step(side)
+    v = capped.state[0, 0, 3:5]
+    assert np.hypot(*v) <= 8.0 * 1.05 and v[0] > v[1]

@@ -21,11 +21,11 @@ def zeros(venv):
 def test_spaces_shapes_and_slots():
     venv = SwarmVecEnv(num_swarms=3, seed=0)
     obs = venv.reset()
-    assert venv.num_envs == 3 * N and obs.shape == (3 * N, 51) and obs.dtype == np.float32
-    assert venv.observation_space.shape == (51,) and venv.action_space.shape == (3,)
+    assert venv.num_envs == 3 * N and obs.shape == (3 * N, 55) and obs.dtype == np.float32
+    assert venv.observation_space.shape == (55,) and venv.action_space.shape == (3,)
     assert all(venv.observation_space.contains(o) for o in obs)
     obs, rew, done, infos = venv.step(zeros(venv))
-    assert obs.shape == (3 * N, 51) and rew.shape == (3 * N,) and done.shape == (3 * N,)
+    assert obs.shape == (3 * N, 55) and rew.shape == (3 * N,) and done.shape == (3 * N,)
     assert rew.dtype == np.float32 and done.dtype == bool and len(infos) == 3 * N
     assert venv.get_attr("agent", [0, N - 1, N]) == ["uav_1", f"uav_{N}", "uav_1"]
     assert venv.get_attr("swarm", [N - 1, N]) == [0, 1]
