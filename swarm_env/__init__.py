@@ -12,13 +12,14 @@ from swarm_env.env import env, parallel_env, raw_env
 
 __version__ = "0.1.0"
 
-__all__ = ["EnvConfig", "StrikeConfig", "SwarmEngine", "SwarmVecEnv", "SwarmVecMonitor", "env",
-           "make_config", "parallel_env", "raw_env", "__version__"]
+__all__ = ["EnvConfig", "ResidualVecEnv", "StrikeConfig", "SwarmEngine", "SwarmVecEnv",
+           "SwarmVecMonitor", "env", "make_config", "parallel_env", "raw_env", "__version__"]
 
 
 def __getattr__(name: str):
-    """``SwarmVecEnv``/``SwarmVecMonitor`` on first use (they need stable-baselines3)."""
-    if name in ("SwarmVecEnv", "SwarmVecMonitor"):
+    """``SwarmVecEnv``/``SwarmVecMonitor``/``ResidualVecEnv`` on first use (they need
+    stable-baselines3)."""
+    if name in ("SwarmVecEnv", "SwarmVecMonitor", "ResidualVecEnv"):
         from swarm_env import vec_env
         return getattr(vec_env, name)
     raise AttributeError(f"module 'swarm_env' has no attribute {name!r}")

@@ -320,3 +320,40 @@ class SwarmVecMonitor(VecEnvWrapper):
 
 
 __all__ = ["SwarmSlot", "SwarmVecEnv", "SwarmVecMonitor"]
+
+
+class ResidualVecEnv(VecEnvWrapper):
+    """A :class:`SwarmVecEnv` whose slots act through the residual consensus layer.
+
+    The learned action of each slot (3 components, or 4 with ``detach="action"``) is
+    turned into the env's acceleration action by
+    :class:`swarm_env.residual.ResidualConsensus` from the engine's current geometry, for
+    all B x N slots at once; everything else (dones, masking, infos) is the wrapped env's.
+    """
+
+    def __init__(self, venv: SwarmVecEnv, settings=None):
+        from swarm_env.residual import ResidualConsensus
+
+        if not isinstance(venv, SwarmVecEnv):
+            raise TypeError(f"ResidualVecEnv wraps a SwarmVecEnv, got {type(venv).__name__}")
+        self.layer = ResidualConsensus(venv.config, settings)
+        super().__init__(venv, action_space=self.layer.action_space)
+
+    def reset(self) -> np.ndarray:
+        """Reset the wrapped env."""
+        return self.venv.reset()
+
+    def step_async(self, actions: np.ndarray) -> None:
+        """Map learned actions (B * N, k) through the consensus layer and pass them on."""
+        venv = self.venv
+        a = np.asarray(actions, dtype=float)
+        k = self.layer.action_dim
+        if a.shape not in ((venv.num_envs, k), (venv.num_swarms, venv.num_uavs, k)):
+            raise ValueError(f"actions must have shape ({venv.num_envs}, {k}), got {a.shape}")
+        learned = a.reshape(venv.num_swarms, venv.num_uavs, k)
+        env_actions = self.layer(venv.engine.geo, learned)
+        venv.step_async(env_actions.reshape(venv.num_envs, -1))
+
+    def step_wait(self):
+        """Step the wrapped env."""
+        return self.venv.step_wait()

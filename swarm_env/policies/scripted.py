@@ -1,0 +1,59 @@
+"""A scripted repair policy that uses only the per-agent observation (a learnability check).
+
+"The surplus agent flies to its hole": agents whose slot left the target shape steer
+towards the vacant slot the env matched to them (``assigned_hole``) with a PD law in the
+formation frame, climbing
+``climb`` metres while farther than a spacing so they pass above the formation; everyone
+else outputs a zero residual (the consensus law of the residual layer holds the formation).
+It acts through :class:`swarm_env.residual.ResidualParallelEnv`, exactly like a learned
+policy, so it shows whether the observation suffices for repair.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from swarm_env.config import EnvConfig
+from swarm_env.observation import OBS_SLICES, VELOCITY_SCALE
+
+
+class ScriptedRepairPolicy:
+    """Observation-only repair heuristic for the residual action layer (module docstring)."""
+
+    def __init__(self, config: EnvConfig, kp: float = 0.6, kd: float = 1.6,
+                 climb: float = 10.0):
+        self.config = config
+        self.kp, self.kd, self.climb = kp, kd, climb
+        self.limits = np.array([config.accel_limit_xy, config.accel_limit_xy,
+                                config.accel_limit_z])
+
+    @classmethod
+    def for_env(cls, env, **kwargs) -> ScriptedRepairPolicy:
+        """A scripted policy for a (residual-wrapped) swarm_env env."""
+        return cls(env.unwrapped.config, **kwargs)
+
+    def reset(self) -> None:
+        """Stateless; nothing to reset."""
+
+    def actions(self, obs: np.ndarray) -> np.ndarray:
+        """Learned-style actions (..., 3) from observations (..., OBS_DIM)."""
+        obs = np.asarray(obs, dtype=float)
+        spacing = self.config.spacing
+        hole = obs[..., OBS_SLICES["assigned_hole"]]
+        surplus = (obs[..., OBS_SLICES["in_target"]][..., 0] < 0.5) & (hole[..., 0] > 0.5)
+        to_hole = hole[..., 1:4] * spacing
+        far = np.linalg.norm(to_hole[..., :2], axis=-1) > spacing
+        to_hole[..., 2] += np.where(far, self.climb, 0.0)
+        rel_vel = obs[..., OBS_SLICES["velocity_error"]] * VELOCITY_SCALE
+        acc = self.kp * to_hole - self.kd * rel_vel
+        return np.where(surplus[..., None], np.clip(acc / self.limits, -1, 1), 0.0)
+
+    def act(self, env, observations: dict | None = None) -> dict[str, np.ndarray]:
+        """Actions for the env's live agents from their observations."""
+        if observations is None:
+            obs = env.unwrapped.engine.observations()[0]
+            index = {a: k for k, a in enumerate(env.possible_agents)}
+            observations = {a: obs[index[a]] for a in env.agents}
+        agents = [a for a in observations if a in env.agents]
+        acts = self.actions(np.stack([observations[a] for a in agents]))
+        return dict(zip(agents, acts))

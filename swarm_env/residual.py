@@ -1,0 +1,141 @@
+"""Residual control on the consensus formation law: the action layer for learned repair.
+
+A learned policy rarely needs to learn how to fly in formation; it needs to learn the
+repair. This layer (outside the env core) turns a learned action ``u`` into the env's
+``acceleration`` action:
+
+- a UAV **attached** to the formation gets the consensus law of eq. 13 plus a bounded
+  residual: ``a = consensus + residual_scale * u`` (both in normalised action units);
+- a **detached** UAV leaves the consensus graph (as CCC's repair UAVs do) and flies on
+  ``u`` alone, with the full acceleration range. Without detaching, the Laplacian pull grows
+  with the distance from the slot and soon exceeds any bounded residual (DESIGN.md 8).
+
+Who is detached: ``detach="auto"`` detaches the surplus UAVs (whose slot left the target
+shape: the repair candidates) and any UAV farther than ``detach_radius`` spacings from its
+slot; ``detach="action"`` adds a fourth action component, detached when > 0.
+
+Batch-first over the engine's geometry arrays ``(B, N, ...)``; :func:`residual_parallel_env`
+wraps a PettingZoo env for evaluation with the same layer.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from gymnasium import spaces
+from pettingzoo.utils.wrappers import BaseParallelWrapper
+
+from swarm_env import topology
+from swarm_env.config import EnvConfig
+from swarm_env.control.consensus import ConsensusGains, consensus_acceleration
+
+DETACH_MODES = ("auto", "action")
+
+
+@dataclass(frozen=True)
+class ResidualSettings:
+    """How learned actions combine with the consensus law."""
+
+    residual_scale: float = 0.25  # residual range of an attached UAV, fraction of the limits
+    detach: str = "auto"  # "auto" or "action"
+    detach_radius: float = 0.5  # spacings from its slot beyond which a UAV is detached
+    consensus: ConsensusGains = field(default_factory=ConsensusGains)
+
+    def validate(self) -> ResidualSettings:
+        """Check the settings; return self."""
+        if not (np.isfinite(self.residual_scale) and 0 <= self.residual_scale <= 1):
+            raise ValueError(f"ResidualSettings.residual_scale must be in [0, 1] "
+                             f"(got {self.residual_scale!r})")
+        if self.detach not in DETACH_MODES:
+            raise ValueError(f"ResidualSettings.detach must be one of {DETACH_MODES} "
+                             f"(got {self.detach!r})")
+        if not (np.isfinite(self.detach_radius) and self.detach_radius > 0):
+            raise ValueError(f"ResidualSettings.detach_radius must be > 0 "
+                             f"(got {self.detach_radius!r})")
+        self.consensus.validate()
+        return self
+
+
+class ResidualConsensus:
+    """Maps learned actions (B, N, action_dim) to env actions (B, N, 3); module docstring."""
+
+    def __init__(self, config: EnvConfig, settings: ResidualSettings | None = None):
+        if config.action_mode != "acceleration":
+            raise ValueError("residual control needs the env's 'acceleration' action mode")
+        self.config = config
+        self.settings = (settings or ResidualSettings()).validate()
+        self.action_dim = 4 if self.settings.detach == "action" else 3
+        self.action_space = spaces.Box(-1.0, 1.0, (self.action_dim,), np.float32)
+        offsets = topology.slot_offsets(config.rows, config.cols, config.spacing)
+        self.offsets = np.column_stack([offsets, np.zeros(len(offsets))])
+        self.limits = np.array([config.accel_limit_xy, config.accel_limit_xy,
+                                config.accel_limit_z])
+        self.drag = np.asarray(config.quad.drag[:3]) / config.quad.mass
+
+    def detached(self, geo: dict, learned: np.ndarray) -> np.ndarray:
+        """Which UAVs fly on the learned action alone, (B, N) bool."""
+        if self.settings.detach == "action":
+            return geo["alive"] & (learned[..., 3] > 0)
+        surplus = ~np.take_along_axis(geo["target"], geo["slot_of"], axis=1)
+        far = geo["slot_distance"] > self.settings.detach_radius * self.config.spacing
+        return geo["alive"] & (surplus | far)
+
+    def __call__(self, geo: dict, learned: np.ndarray) -> np.ndarray:
+        """Env actions (B, N, 3) in [-1, 1] from the engine geometry and learned actions."""
+        cfg = self.config
+        learned = np.clip(np.asarray(learned, dtype=float), -1.0, 1.0)
+        if learned.shape[-1] != self.action_dim:
+            raise ValueError(f"learned actions must have {self.action_dim} components, "
+                             f"got shape {learned.shape}")
+        detached = self.detached(geo, learned)
+        attached = geo["alive"] & ~detached
+        adjacency = topology.uav_adjacency(geo["slot_of"], attached, cfg.rows, cfg.cols,
+                                           geo["pos"], cfg.comm_radius)
+        base = consensus_acceleration(geo["pos"], geo["vel"], self.offsets[geo["slot_of"]],
+                                      topology.laplacian(adjacency),
+                                      np.asarray(cfg.formation_velocity), cfg.altitude,
+                                      self.settings.consensus, self.drag) / self.limits
+        out = np.where(detached[..., None], learned[..., :3],
+                       base + self.settings.residual_scale * learned[..., :3])
+        out[~geo["alive"]] = 0.0
+        return np.clip(out, -1.0, 1.0)
+
+
+class ResidualParallelEnv(BaseParallelWrapper):
+    """A swarm_env ParallelEnv whose actions go through :class:`ResidualConsensus`."""
+
+    def __init__(self, env, settings: ResidualSettings | None = None):
+        super().__init__(env)
+        self.layer = ResidualConsensus(env.unwrapped.config, settings)
+
+    def action_space(self, agent):
+        """The learned action space (3 or 4 components), the same object for every agent."""
+        self.env.action_space(agent)  # validates the agent name
+        return self.layer.action_space
+
+    def step(self, actions):
+        """Turn learned actions into env actions with the consensus law, then step."""
+        engine = self.env.unwrapped.engine
+        learned = np.zeros((1, engine.num_uavs, self.layer.action_dim))
+        index = {a: k for k, a in enumerate(self.env.possible_agents)}
+        for agent, action in actions.items():
+            if agent not in index:
+                raise ValueError(f"unknown agent {agent!r}")
+            arr = np.asarray(action, dtype=float)
+            if arr.shape != (self.layer.action_dim,) or not np.isfinite(arr).all():
+                raise ValueError(f"action for {agent} must be a finite array of shape "
+                                 f"({self.layer.action_dim},), got {arr!r}")
+            learned[0, index[agent]] = arr
+        env_actions = self.layer(engine.geo, learned)[0]
+        for agent in actions:
+            if agent not in self.env.agents:
+                raise ValueError(f"action given for {agent}, which is dead")
+        return self.env.step({a: env_actions[index[a]] for a in self.env.agents})
+
+
+def residual_parallel_env(settings: ResidualSettings | None = None, **kwargs):
+    """``swarm_env.parallel_env(**kwargs)`` with the residual consensus action layer."""
+    import swarm_env
+
+    return ResidualParallelEnv(swarm_env.parallel_env(**kwargs), settings)

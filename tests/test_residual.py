@@ -1,0 +1,86 @@
+"""The residual consensus action layer and the observation-only scripted repair policy."""
+
+import numpy as np
+import pytest
+
+import swarm_env
+from swarm_env.policies.scripted import ScriptedRepairPolicy
+from swarm_env.residual import ResidualConsensus, ResidualSettings, residual_parallel_env
+from swarm_env.scenarios import scenario_kwargs
+
+
+def test_zero_residual_is_the_consensus_formation():
+    """Zero learned actions hold the formation (the layer adds the eq. 13 law)."""
+    env = residual_parallel_env(max_cycles=200)
+    env.reset(seed=4)
+    worst = 0.0
+    while env.agents:
+        env.step({a: np.zeros(3) for a in env.agents})
+        worst = max(worst, env.unwrapped.engine.formation_error_pct()[0])
+    assert worst < 1.0
+    m = env.unwrapped.episode_metrics()
+    assert m["hole_seconds"] == 0.0
+
+
+def test_surplus_uavs_are_detached_and_fly_on_the_learned_action():
+    env = swarm_env.parallel_env(strikes=[(0.1, ["uav_15"])])
+    env.reset(seed=0)
+    env.step({a: np.zeros(3) for a in env.agents})
+    layer = ResidualConsensus(env.config)
+    geo = env.engine.geo
+    learned = np.full((1, 36, 3), 0.5)
+    detached = layer.detached(geo, learned)
+    assert np.flatnonzero(detached[0]).tolist() == [0]  # UAV 1: its slot left the target
+    out = layer(geo, learned)
+    np.testing.assert_allclose(out[0, 0], 0.5)  # detached: the learned action itself
+    assert np.all(np.abs(out[0, 1:] - 0.5 * 0.25) < 0.2)  # attached: consensus + residual
+    assert (out[0, 14] == 0).all()  # dead: nothing
+
+
+def test_detach_action_mode_adds_a_fourth_component():
+    layer = ResidualConsensus(swarm_env.make_config(), ResidualSettings(detach="action"))
+    assert layer.action_space.shape == (4,)
+    env = residual_parallel_env(ResidualSettings(detach="action"))
+    assert env.action_space("uav_1").shape == (4,)
+    with pytest.raises(ValueError, match="detach"):
+        ResidualSettings(detach="never").validate()
+    with pytest.raises(ValueError, match="acceleration"):
+        ResidualConsensus(swarm_env.make_config(action_mode="thrust_torque"))
+
+
+@pytest.mark.parametrize("scenario, seed", [("single", 10_000), ("several", 10_001)])
+def test_scripted_observation_only_policy_repairs_without_collision(scenario, seed):
+    """Learnability check: the observation suffices to repair (DESIGN.md 8)."""
+    env = residual_parallel_env(**scenario_kwargs(scenario, seed))
+    policy = ScriptedRepairPolicy.for_env(env)
+    obs, _ = env.reset(seed=seed)
+    while env.agents:
+        obs, *_ = env.step(policy.act(env, obs))
+    m = env.unwrapped.episode_metrics()
+    assert m["unrestored_strikes"] == 0 and m["collision_events"] == 0
+    assert m["min_distance"] > 1.0
+
+
+def test_residual_vec_env_matches_the_parallel_wrapper():
+    pytest.importorskip("stable_baselines3")
+    from swarm_env.vec_env import ResidualVecEnv, SwarmVecEnv
+    kwargs = dict(strikes=[(0.5, ["uav_8"])], max_cycles=40)
+    venv = ResidualVecEnv(SwarmVecEnv(num_swarms=2, seed=7, **kwargs))
+    obs = venv.reset()
+    env = residual_parallel_env(**kwargs)
+    ref, _ = env.reset(seed=7)
+    np.testing.assert_allclose(obs[:36], np.stack([ref[a] for a in env.possible_agents]))
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        a = rng.uniform(-1, 1, (72, 3))
+        obs, rew, done, infos = venv.step(a)
+        ref, r, *_ = env.step({ag: a[k] for k, ag in enumerate(env.possible_agents)
+                               if ag in env.agents})
+        live = [k for k, ag in enumerate(env.possible_agents) if ag in ref]
+        for k in live:  # a slot struck this step carries its last obs as terminal_observation
+            got = infos[k]["terminal_observation"] if done[k] else obs[k]
+            np.testing.assert_allclose(got, ref[env.possible_agents[k]], atol=1e-5)
+        np.testing.assert_allclose(rew[live], [r[env.possible_agents[k]] for k in live],
+                                   rtol=1e-5, atol=1e-6)
+    with pytest.raises(ValueError, match="shape"):
+        venv.step(np.zeros((72, 4)))
