@@ -34,7 +34,7 @@ import numpy as np
 from swarm_env import coverage, dynamics
 from swarm_env.jit import njit_cached
 from swarm_env.observation import OBS_DIM, OBS_SLICES, VELOCITY_SCALE
-from swarm_env.reward import REWARD_TERMS
+from swarm_env.reward import REPAIR_CAP, REWARD_TERMS
 
 try:  # numba is a core dependency, but the numpy path keeps working without it
     import numba
@@ -65,7 +65,8 @@ OBS_BLOCKS = ("slot_error", "velocity_error", "attitude", "angular_rate", "neigh
 NEIGHBOUR_BLOCK = 7
 
 
-if REWARD_TERMS != ("coverage", "holes", "formation", "collision", "connectivity", "effort"):
+if REWARD_TERMS != ("coverage", "holes", "formation", "collision", "connectivity", "effort",
+                    "repair"):
     raise RuntimeError("reward terms changed: update swarm_env.kernels._rewards")
 
 
@@ -386,7 +387,7 @@ def _rewards(b, g, c, actions, receives, terms, rewards):
     hole_fraction = n_holes / max(n_target, 1)
     split = 0.0 if g.connected[b] else 1.0
     spacing = c[C_SPACING]
-    raw = np.zeros(6)
+    raw = np.zeros(7)
     for i in range(n):
         raw[:] = 0.0
         if receives[b, i]:
@@ -400,8 +401,15 @@ def _rewards(b, g, c, actions, receives, terms, rewards):
             for k in range(actions.shape[2]):
                 effort += actions[b, i, k] * actions[b, i, k]
             raw[5] = -effort
+            a = g.assigned[b, i]
+            if a >= 0:
+                d2 = 0.0
+                for k in range(3):
+                    d = g.slot_world[b, a, k] - g.pos[b, i, k]
+                    d2 += d * d
+                raw[6] = -min(np.sqrt(d2) / spacing, REPAIR_CAP)
         total = 0.0
-        for k in range(6):
+        for k in range(7):
             terms[k, b, i] = c[C_WEIGHTS + k] * raw[k]
             total += terms[k, b, i]
         rewards[b, i] = total

@@ -119,3 +119,15 @@ def test_assigned_hole_matches_surplus_uavs_to_distinct_vacancies():
     uavs_xy = g["pos"][0][surplus, :2]
     all_pairs = np.linalg.norm(holes_xy[:, None, :] - uavs_xy[None, :, :], axis=-1)
     assert d.min() == pytest.approx(all_pairs.min())
+
+
+@pytest.mark.parametrize("backend", ["numpy", "numba"])
+def test_repair_reward_is_the_surplus_uavs_distance_to_its_hole(backend):
+    engine = make_engine(backend=backend, strikes=[(0.1, ["uav_26"])])
+    result = engine.step(zero_actions(engine))
+    repair = result.terms["repair"][0]
+    g = engine.geo
+    expected = -0.1 * np.linalg.norm(g["slot_world"][0, 25] - g["pos"][0, 0]) / 10.0
+    assert repair[0] == pytest.approx(expected, rel=1e-9)  # UAV 1, about 4.1 spacings away
+    assert repair[0] == pytest.approx(-0.1 * np.hypot(10, 40) / 10, rel=0.01)
+    assert np.count_nonzero(repair) == 1
