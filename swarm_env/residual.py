@@ -7,8 +7,14 @@ repair. This layer (outside the env core) turns a learned action ``u`` into the 
 - a UAV **attached** to the formation gets the consensus law of eq. 13 plus a bounded
   residual: ``a = consensus + residual_scale * u`` (both in normalised action units);
 - a **detached** UAV leaves the consensus graph (as CCC's repair UAVs do) and flies on
-  ``u`` alone, with the full acceleration range. Without detaching, the Laplacian pull grows
-  with the distance from the slot and soon exceeds any bounded residual (DESIGN.md 8).
+  ``u`` alone. Without detaching, the Laplacian pull grows with the distance from the slot
+  and soon exceeds any bounded residual (DESIGN.md 8). With ``detached_action="velocity"``
+  (default) ``u`` is a desired velocity relative to the formation, ``detached_speed`` m/s
+  per unit horizontally and ``detached_climb`` m/s vertically, realised by a first-order
+  velocity loop (time constant ``velocity_tau``); with ``"acceleration"`` it is the env's
+  acceleration action itself. A velocity command makes "fly to the hole and stop there" a
+  near-linear function of the observed hole vector, which PPO learns far faster than the
+  second-order acceleration problem.
 
 Who is detached: ``detach="auto"`` detaches the surplus UAVs (whose slot left the target
 shape: the repair candidates) and any UAV farther than ``detach_radius`` spacings from its
@@ -31,6 +37,7 @@ from swarm_env.config import EnvConfig
 from swarm_env.control.consensus import ConsensusGains, consensus_acceleration
 
 DETACH_MODES = ("auto", "action")
+DETACHED_ACTIONS = ("velocity", "acceleration")
 
 
 @dataclass(frozen=True)
@@ -40,6 +47,10 @@ class ResidualSettings:
     residual_scale: float = 0.25  # residual range of an attached UAV, fraction of the limits
     detach: str = "auto"  # "auto" or "action"
     detach_radius: float = 0.5  # spacings from its slot beyond which a UAV is detached
+    detached_action: str = "velocity"  # "velocity" or "acceleration"
+    detached_speed: float = 8.0  # m/s per unit action, horizontal, relative to the formation
+    detached_climb: float = 5.0  # m/s per unit action, vertical
+    velocity_tau: float = 0.5  # s, velocity-loop time constant of detached UAVs
     consensus: ConsensusGains = field(default_factory=ConsensusGains)
 
     def validate(self) -> ResidualSettings:
@@ -50,9 +61,13 @@ class ResidualSettings:
         if self.detach not in DETACH_MODES:
             raise ValueError(f"ResidualSettings.detach must be one of {DETACH_MODES} "
                              f"(got {self.detach!r})")
-        if not (np.isfinite(self.detach_radius) and self.detach_radius > 0):
-            raise ValueError(f"ResidualSettings.detach_radius must be > 0 "
-                             f"(got {self.detach_radius!r})")
+        for name in ("detach_radius", "detached_speed", "detached_climb", "velocity_tau"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"ResidualSettings.{name} must be > 0 (got {value!r})")
+        if self.detached_action not in DETACHED_ACTIONS:
+            raise ValueError(f"ResidualSettings.detached_action must be one of "
+                             f"{DETACHED_ACTIONS} (got {self.detached_action!r})")
         self.consensus.validate()
         return self
 
@@ -96,10 +111,23 @@ class ResidualConsensus:
                                       topology.laplacian(adjacency),
                                       np.asarray(cfg.formation_velocity), cfg.altitude,
                                       self.settings.consensus, self.drag) / self.limits
-        out = np.where(detached[..., None], learned[..., :3],
+        out = np.where(detached[..., None], self._detached_command(geo, learned[..., :3]),
                        base + self.settings.residual_scale * learned[..., :3])
         out[~geo["alive"]] = 0.0
         return np.clip(out, -1.0, 1.0)
+
+
+    def _detached_command(self, geo: dict, u: np.ndarray) -> np.ndarray:
+        """Normalised acceleration of detached UAVs from their learned actions (B, N, 3)."""
+        st = self.settings
+        if st.detached_action == "acceleration":
+            return u
+        desired = np.empty_like(u)
+        desired[..., :2] = np.asarray(self.config.formation_velocity) + st.detached_speed * u[
+            ..., :2]
+        desired[..., 2] = st.detached_climb * u[..., 2]
+        accel = (desired - geo["vel"]) / st.velocity_tau + self.drag * geo["vel"]
+        return accel / self.limits
 
 
 class ResidualParallelEnv(BaseParallelWrapper):

@@ -26,15 +26,23 @@ def test_surplus_uavs_are_detached_and_fly_on_the_learned_action():
     env = swarm_env.parallel_env(strikes=[(0.1, ["uav_15"])])
     env.reset(seed=0)
     env.step({a: np.zeros(3) for a in env.agents})
-    layer = ResidualConsensus(env.config)
     geo = env.engine.geo
     learned = np.full((1, 36, 3), 0.5)
-    detached = layer.detached(geo, learned)
+    accel_layer = ResidualConsensus(env.config, ResidualSettings(detached_action="acceleration"))
+    detached = accel_layer.detached(geo, learned)
     assert np.flatnonzero(detached[0]).tolist() == [0]  # UAV 1: its slot left the target
-    out = layer(geo, learned)
+    out = accel_layer(geo, learned)
     np.testing.assert_allclose(out[0, 0], 0.5)  # detached: the learned action itself
     assert np.all(np.abs(out[0, 1:] - 0.5 * 0.25) < 0.2)  # attached: consensus + residual
     assert (out[0, 14] == 0).all()  # dead: nothing
+    # velocity actions: zero asks to keep the formation velocity, so no acceleration ...
+    layer = ResidualConsensus(env.config)
+    still = layer(geo, np.zeros((1, 36, 3)))
+    assert np.abs(still[0, 0]).max() < 0.02
+    # ... and u asks for v_f + (8, 8, 5) u m/s through a 0.5 s velocity loop
+    v = geo["vel"][0, 0]
+    want = (np.array([4.0 + 4.0, 4.0 + 4.0, 2.5]) - v) / 0.5 + 0.005 * v
+    np.testing.assert_allclose(layer(geo, learned)[0, 0], np.clip(want / [8, 8, 8], -1, 1))
 
 
 def test_detach_action_mode_adds_a_fourth_component():

@@ -15,22 +15,31 @@ import numpy as np
 
 from swarm_env.config import EnvConfig
 from swarm_env.observation import OBS_SLICES, VELOCITY_SCALE
+from swarm_env.residual import ResidualSettings
 
 
 class ScriptedRepairPolicy:
-    """Observation-only repair heuristic for the residual action layer (module docstring)."""
+    """Observation-only repair heuristic for the residual action layer (module docstring).
 
-    def __init__(self, config: EnvConfig, kp: float = 0.6, kd: float = 1.6,
-                 climb: float = 10.0):
+    With the layer's default velocity actions a surplus UAV asks for ``gain`` times its
+    vector to the hole as relative velocity; with acceleration actions it uses a PD law
+    (``kp``, ``kd``) on the same vector and its relative velocity.
+    """
+
+    def __init__(self, config: EnvConfig, settings: ResidualSettings | None = None,
+                 gain: float = 0.5, kp: float = 0.6, kd: float = 1.6, climb: float = 10.0):
         self.config = config
-        self.kp, self.kd, self.climb = kp, kd, climb
+        self.settings = (settings or ResidualSettings()).validate()
+        self.gain, self.kp, self.kd, self.climb = gain, kp, kd, climb
         self.limits = np.array([config.accel_limit_xy, config.accel_limit_xy,
                                 config.accel_limit_z])
 
     @classmethod
     def for_env(cls, env, **kwargs) -> ScriptedRepairPolicy:
-        """A scripted policy for a (residual-wrapped) swarm_env env."""
-        return cls(env.unwrapped.config, **kwargs)
+        """A scripted policy for a residual-wrapped swarm_env env (uses its layer settings)."""
+        layer = getattr(env, "layer", None)
+        settings = layer.settings if layer is not None else None
+        return cls(env.unwrapped.config, settings, **kwargs)
 
     def reset(self) -> None:
         """Stateless; nothing to reset."""
@@ -44,9 +53,14 @@ class ScriptedRepairPolicy:
         to_hole = hole[..., 1:4] * spacing
         far = np.linalg.norm(to_hole[..., :2], axis=-1) > spacing
         to_hole[..., 2] += np.where(far, self.climb, 0.0)
-        rel_vel = obs[..., OBS_SLICES["velocity_error"]] * VELOCITY_SCALE
-        acc = self.kp * to_hole - self.kd * rel_vel
-        return np.where(surplus[..., None], np.clip(acc / self.limits, -1, 1), 0.0)
+        if self.settings.detached_action == "velocity":
+            scale = np.array([self.settings.detached_speed, self.settings.detached_speed,
+                              self.settings.detached_climb])
+            command = self.gain * to_hole / scale
+        else:
+            rel_vel = obs[..., OBS_SLICES["velocity_error"]] * VELOCITY_SCALE
+            command = (self.kp * to_hole - self.kd * rel_vel) / self.limits
+        return np.where(surplus[..., None], np.clip(command, -1, 1), 0.0)
 
     def act(self, env, observations: dict | None = None) -> dict[str, np.ndarray]:
         """Actions for the env's live agents from their observations."""
