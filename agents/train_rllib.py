@@ -92,7 +92,8 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--address", help="join this Ray cluster (e.g. 'auto' or HOST:6379) "
                                      "instead of starting an embedded local Ray")
     t.add_argument("--num-cpus", type=positive_int,
-                   help="logical CPUs of the embedded local Ray (default: this machine's)")
+                   help="logical CPUs of the embedded local Ray (default: this machine's "
+                        "cores, or what the env runners and learners need if that is more)")
     t.add_argument("--num-env-runners", type=non_negative_int, default=0,
                    help="rollout actors (0: sample in this process)")
     t.add_argument("--num-envs-per-env-runner", type=positive_int, default=1,

@@ -6,8 +6,9 @@
 Reports env-steps/s (one env step = one sample per live UAV) of: the bare ParallelEnv,
 RLlib's env runner sampling in this process (the per-agent bookkeeping RLlib adds), and
 full training iterations (sampling + PPO update) with 0, 1, 2 ... remote env runners on an
-embedded local Ray, plus the update's share. Also the process CPU time per env step,
-which these shared, noisy machines disturb less than wall time.
+embedded local Ray, with the sampling part and the update's seconds. Each is the best of a
+few repeats: these shared machines slow down for minutes at a time, so compare entries
+of one run.
 """
 
 from __future__ import annotations
@@ -22,57 +23,73 @@ import swarm_env
 from swarm_env import rllib
 
 
-def timed(fn) -> tuple[float, float]:
-    """(wall seconds, this process's CPU seconds) of ``fn()``."""
-    t0, c0 = time.perf_counter(), os.times()
-    fn()
-    c1 = os.times()
-    return time.perf_counter() - t0, c1.user + c1.system - c0.user - c0.system
+def best_rate(fn, steps: int, repeats: int) -> tuple[float, float]:
+    """Best of ``repeats`` runs of ``fn()`` (``steps`` env steps): (env-steps/s, CPU ms/step)."""
+    best_wall, best_cpu = float("inf"), float("inf")
+    for _ in range(repeats):
+        t0, c0 = time.perf_counter(), os.times()
+        fn()
+        c1 = os.times()
+        best_wall = min(best_wall, time.perf_counter() - t0)
+        best_cpu = min(best_cpu, c1.user + c1.system - c0.user - c0.system)
+    return steps / best_wall, best_cpu / steps * 1e3
 
 
-def bench_env(env_kwargs: dict, steps: int) -> tuple[float, float]:
-    """Bare ParallelEnv: (env-steps/s, CPU ms per env step) with zero actions."""
-    env = swarm_env.parallel_env(**{**env_kwargs, "max_cycles": 10**9})
+def bench_env(env_kwargs: dict, steps: int, repeats: int) -> tuple[float, float]:
+    """Bare ParallelEnv with zero actions (resetting when an episode ends)."""
+    env = swarm_env.parallel_env(**env_kwargs)
     env.reset(seed=0)
-    actions = {a: np.zeros(3, np.float32) for a in env.agents}
+    zero = np.zeros(3, np.float32)
 
     def run():
         for _ in range(steps):
-            env.step(actions)
+            if not env.agents:
+                env.reset()
+            env.step({a: zero for a in env.agents})
 
     with rllib.single_numba_thread():
-        wall, cpu = timed(run)
-    return steps / wall, cpu / steps * 1e3
+        for _ in range(20):  # warm-up: loads the compiled kernel
+            env.step({a: zero for a in env.agents})
+        return best_rate(run, steps, repeats)
 
 
-def bench_env_runner(config, steps: int) -> tuple[float, float]:
+def bench_env_runner(config, steps: int, repeats: int) -> tuple[float, float]:
     """RLlib's MultiAgentEnvRunner sampling in this process (policy forward included)."""
     from ray.rllib.env.multi_agent_env_runner import MultiAgentEnvRunner
 
     runner = MultiAgentEnvRunner(config=config)
     with rllib.single_numba_thread():
         runner.sample(num_timesteps=20)
-        wall, cpu = timed(lambda: runner.sample(num_timesteps=steps))
+        rate = best_rate(lambda: runner.sample(num_timesteps=steps), steps, repeats)
     runner.stop()
-    return steps / wall, cpu / steps * 1e3
+    return rate
 
 
 def bench_training(config, iterations: int) -> dict[str, float]:
-    """Training iterations after one warm-up: env-steps/s and the learner's share of wall time."""
+    """Best of ``iterations`` training iterations (after a warm-up): rates and update time."""
     with rllib.ray_session(), rllib.single_numba_thread():
         algo = config.build_algo()
+        update_s = []
+        update = algo.learner_group.update
+
+        def timed_update(*args, **kwargs):  # RLlib's own timers are smoothed (EMA)
+            t0 = time.perf_counter()
+            out = update(*args, **kwargs)
+            update_s.append(time.perf_counter() - t0)
+            return out
+
+        algo.learner_group.update = timed_update
         algo.train()
-        walls, learn = [], []
+        walls, samples = [], []
         for _ in range(iterations):
             t0 = time.perf_counter()
-            result = algo.train()
+            algo.train()
             walls.append(time.perf_counter() - t0)
-            learn.append(result["timers"]["learner_update_timer"])
-        sampled = config.train_batch_size_per_learner
+            samples.append(walls[-1] - update_s[-1])
         algo.stop()
-    wall = float(np.median(walls))
-    return {"env_steps_per_s": sampled / wall, "learner_s": float(np.median(learn)),
-            "iteration_s": wall}
+    batch = config.train_batch_size_per_learner
+    return {"iteration": batch / min(walls), "sampling": batch / min(samples),
+            "update_s": min(update_s[1:])}
 
 
 def main(argv=None) -> None:
@@ -86,26 +103,28 @@ def main(argv=None) -> None:
     args = p.parse_args(argv)
     env_kwargs = {"rows": args.rows, "cols": args.cols, "max_cycles": 300,
                   "strikes": {"rate": 0.05, "start_time": 5.0}}
-    steps = 100 if args.quick else 1000
+    steps = 100 if args.quick else 500
+    repeats = 1 if args.quick else 3
     batch = 200 if args.quick else 2000
     n = args.rows * args.cols
     print(f"swarm {args.rows} x {args.cols} (N = {n}), PPO batch {batch} env steps "
-          f"({batch * n} UAV samples), minibatch 1024, 5 epochs, MLP 256-256; "
-          f"{os.cpu_count()} CPUs")
-    print(f"{'entry':<44} {'env-steps/s':>12} {'CPU ms/step':>12} {'update s/iter':>14}")
-    rate, cpu = bench_env(env_kwargs, steps)
-    print(f"{'bare parallel_env (zero actions)':<44} {rate:>12.0f} {cpu:>12.2f}")
+          f"({batch * n} UAV samples), minibatch {min(1024, batch)}, 5 epochs, MLP 256-256; "
+          f"{os.cpu_count()} CPUs; best of {repeats}")
+    print(f"{'entry':<46} {'env-steps/s':>11} {'CPU ms/step':>11} {'update s':>9}")
+    rate, cpu = bench_env(env_kwargs, steps, repeats)
+    print(f"{'bare parallel_env, zero actions':<46} {rate:>11.0f} {cpu:>11.2f}")
     config = rllib.build_ppo_config(env_kwargs, train_batch_size=batch,
                                     minibatch_size=min(1024, batch))
-    rate, cpu = bench_env_runner(config, steps)
-    print(f"{'RLlib env runner sampling, in process':<44} {rate:>12.0f} {cpu:>12.2f}")
+    rate, cpu = bench_env_runner(config, steps, repeats)
+    print(f"{'RLlib env runner sampling, in process':<46} {rate:>11.0f} {cpu:>11.2f}")
     for runners in args.runners:
         config = rllib.build_ppo_config(env_kwargs, num_env_runners=runners,
                                         train_batch_size=batch,
                                         minibatch_size=min(1024, batch))
-        r = bench_training(config, 1 if args.quick else 2)
-        name = f"PPO training, {runners} remote env runner(s)"
-        print(f"{name:<44} {r['env_steps_per_s']:>12.0f} {'':>12} {r['learner_s']:>14.1f}")
+        r = bench_training(config, repeats)
+        print(f"{f'PPO iteration, {runners} remote env runner(s)':<46} "
+              f"{r['iteration']:>11.0f} {'':>11} {r['update_s']:>9.1f}")
+        print(f"{'  of which sampling':<46} {r['sampling']:>11.0f}")
 
 
 if __name__ == "__main__":

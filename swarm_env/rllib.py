@@ -249,14 +249,18 @@ def ray_session(address: str | None = None, num_cpus: int | None = None) -> Iter
 
     The local Ray has no dashboard and ``num_cpus`` logical CPUs (default: this machine's);
     it is shut down on exit. Yields True when this call started or joined Ray.
-    Ray worker processes get ``NUMBA_NUM_THREADS=1`` (see :func:`single_numba_thread`).
+    Ray worker processes get ``NUMBA_NUM_THREADS=1`` (see :func:`single_numba_thread`)
+    and this process's ``PYTHONHASHSEED``, if set (runs repeat only with it set).
     """
     if ray.is_initialized():
         yield False
         return
-    runtime_env = {"env_vars": dict(_RAY_WORKER_ENV)}
-    if address is None:
-        ray.init(num_cpus=num_cpus or os.cpu_count() or 1, num_gpus=0,
+    env_vars = dict(_RAY_WORKER_ENV)
+    if "PYTHONHASHSEED" in os.environ:  # RLlib orders agents through sets: see README
+        env_vars["PYTHONHASHSEED"] = os.environ["PYTHONHASHSEED"]
+    runtime_env = {"env_vars": env_vars}
+    if address is None:  # "local": never attach to a cluster found on this machine
+        ray.init(address="local", num_cpus=num_cpus or os.cpu_count() or 1, num_gpus=0,
                  include_dashboard=False, runtime_env=runtime_env, logging_level="warning")
     else:
         ray.init(address=address, runtime_env=runtime_env, logging_level="warning")
@@ -318,7 +322,9 @@ def train(
     whichever is given (at least one). Writes ``output/checkpoints/iteration_NNNNNN``
     every ``checkpoint_every`` iterations and at the end (each with :data:`ENV_CONFIG_FILE`),
     ``output/progress.jsonl`` (one line of flat metrics per iteration) and TensorBoard
-    files in ``output/tensorboard``. Ray: see :func:`ray_session`.
+    files in ``output/tensorboard``. Ray: see :func:`ray_session`; a local Ray gets at
+    least as many logical CPUs as the env runners and learners ask for (more than the
+    machine's cores means they share them).
     """
     if iterations is None and timesteps is None:
         raise ValueError("give iterations or timesteps (or both) to say when to stop")
@@ -329,6 +335,8 @@ def train(
     output = Path(output)
     (output / "checkpoints").mkdir(parents=True, exist_ok=True)
     env_kwargs = dict(config.env_config)
+    if num_cpus is None and address is None:  # a local Ray would wait forever for more
+        num_cpus = max(os.cpu_count() or 1, _cpus_requested(config))
     run = TrainingRun(output=output)
     from tensorboardX import SummaryWriter
 
@@ -368,6 +376,14 @@ def train(
             with contextlib.suppress(OSError):
                 logdir.rmdir()
     return run
+
+
+def _cpus_requested(config: PPOConfig) -> int:
+    """Logical CPUs the env runner and learner actors of ``config`` ask Ray for."""
+    def per_actor(value) -> float:
+        return float(value) if isinstance(value, (int, float)) else 1.0  # "auto": 1 on CPU
+    return math.ceil(config.num_env_runners * per_actor(config.num_cpus_per_env_runner)
+                     + config.num_learners * per_actor(config.num_cpus_per_learner))
 
 
 def save_checkpoint(algo, output: Path, iteration: int, env_kwargs: Mapping) -> Path:

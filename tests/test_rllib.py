@@ -177,6 +177,9 @@ def test_api_rejects_bad_values_before_starting_ray(tmp_path):
     config = rllib.build_ppo_config({"rows": 2, "cols": 2})
     with pytest.raises(ValueError, match="iterations or timesteps"):
         rllib.train(config, tmp_path)
+    # The local Ray gets enough logical CPUs for every actor (else it would wait forever).
+    assert rllib._cpus_requested(rllib.build_ppo_config(num_env_runners=3,
+                                                        num_learners=1)) == 4
 
 
 def play_wrapped_episode(env_config, seed=0):
