@@ -31,6 +31,9 @@ TRAINING_ENV_DEFAULTS = {
 DEFAULT_EVAL_SEED = 1000
 """First evaluation seed: training seeds its env runners from --seed (default 0) upwards."""
 
+TRAINING_GROUP = "training"
+EVALUATION_ONLY = ("episodes", "json")
+
 STRIKE_FLAGS = {"strike_rate": "rate", "uavs_per_strike": "uavs_per_strike",
                 "strike_start": "start_time", "strike_targeting": "targeting"}
 ENV_FLAGS = {"rows": "rows", "cols": "cols", "max_cycles": "max_cycles",
@@ -81,7 +84,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"training seed (default 0) or first evaluation seed "
                         f"(default {DEFAULT_EVAL_SEED})")
 
-    t = p.add_argument_group("training")
+    t = p.add_argument_group(TRAINING_GROUP)
     t.add_argument("--iterations", type=positive_int,
                    help="training iterations (default 20 when --timesteps is not given)")
     t.add_argument("--timesteps", type=positive_int,
@@ -218,10 +221,30 @@ def train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     return 0
 
 
+def check_mode_flags(args: argparse.Namespace, parser: argparse.ArgumentParser) -> None:
+    """argparse error for training flags given with --evaluate, or evaluation flags without."""
+    def given(dest):
+        return getattr(args, dest) != parser.get_default(dest)
+
+    def flag(dest):
+        return "--" + dest.replace("_", "-")
+
+    if args.evaluate is not None:
+        (group,) = [g for g in parser._action_groups if g.title == TRAINING_GROUP]
+        stray = [flag(a.dest) for a in group._group_actions if given(a.dest)]
+        if stray:
+            parser.error(f"{', '.join(stray)}: training option(s), not used with --evaluate")
+    else:
+        stray = [flag(dest) for dest in EVALUATION_ONLY if given(dest)]
+        if stray:
+            parser.error(f"{', '.join(stray)}: only used with --evaluate CHECKPOINT")
+
+
 def main(argv=None) -> int:
     """Parse arguments and train or evaluate; returns the exit status."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    check_mode_flags(args, parser)
     if args.evaluate is not None:
         return evaluate(args, parser)
     return train(args, parser)
