@@ -76,13 +76,14 @@ _RAY_WORKER_ENV = {"NUMBA_NUM_THREADS": "1"}
 class SwarmRLlibEnv(ParallelPettingZooEnv):
     """RLlib's ``ParallelPettingZooEnv`` over ``swarm_env.parallel_env(**env_config)``.
 
-    Fixes over the stock wrapper (Ray 2.60.1 and 2.61.0): agent lists keep the env's order (the
-    stock one goes through a ``set``, so the order differs between processes) and
-    ``agents`` shrinks as UAVs are struck; when the time limit ends the episode,
-    ``truncateds["__all__"]`` is True even if a UAV was struck on that last step (the stock
-    wrapper then sets neither flag), and each agent's last info gets ``"terminated"``, the
-    env's own flag, so that :func:`restore_time_limit_truncation` can undo RLlib's
-    relabelling. Struck UAVs report ``terminated=True`` once, then leave the dicts.
+    Fixes over the stock wrapper (Ray 2.60.1 and 2.61.0): agent lists keep the env's
+    order (the stock one goes through a ``set``, so the order differs between processes)
+    and ``agents`` shrinks as UAVs are struck; when the time limit ends the episode,
+    ``truncateds["__all__"]`` is True even if a UAV was struck on that last step (the
+    stock wrapper then sets neither flag), and each agent's last info gets
+    ``"terminated"``, the env's own flag, so that :func:`restore_time_limit_truncation`
+    can undo RLlib's relabelling. Struck UAVs report ``terminated=True`` once, then leave
+    the dicts.
     """
 
     def __init__(self, env_config: Mapping[str, Any] | None = None):
@@ -185,7 +186,7 @@ def build_ppo_config(
     env_kwargs: Mapping[str, Any] | None = None,
     *,
     seed: int = 0,
-    num_env_runners: int = 0,
+    num_env_runners: int = 1,
     num_envs_per_env_runner: int = 1,
     num_learners: int = 0,
     train_batch_size: int = 2000,
@@ -200,8 +201,9 @@ def build_ppo_config(
 
     ``train_batch_size`` counts env steps (each holds one sample per live UAV), while
     ``minibatch_size`` counts those per-UAV samples (RLlib still wants it <=
-    ``train_batch_size``). ``num_env_runners=0`` samples in the driver process and
-    ``num_learners=0`` updates there too. Bad arguments raise here, before Ray starts.
+    ``train_batch_size``). ``num_env_runners=0`` samples in the driver process (3-5x
+    slower than one remote env runner on 2 cores, measured); ``num_learners=0`` updates
+    there. Bad arguments raise here, before Ray starts.
     """
     env_kwargs = dict(env_kwargs or {})
     swarm_env.parallel_env(**env_kwargs)  # validate now: raises TypeError / ValueError

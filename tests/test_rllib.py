@@ -160,7 +160,7 @@ def test_unreadable_checkpoints_give_clear_errors(trained, tmp_path):
     (["--train-batch-size", "100", "--minibatch-size", "200"], "minibatch_size"),
     (["--lr", "0"], "must be > 0"),
     (["--episodes", "3"], "only used with --evaluate"),
-    (["--evaluate", "ckpt", "--iterations", "2", "--num-env-runners", "1"],
+    (["--evaluate", "ckpt", "--iterations", "2", "--num-env-runners", "2"],
      "--iterations, --num-env-runners: training option(s)"),
 ])
 def test_cli_rejects_bad_arguments_before_starting_ray(argv, message, capsys):
