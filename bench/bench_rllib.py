@@ -86,7 +86,7 @@ def bench_training(config, iterations: int) -> dict[str, float]:
             algo.train()
             walls.append(time.perf_counter() - t0)
             samples.append(walls[-1] - update_s[-1])
-        algo.stop()
+        rllib.stop_algorithm(algo)
     batch = config.train_batch_size_per_learner
     return {"iteration": batch / min(walls), "sampling": batch / min(samples),
             "update_s": min(update_s[1:])}

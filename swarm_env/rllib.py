@@ -372,12 +372,16 @@ def train(
                             print(f"checkpoint: {run.checkpoints[-1]}", flush=True)
         finally:
             writer.close()
-            logdir = Path(algo.logdir)
-            algo.stop()
-            # Ray's Trainable makes an empty folder under ~/ray_results for every run.
-            with contextlib.suppress(OSError):
-                logdir.rmdir()
+            stop_algorithm(algo)
     return run
+
+
+def stop_algorithm(algo) -> None:
+    """``algo.stop()``, then remove the empty folder Ray made for it in ~/ray_results."""
+    logdir = Path(algo.logdir)
+    algo.stop()
+    with contextlib.suppress(OSError):  # only if still empty
+        logdir.rmdir()
 
 
 def _cpus_requested(config: PPOConfig) -> int:
@@ -575,5 +579,5 @@ __all__ = [
     "SwarmRLlibEnv", "TimeLimitCallback", "TrainingRun", "build_ppo_config",
     "episode_summary", "evaluate_policy", "flatten_result", "format_summary", "load_policy",
     "ray_session", "restore_time_limit_truncation", "run_episode", "save_checkpoint",
-    "single_numba_thread", "summarize", "train",
+    "single_numba_thread", "stop_algorithm", "summarize", "train",
 ]
