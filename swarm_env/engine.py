@@ -29,7 +29,7 @@ from swarm_env import dynamics, kernels, physics, topology
 from swarm_env.config import EnvConfig
 from swarm_env.initial import initial_states
 from swarm_env.observation import OBS_DIM, build_observations, build_state, state_dim
-from swarm_env.reward import REWARD_TERMS, reward_terms
+from swarm_env.reward import REWARD_TERMS, assigned_distance, repair_progress, reward_terms
 from swarm_env.strikes import StrikeProcess
 
 
@@ -208,6 +208,8 @@ class SwarmEngine:
             cmd = self.commands(clipped)
         a = self.last_action = clipped
         receives = self.alive.copy()
+        assigned = np.where(receives, self.geo["assigned"], -1)
+        repair_before = assigned_distance(self.geo, assigned)
         physics.integrate(
             self.state.reshape(B * N, 12), cmd.reshape(B * N, 4),
             self.alive.reshape(-1), np.repeat(self.time, N), self.phase_cos.reshape(B * N, 6),
@@ -229,13 +231,17 @@ class SwarmEngine:
                 self.hole_seconds, self.disconnected_seconds, self.collision_events,
                 self.coverage_sum, self.formation_error_sum, restored)
             terms = dict(zip(REWARD_TERMS, weighted))
+            progress = repair_progress(repair_before, assigned, self.geo, cfg.spacing)
+            terms["repair"] = cfg.reward.repair * progress
+            rewards += terms["repair"]
         else:
             offsets_of_uav = self.offsets[self.slot_of]
             self.origin = cov.update_origin(
                 self.origin, self.formation_velocity * cfg.control_dt, self.state[..., :3],
                 offsets_of_uav, self.alive, cfg.spacing)
             self._refresh(np.arange(B))
-            terms = reward_terms(self.geo, a, cfg.reward, cfg.spacing, receives)
+            progress = repair_progress(repair_before, assigned, self.geo, cfg.spacing)
+            terms = reward_terms(self.geo, a, cfg.reward, cfg.spacing, receives, progress)
             rewards = sum(terms.values())
             restored = self._update_metrics()
         self._log_restored(restored)

@@ -34,7 +34,7 @@ import numpy as np
 from swarm_env import coverage, dynamics
 from swarm_env.jit import njit_cached
 from swarm_env.observation import OBS_DIM, OBS_SLICES, VELOCITY_SCALE
-from swarm_env.reward import REPAIR_CAP, REWARD_TERMS
+from swarm_env.reward import REWARD_TERMS
 
 try:  # numba is a core dependency, but the numpy path keeps working without it
     import numba
@@ -401,13 +401,7 @@ def _rewards(b, g, c, actions, receives, terms, rewards):
             for k in range(actions.shape[2]):
                 effort += actions[b, i, k] * actions[b, i, k]
             raw[5] = -effort
-            a = g.assigned[b, i]
-            if a >= 0:
-                d2 = 0.0
-                for k in range(3):
-                    d = g.slot_world[b, a, k] - g.pos[b, i, k]
-                    d2 += d * d
-                raw[6] = -min(np.sqrt(d2) / spacing, REPAIR_CAP)
+            # raw[6], the repair progress, is added by the engine (reward.repair_progress)
         total = 0.0
         for k in range(7):
             terms[k, b, i] = c[C_WEIGHTS + k] * raw[k]

@@ -9,18 +9,29 @@ import numpy as np
 from swarm_env.config import RewardWeights
 
 REWARD_TERMS = tuple(f.name for f in dataclasses.fields(RewardWeights))
-REPAIR_CAP = 10.0  # spacings: the repair term's cap
 
 
-def _assigned_distance(g: dict) -> np.ndarray:
-    """Distance (m) of each UAV to its assigned vacant slot (B, N); 0 where none."""
-    target = np.take_along_axis(g["slot_world"], np.maximum(g["assigned"], 0)[..., None],
-                                axis=1)
-    return np.where(g["assigned"] >= 0, np.linalg.norm(target - g["pos"], axis=-1), 0.0)
+def assigned_distance(g: dict, assigned: np.ndarray) -> np.ndarray:
+    """Distance (m) of each UAV to the slot ``assigned`` (B, N) gives it; 0 where it is -1."""
+    target = np.take_along_axis(g["slot_world"], np.maximum(assigned, 0)[..., None], axis=1)
+    return np.where(assigned >= 0, np.linalg.norm(target - g["pos"], axis=-1), 0.0)
+
+
+def repair_progress(before: np.ndarray, assigned: np.ndarray, g_after: dict,
+                    spacing: float) -> np.ndarray:
+    """Potential-based repair shaping (B, N): distance closed to the assigned hole, spacings.
+
+    ``before`` is :func:`assigned_distance` at the start of the step for the assignment
+    ``assigned`` of that moment; the distance after the step is to the same slot (which
+    moved with the formation). Summed over a completed repair it is the distance flown
+    towards the hole, so it changes how fast PPO learns, not which policy is best.
+    """
+    after = assigned_distance(g_after, assigned)
+    return np.where(assigned >= 0, (before - after) / spacing, 0.0)
 
 
 def reward_terms(g: dict, actions: np.ndarray, weights: RewardWeights, spacing: float,
-                 receives: np.ndarray) -> dict[str, np.ndarray]:
+                 receives: np.ndarray, progress: np.ndarray) -> dict[str, np.ndarray]:
     """Weighted reward terms, each (B, N), from the engine's geometry snapshot ``g``.
 
     ``coverage``: + coverage fraction (shared by the swarm); ``holes``: - holes / target
@@ -28,8 +39,8 @@ def reward_terms(g: dict, actions: np.ndarray, weights: RewardWeights, spacing: 
     whose slot is in the target shape (surplus UAVs are free to repair); ``collision``:
     - number of other UAVs closer than ``safe_distance``; ``connectivity``: - 1 when the
     graph is split (shared); ``effort``: - squared norm of the normalised action;
-    ``repair``: - a surplus UAV's distance to the vacant slot assigned to it / spacing, capped
-    at 10 (a dense signal for repair candidates; 0 for everyone else).
+    ``repair``: ``progress`` (B, N), how far a surplus UAV got towards its assigned hole
+    during the step, in spacings (:func:`repair_progress`; 0 for everyone else).
     ``receives`` (B, N) marks the agents rewarded this step (alive at its start); the
     others get 0.
     """
@@ -43,8 +54,7 @@ def reward_terms(g: dict, actions: np.ndarray, weights: RewardWeights, spacing: 
         "collision": -g["near_count"].astype(float),
         "connectivity": -np.broadcast_to((~g["connected"]).astype(float)[:, None], shape),
         "effort": -np.sum(actions * actions, axis=-1),
-        "repair": -np.where(g["assigned"] >= 0, np.minimum(_assigned_distance(g) / spacing,
-                                                           REPAIR_CAP), 0.0),
+        "repair": progress,
     }
     return {name: getattr(weights, name) * np.where(receives, raw[name], 0.0)
             for name in REWARD_TERMS}

@@ -122,12 +122,19 @@ def test_assigned_hole_matches_surplus_uavs_to_distinct_vacancies():
 
 
 @pytest.mark.parametrize("backend", ["numpy", "numba"])
-def test_repair_reward_is_the_surplus_uavs_distance_to_its_hole(backend):
-    engine = make_engine(backend=backend, strikes=[(0.1, ["uav_26"])])
-    result = engine.step(zero_actions(engine))
-    repair = result.terms["repair"][0]
+def test_repair_reward_is_the_progress_towards_the_assigned_hole(backend):
+    """Potential-based: a surplus UAV flying 5 m/s towards its hole earns ~0.05 per step."""
+    engine = make_engine(backend=backend, strikes=[(0.1, ["uav_26"])], max_speed=None,
+                         quadrotor={"disturbance_amplitude": 0.0})
+    first = engine.step(zero_actions(engine))
+    assert not first.terms["repair"].any()  # nobody was assigned at the start of the step
     g = engine.geo
-    expected = -0.1 * np.linalg.norm(g["slot_world"][0, 25] - g["pos"][0, 0]) / 10.0
-    assert repair[0] == pytest.approx(expected, rel=1e-9)  # UAV 1, about 4.1 spacings away
-    assert repair[0] == pytest.approx(-0.1 * np.hypot(10, 40) / 10, rel=0.01)
+    to_hole = g["slot_world"][0, 25] - g["pos"][0, 0]
+    engine.state[0, 0, 3:6] = [4.0, 4.0, 0.0] + 5.0 * to_hole / np.linalg.norm(to_hole)
+    before = np.linalg.norm(to_hole)
+    result = engine.step(zero_actions(engine))
+    after = np.linalg.norm(engine.geo["slot_world"][0, 25] - engine.geo["pos"][0, 0])
+    repair = result.terms["repair"][0]
+    assert repair[0] == pytest.approx((before - after) / 10.0, rel=1e-9)
+    assert repair[0] == pytest.approx(0.05, abs=0.005)
     assert np.count_nonzero(repair) == 1
