@@ -147,7 +147,7 @@ class RewardWeights:
     collision: float = 1.0  # - number of UAVs closer than safe_distance
     connectivity: float = 0.5  # - 1 when the communication graph is split (shared)
     effort: float = 0.01  # - |normalised action|^2
-    repair: float = 1.0  # + a surplus UAV's progress towards its assigned hole, spacings
+    repair: float = 1.0  # + a surplus UAV's progress towards its hole (reward.repair_potential)
 
     def validate(self) -> RewardWeights:
         """Check every weight is finite; return self."""

@@ -231,7 +231,8 @@ class SwarmEngine:
                 self.hole_seconds, self.disconnected_seconds, self.collision_events,
                 self.coverage_sum, self.formation_error_sum, restored)
             terms = dict(zip(REWARD_TERMS, weighted))
-            progress = repair_progress(repair_before, assigned, self.geo, cfg.spacing)
+            progress = repair_progress(repair_before, assigned, self.geo, cfg.spacing,
+                                       cfg.fill_radius)
             terms["repair"] = cfg.reward.repair * progress
             rewards += terms["repair"]
         else:
@@ -240,7 +241,8 @@ class SwarmEngine:
                 self.origin, self.formation_velocity * cfg.control_dt, self.state[..., :3],
                 offsets_of_uav, self.alive, cfg.spacing)
             self._refresh(np.arange(B))
-            progress = repair_progress(repair_before, assigned, self.geo, cfg.spacing)
+            progress = repair_progress(repair_before, assigned, self.geo, cfg.spacing,
+                                       cfg.fill_radius)
             terms = reward_terms(self.geo, a, cfg.reward, cfg.spacing, receives, progress)
             rewards = sum(terms.values())
             restored = self._update_metrics()

@@ -17,17 +17,29 @@ def assigned_distance(g: dict, assigned: np.ndarray) -> np.ndarray:
     return np.where(assigned >= 0, np.linalg.norm(target - g["pos"], axis=-1), 0.0)
 
 
-def repair_progress(before: np.ndarray, assigned: np.ndarray, g_after: dict,
-                    spacing: float) -> np.ndarray:
-    """Potential-based repair shaping (B, N): distance closed to the assigned hole, spacings.
+def repair_potential(d: np.ndarray, spacing: float, fill_radius: float) -> np.ndarray:
+    """Phi(d) = d / spacing + 0.5 log(1 + d / fill_radius) of a distance d (m) to the hole.
 
-    ``before`` is :func:`assigned_distance` at the start of the step for the assignment
-    ``assigned`` of that moment; the distance after the step is to the same slot (which
-    moved with the formation). Summed over a completed repair it is the distance flown
-    towards the hole, so it changes how fast PPO learns, not which policy is best.
+    The linear part pays the cruise evenly; the log part makes the last metres pay too, so
+    a repair UAV learns to dock on the slot instead of stopping a few metres short.
+    """
+    return d / spacing + 0.5 * np.log1p(d / fill_radius)
+
+
+def repair_progress(before: np.ndarray, assigned: np.ndarray, g_after: dict,
+                    spacing: float, fill_radius: float) -> np.ndarray:
+    """Potential-based repair shaping (B, N): Phi(d_before) - Phi(d_after), 0 when unassigned.
+
+    ``Phi`` is :func:`repair_potential` of the distance to the assigned hole. ``before`` is
+    :func:`assigned_distance` at the start of the step for the assignment ``assigned`` of
+    that moment; the distance after is to the same slot (which moved with the formation).
+    A potential difference sums to ``Phi(start) - Phi(end)`` over a repair, so it changes
+    how fast PPO learns, not which policy is best.
     """
     after = assigned_distance(g_after, assigned)
-    return np.where(assigned >= 0, (before - after) / spacing, 0.0)
+    gain = repair_potential(before, spacing, fill_radius) - repair_potential(
+        after, spacing, fill_radius)
+    return np.where(assigned >= 0, gain, 0.0)
 
 
 def reward_terms(g: dict, actions: np.ndarray, weights: RewardWeights, spacing: float,
@@ -39,8 +51,8 @@ def reward_terms(g: dict, actions: np.ndarray, weights: RewardWeights, spacing: 
     whose slot is in the target shape (surplus UAVs are free to repair); ``collision``:
     - number of other UAVs closer than ``safe_distance``; ``connectivity``: - 1 when the
     graph is split (shared); ``effort``: - squared norm of the normalised action;
-    ``repair``: ``progress`` (B, N), how far a surplus UAV got towards its assigned hole
-    during the step, in spacings (:func:`repair_progress`; 0 for everyone else).
+    ``repair``: ``progress`` (B, N), a surplus UAV's progress towards its assigned hole during
+    the step (:func:`repair_progress`; 0 for everyone else).
     ``receives`` (B, N) marks the agents rewarded this step (alive at its start); the
     others get 0.
     """

@@ -123,7 +123,7 @@ def test_assigned_hole_matches_surplus_uavs_to_distinct_vacancies():
 
 @pytest.mark.parametrize("backend", ["numpy", "numba"])
 def test_repair_reward_is_the_progress_towards_the_assigned_hole(backend):
-    """Potential-based: a surplus UAV flying 5 m/s towards its hole earns ~0.05 per step."""
+    """Potential-based: Phi(d) = d / 10 + 0.5 log(1 + d / 0.5) falls as it flies in."""
     engine = make_engine(backend=backend, strikes=[(0.1, ["uav_26"])], max_speed=None,
                          quadrotor={"disturbance_amplitude": 0.0})
     first = engine.step(zero_actions(engine))
@@ -135,6 +135,7 @@ def test_repair_reward_is_the_progress_towards_the_assigned_hole(backend):
     result = engine.step(zero_actions(engine))
     after = np.linalg.norm(engine.geo["slot_world"][0, 25] - engine.geo["pos"][0, 0])
     repair = result.terms["repair"][0]
-    assert repair[0] == pytest.approx((before - after) / 10.0, rel=1e-9)
-    assert repair[0] == pytest.approx(0.05, abs=0.005)
+    phi = lambda d: d / 10.0 + 0.5 * np.log1p(d / 0.5)  # noqa: E731
+    assert repair[0] == pytest.approx(phi(before) - phi(after), rel=1e-9)
+    assert after == pytest.approx(before - 0.5, abs=0.05)  # 5 m/s for 0.1 s
     assert np.count_nonzero(repair) == 1
