@@ -17,8 +17,10 @@ repair. This layer (outside the env core) turns a learned action ``u`` into the 
   second-order acceleration problem.
 
 Who is detached: ``detach="auto"`` detaches the surplus UAVs (whose slot left the target
-shape: the repair candidates) and any UAV farther than ``detach_radius`` spacings from its
-slot; ``detach="action"`` adds a fourth action component, detached when > 0.
+shape: the repair candidates) and, if ``detach_radius`` is set, any UAV farther than that
+many spacings from its slot; ``detach="action"`` adds a fourth action component, detached
+when > 0. ``detach_radius`` is off by default: in training it let UAVs that drifted off
+their slot leave the consensus for good, since nothing pulled them back.
 
 Batch-first over the engine's geometry arrays ``(B, N, ...)``; :func:`residual_parallel_env`
 wraps a PettingZoo env for evaluation with the same layer.
@@ -46,7 +48,7 @@ class ResidualSettings:
 
     residual_scale: float = 0.25  # residual range of an attached UAV, fraction of the limits
     detach: str = "auto"  # "auto" or "action"
-    detach_radius: float = 0.5  # spacings from its slot beyond which a UAV is detached
+    detach_radius: float | None = None  # spacings from its slot beyond which UAVs detach
     detached_action: str = "velocity"  # "velocity" or "acceleration"
     detached_speed: float = 8.0  # m/s per unit action, horizontal, relative to the formation
     detached_climb: float = 5.0  # m/s per unit action, vertical
@@ -61,7 +63,11 @@ class ResidualSettings:
         if self.detach not in DETACH_MODES:
             raise ValueError(f"ResidualSettings.detach must be one of {DETACH_MODES} "
                              f"(got {self.detach!r})")
-        for name in ("detach_radius", "detached_speed", "detached_climb", "velocity_tau"):
+        if self.detach_radius is not None and not (np.isfinite(self.detach_radius)
+                                                   and self.detach_radius > 0):
+            raise ValueError(f"ResidualSettings.detach_radius must be None or > 0 "
+                             f"(got {self.detach_radius!r})")
+        for name in ("detached_speed", "detached_climb", "velocity_tau"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
                 raise ValueError(f"ResidualSettings.{name} must be > 0 (got {value!r})")
@@ -92,9 +98,10 @@ class ResidualConsensus:
         """Which UAVs fly on the learned action alone, (B, N) bool."""
         if self.settings.detach == "action":
             return geo["alive"] & (learned[..., 3] > 0)
-        surplus = ~np.take_along_axis(geo["target"], geo["slot_of"], axis=1)
-        far = geo["slot_distance"] > self.settings.detach_radius * self.config.spacing
-        return geo["alive"] & (surplus | far)
+        detached = ~np.take_along_axis(geo["target"], geo["slot_of"], axis=1)
+        if self.settings.detach_radius is not None:
+            detached |= geo["slot_distance"] > self.settings.detach_radius * self.config.spacing
+        return geo["alive"] & detached
 
     def __call__(self, geo: dict, learned: np.ndarray) -> np.ndarray:
         """Env actions (B, N, 3) in [-1, 1] from the engine geometry and learned actions."""
