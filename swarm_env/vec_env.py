@@ -328,7 +328,13 @@ class ResidualVecEnv(VecEnvWrapper):
     The learned action of each slot (3 components, or 4 with ``detach="action"``) is
     turned into the env's acceleration action by
     :class:`swarm_env.residual.ResidualConsensus` from the engine's current geometry, for
-    all B x N slots at once; everything else (dones, masking, infos) is the wrapped env's.
+    all B x N slots at once; dones, masking and infos are the wrapped env's.
+
+    With ``residual_scale = 0`` the actions of UAVs attached to the formation have no
+    effect, so their slots carry no learning signal, only noise that dilutes PPO's
+    normalised advantages (33 of 36 slots once a strike leaves 3 repair candidates). Such
+    *passive* slots report a zero observation and a zero reward, like the masked slots of
+    struck UAVs, while they are attached; a repair candidate's slot reports normally.
     """
 
     def __init__(self, venv: SwarmVecEnv, settings=None):
@@ -337,11 +343,24 @@ class ResidualVecEnv(VecEnvWrapper):
         if not isinstance(venv, SwarmVecEnv):
             raise TypeError(f"ResidualVecEnv wraps a SwarmVecEnv, got {type(venv).__name__}")
         self.layer = ResidualConsensus(venv.config, settings)
+        self.passive_attached = self.layer.settings.residual_scale == 0.0
+        self._passive = np.zeros((venv.num_swarms, venv.num_uavs), dtype=bool)
         super().__init__(venv, action_space=self.layer.action_space)
 
     def reset(self) -> np.ndarray:
         """Reset the wrapped env."""
-        return self.venv.reset()
+        return self._quiet(self.venv.reset())
+
+    def _passive_now(self) -> np.ndarray:
+        geo = self.venv.engine.geo
+        if not self.passive_attached:
+            return np.zeros_like(self._passive)
+        k = self.layer.action_dim
+        return geo["alive"] & ~self.layer.detached(geo, np.zeros(geo["alive"].shape + (k,)))
+
+    def _quiet(self, obs: np.ndarray) -> np.ndarray:
+        obs[self._passive_now().reshape(-1)] = 0.0
+        return obs
 
     def step_async(self, actions: np.ndarray) -> None:
         """Map learned actions (B * N, k) through the consensus layer and pass them on."""
@@ -351,9 +370,17 @@ class ResidualVecEnv(VecEnvWrapper):
         if a.shape not in ((venv.num_envs, k), (venv.num_swarms, venv.num_uavs, k)):
             raise ValueError(f"actions must have shape ({venv.num_envs}, {k}), got {a.shape}")
         learned = a.reshape(venv.num_swarms, venv.num_uavs, k)
+        self._passive = self._passive_now()
         env_actions = self.layer(venv.engine.geo, learned)
         venv.step_async(env_actions.reshape(venv.num_envs, -1))
 
     def step_wait(self):
-        """Step the wrapped env."""
-        return self.venv.step_wait()
+        """Step the wrapped env; quiet the passive slots (class docstring)."""
+        obs, rewards, dones, infos = self.venv.step_wait()
+        if self.passive_attached:
+            rewards[self._passive.reshape(-1)] = 0.0
+            obs = self._quiet(obs)
+            for k in np.flatnonzero(dones & self._passive.reshape(-1)):
+                infos[k]["terminal_observation"] = np.zeros_like(
+                    infos[k]["terminal_observation"])
+        return obs, rewards, dones, infos
