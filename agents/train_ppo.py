@@ -1,0 +1,115 @@
+"""Train a parameter-shared PPO repair policy on SwarmVecEnv (one policy, every UAV).
+
+    python agents/train_ppo.py --output runs/ppo                      # the default recipe
+    python agents/train_ppo.py --timesteps 20000 --num-swarms 2 --output /tmp/smoke
+    python agents/train_ppo.py --resume runs/ppo/model.zip --timesteps 8000000 --output runs/ppo2
+    tensorboard --logdir runs/ppo/tb
+
+Writes ``model.zip`` with ``model.json`` (the exact config), ``best_model.zip`` (best
+held-out hole-seconds), ``checkpoints/``, ``eval_history.json``, ``training_curve.json`` and
+TensorBoard logs (SB3's plus ``env/*`` and ``eval/*``) to ``--output``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+
+from swarm_env.reward import REWARD_TERMS
+from swarm_env.training import ACTION_LAYERS, DEFAULT_CURRICULUM, PhaseConfig, TrainConfig
+
+
+def _positive_int(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+def _weight(text: str) -> tuple[str, float]:
+    name, sep, value = text.partition("=")
+    if not sep or name not in REWARD_TERMS:
+        raise argparse.ArgumentTypeError(
+            f"expected NAME=VALUE with NAME in {', '.join(REWARD_TERMS)}, got {text!r}")
+    try:
+        return name, float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{value!r} is not a number") from None
+
+
+def build_config(args: argparse.Namespace) -> TrainConfig:
+    """A TrainConfig from the parsed command line."""
+    d = TrainConfig()
+    if args.no_curriculum:
+        curriculum = (PhaseConfig(1.0, uavs_per_strike=args.uavs_per_strike,
+                                  strike_rate=args.strike_rate),)
+    else:
+        curriculum = (dataclasses.replace(DEFAULT_CURRICULUM[0], strike_rate=args.strike_rate),
+                      dataclasses.replace(DEFAULT_CURRICULUM[1], strike_rate=args.strike_rate,
+                                          uavs_per_strike=args.uavs_per_strike))
+    return TrainConfig(
+        total_timesteps=args.timesteps, num_swarms=args.num_swarms, seed=args.seed,
+        action_layer=args.action_layer, residual_scale=args.residual_scale,
+        max_cycles=args.max_cycles, curriculum=curriculum,
+        reward_weights={**d.reward_weights, **dict(args.reward_weight or [])}, n_steps=args.n_steps,
+        batch_size=args.batch_size or args.n_steps * args.num_swarms * 36 // 8,
+        learning_rate=args.learning_rate, eval_freq=args.eval_freq,
+        eval_episodes=args.eval_episodes, checkpoint_freq=args.checkpoint_freq,
+        n_epochs=d.n_epochs).validate()
+
+
+def main(argv=None):
+    d = TrainConfig()
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--output", required=True, help="folder for the model, logs and config")
+    p.add_argument("--timesteps", type=_positive_int, default=d.total_timesteps,
+                   help=f"total agent-steps (default {d.total_timesteps:,})")
+    p.add_argument("--num-swarms", type=_positive_int, default=d.num_swarms,
+                   help=f"swarms in the vector env, 36 slots each (default {d.num_swarms})")
+    p.add_argument("--action-layer", choices=ACTION_LAYERS, default=d.action_layer,
+                   help="residual: consensus + learned residual, surplus UAVs detached; "
+                        "residual-detach: a 4th action component detaches; raw: the env's "
+                        "acceleration action (default residual)")
+    p.add_argument("--residual-scale", type=float, default=d.residual_scale,
+                   help="residual range of attached UAVs, fraction of the limits "
+                        "(default 0: they fly the consensus law alone)")
+    p.add_argument("--uavs-per-strike", type=_positive_int, default=4,
+                   help="UAVs per strike in the second curriculum phase (default 4)")
+    p.add_argument("--strike-rate", type=float, default=0.5,
+                   help="strikes per second after t = 2 s, one strike per episode (0.5)")
+    p.add_argument("--no-curriculum", action="store_true",
+                   help="train on --uavs-per-strike holes from the start")
+    p.add_argument("--max-cycles", type=_positive_int, default=d.max_cycles,
+                   help=f"episode length in control steps (default {d.max_cycles})")
+    p.add_argument("--reward-weight", type=_weight, action="append", metavar="NAME=VALUE",
+                   help=f"override a reward weight ({', '.join(REWARD_TERMS)}); repeatable")
+    p.add_argument("--seed", type=int, default=d.seed, help="seed of the whole run (0)")
+    p.add_argument("--resume", metavar="MODEL", help="continue from a saved model .zip")
+    p.add_argument("--n-steps", type=_positive_int, default=d.n_steps,
+                   help=f"PPO rollout length per slot (default {d.n_steps})")
+    p.add_argument("--batch-size", type=_positive_int, default=None,
+                   help="PPO minibatch (default: an eighth of a rollout)")
+    p.add_argument("--learning-rate", type=float, default=d.learning_rate)
+    p.add_argument("--eval-freq", type=int, default=d.eval_freq,
+                   help="timesteps between held-out evaluations, 0 for none")
+    p.add_argument("--eval-episodes", type=_positive_int, default=d.eval_episodes,
+                   help="held-out seeds per scenario in each evaluation")
+    p.add_argument("--checkpoint-freq", type=int, default=d.checkpoint_freq,
+                   help="timesteps between checkpoints, 0 for none")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--verbose", type=int, default=0, choices=(0, 1, 2))
+    args = p.parse_args(argv)
+    try:
+        config = build_config(args)
+    except ValueError as exc:
+        p.error(str(exc))
+    from swarm_env.training import train
+    path = train(config, args.output, resume=args.resume, progress=not args.no_progress,
+                 verbose=args.verbose)
+    print(f"saved {path}", file=sys.stderr)
+    return path
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,113 @@
+"""A Stable-Baselines3 model as a swarm policy (parameter sharing over the agents).
+
+``SB3Policy(path)`` loads a model trained on the env's per-agent observations, stacks the
+live agents' observations into one batch, calls ``model.predict(batch,
+deterministic=True)`` and returns an action per live agent. Models trained through the
+residual consensus layer (``agents/train_ppo.py``'s default) have their training config
+saved beside them (``model.json`` next to ``model.zip``); the policy reads it and applies
+the same layer, so it acts on the plain env exactly as during training.
+
+SB3 model files are zip archives holding **pickled** Python objects: loading one can run
+arbitrary code. Load only models from sources you trust.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from swarm_env.residual import ResidualConsensus, ResidualSettings
+
+ALGORITHMS = ("A2C", "DDPG", "PPO", "SAC", "TD3")
+
+
+def _resolve_model_path(path: str | Path) -> Path:
+    path = Path(path)
+    if path.is_file():
+        return path
+    zipped = path.with_name(path.name + ".zip")  # SB3 adds ".zip" to names without one
+    if path.suffix != ".zip" and zipped.is_file():
+        return zipped
+    raise FileNotFoundError(f"no SB3 model file at {path}")
+
+
+def load_model(path: str | Path, algo: str = "PPO", device: str = "cpu"):
+    """Load an SB3 model; FileNotFoundError if missing, ValueError if unreadable."""
+    if algo not in ALGORITHMS:
+        raise ValueError(f"unknown SB3 algorithm {algo!r}; choose from {', '.join(ALGORITHMS)}")
+    path = _resolve_model_path(path)
+    try:
+        import stable_baselines3
+    except ImportError as exc:
+        raise ImportError("SB3Policy needs stable-baselines3: pip install 'swarm-env[rl]'"
+                          ) from exc
+    try:
+        return getattr(stable_baselines3, algo).load(str(path), device=device), path
+    except Exception as exc:  # SB3 raises zip, pickle, key and value errors alike
+        raise ValueError(f"cannot load a {algo} model from {path}: {type(exc).__name__}: "
+                         f"{exc} (is it an SB3 {algo} .zip file?)") from exc
+
+
+class SB3Policy:
+    """A shared-parameter SB3 model acting for every live agent (module docstring).
+
+    ``model``: a path to a saved model or an SB3 model object. ``residual``: the residual
+    layer's settings, ``None`` for raw env actions, or ``"from_config"`` (default) to read
+    them from the ``.json`` training config beside a saved model (raw when there is none).
+    """
+
+    def __init__(self, model, algo: str = "PPO", device: str = "cpu",
+                 residual: ResidualSettings | str | None = "from_config"):
+        self.path = None
+        if isinstance(model, (str, Path)):
+            model, self.path = load_model(model, algo, device)
+        self.model, self.algo = model, algo
+        if residual == "from_config":
+            residual = None
+            config_path = self.path.with_suffix(".json") if self.path is not None else None
+            if config_path is not None and config_path.is_file():
+                from swarm_env.training import load_config
+                residual = load_config(config_path).residual_settings()
+        elif residual is not None and not isinstance(residual, ResidualSettings):
+            raise ValueError(f"residual must be ResidualSettings, None or 'from_config', got "
+                             f"{residual!r}")
+        self.residual = residual
+        self.obs_shape = tuple(self.model.observation_space.shape)
+        self.act_shape = tuple(self.model.action_space.shape)
+        self._layer = None
+
+    def reset(self) -> None:
+        """Nothing to forget: the model is stateless (call at every episode start)."""
+
+    def __call__(self, observations: np.ndarray) -> np.ndarray:
+        """Deterministic model actions (n, act_dim) for observations (n, obs_dim)."""
+        obs = np.asarray(observations, dtype=np.float32)
+        if obs.ndim != 2 or obs.shape[1:] != self.obs_shape:
+            raise ValueError(f"observations must have shape (n, {self.obs_shape[0]}) for this "
+                             f"model, got {obs.shape}")
+        actions, _ = self.model.predict(obs, deterministic=True)
+        return np.asarray(actions, dtype=float).reshape(len(obs), *self.act_shape)
+
+    def act(self, env, observations: dict | None = None) -> dict[str, np.ndarray]:
+        """Env actions for the env's live agents (through the residual layer if trained so)."""
+        base = env.unwrapped
+        agents = list(env.agents)
+        if not agents:
+            return {}
+        index = [base.possible_agents.index(a) for a in agents]
+        obs = base.engine.observations()[0][index] if observations is None else \
+            np.stack([observations[a] for a in agents])
+        learned = self(obs)
+        if self.residual is None:
+            if base.engine.act_dim != self.act_shape[0]:
+                raise ValueError(f"the model outputs {self.act_shape[0]} numbers per agent "
+                                 f"but the env's action_mode={base.config.action_mode!r} "
+                                 f"takes {base.engine.act_dim}")
+            return dict(zip(agents, learned))
+        if self._layer is None or self._layer.config is not base.config:
+            self._layer = ResidualConsensus(base.config, self.residual)
+        full = np.zeros((1, base.engine.num_uavs, self._layer.action_dim))
+        full[0, index] = learned
+        env_actions = self._layer(base.engine.geo, full)[0]
+        return {a: env_actions[k] for a, k in zip(agents, index)}

@@ -1,0 +1,94 @@
+"""SB3 training and the SB3 policy adapter (issue 5)."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from swarm_env.evaluation import run_episode  # noqa: E402
+from swarm_env.policies.sb3 import SB3Policy  # noqa: E402
+from swarm_env.training import PhaseConfig, TrainConfig, load_config, train  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def smoke_run(tmp_path_factory):
+    """A few-thousand-step run with every feature on: curriculum, eval, checkpoints."""
+    out = tmp_path_factory.mktemp("ppo")
+    config = TrainConfig(total_timesteps=4000, num_swarms=2, n_steps=32, batch_size=576,
+                         n_epochs=1, max_cycles=20, eval_freq=2000, eval_episodes=1,
+                         eval_scenarios=("single",), checkpoint_freq=2000,
+                         curriculum=(PhaseConfig(0.5), PhaseConfig(0.5, uavs_per_strike=2)))
+    path = train(config, out, progress=False)
+    return out, path, config
+
+
+def test_training_smoke_run_saves_reloads_and_evaluates(smoke_run):
+    out, path, config = smoke_run
+    assert path.is_file() and (out / "model.json").is_file()
+    assert load_config(out / "model.json") == config
+    assert list((out / "checkpoints").glob("ppo_*_steps.zip"))
+    assert (out / "best_model.zip").is_file()
+    history = json.loads((out / "eval_history.json").read_text())
+    assert history and "single/hole_seconds" in history[-1]
+    curve = json.loads((out / "training_curve.json").read_text())
+    assert curve["rows"], "finished swarm episodes are recorded"
+    assert list((out / "tb").rglob("events.out.tfevents.*"))
+    policy = SB3Policy(path)
+    assert policy.residual == config.residual_settings()  # read from model.json
+    result = run_episode(policy, "single", 10_000, max_cycles=50)
+    assert np.isfinite(result.metrics["hole_seconds"])
+
+
+def test_same_seed_and_config_give_the_same_model(smoke_run, tmp_path):
+    out, _, config = smoke_run
+    again = train(config, tmp_path, progress=False)
+    first = SB3Policy(out / "model.zip").model.policy.state_dict()
+    second = SB3Policy(again).model.policy.state_dict()
+    for key in first:
+        np.testing.assert_array_equal(first[key].numpy(), second[key].numpy(), err_msg=key)
+
+
+def test_resume_continues_from_a_checkpoint(smoke_run, tmp_path):
+    out, path, config = smoke_run
+    import dataclasses
+    longer = dataclasses.replace(config, total_timesteps=6000, eval_freq=0, checkpoint_freq=0)
+    resumed = train(longer, tmp_path, resume=path, progress=False)
+    assert SB3Policy(resumed).model.num_timesteps >= 6000
+
+
+def test_missing_and_corrupt_model_files_give_clear_errors(tmp_path):
+    with pytest.raises(FileNotFoundError, match="no SB3 model file"):
+        SB3Policy(tmp_path / "nothing.zip")
+    bad = tmp_path / "bad.zip"
+    bad.write_bytes(b"this is not a zip file")
+    with pytest.raises(ValueError, match="cannot load a PPO model"):
+        SB3Policy(bad)
+    with pytest.raises(ValueError, match="unknown SB3 algorithm"):
+        SB3Policy(bad, algo="DQNN")
+
+
+def test_bad_train_config_values_are_rejected():
+    with pytest.raises(ValueError, match="action_layer"):
+        TrainConfig(action_layer="magic").validate()
+    with pytest.raises(ValueError, match="sum to 1"):
+        TrainConfig(curriculum=(PhaseConfig(0.5),)).validate()
+    with pytest.raises(TypeError, match="did you mean"):
+        TrainConfig(reward_weights={"hole": 1.0}).validate()
+
+
+@pytest.mark.parametrize("args, message", [
+    ([], "--output"), (["--output", "x", "--timesteps", "0"], "must be >= 1"),
+    (["--output", "x", "--reward-weight", "cover=1"], "NAME=VALUE"),
+    (["--output", "x", "--action-layer", "magic"], "invalid choice"),
+])
+def test_train_cli_bad_arguments(args, message):
+    proc = subprocess.run([sys.executable, "agents/train_ppo.py", *args], cwd=ROOT,
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and message in proc.stderr
