@@ -7,7 +7,10 @@ Conventions (DESIGN.md section 4):
   mean of ``p_i - E_(slot_i)`` over *inliers*, the alive UAVs within half a spacing of
   where the previous origin, advanced at the commanded velocity, puts their slot (so a UAV
   flying off to repair does not drag the frame). When fewer than half the alive UAVs are
-  inliers (e.g. a scattered start), all alive UAVs are used.
+  inliers (e.g. a scattered start), all alive UAVs are used, unless the frame is *locked*:
+  once at least half the UAVs were inliers, the frame keeps following its inliers while any
+  is left (:func:`follow_origin`), so a reconfiguration that moves most UAVs at once (a
+  whole-formation re-plan) does not drag the frame off the UAVs that stay.
 - **Target shape** with ``n`` alive UAVs: all slots but the ``N - n`` trailing ones, in the
   fixed order of :func:`trailing_order` (depends only on the heading and ``n``).
 - **Hole**: a target slot with no alive UAV within ``fill_radius`` horizontally and
@@ -51,21 +54,35 @@ def target_mask(num_alive: np.ndarray, rank: np.ndarray) -> np.ndarray:
 
 def update_origin(prev_origin: np.ndarray, step: np.ndarray, positions: np.ndarray,
                   offsets_of_uav: np.ndarray, alive: np.ndarray, spacing: float) -> np.ndarray:
-    """New formation origin (..., 2) from UAV positions (..., N, 3) (see module docstring).
+    """New formation origin (..., 2) of an unlocked frame (see :func:`follow_origin`)."""
+    unlocked = np.zeros(np.shape(alive)[:-1], dtype=bool)
+    return follow_origin(prev_origin, step, positions, offsets_of_uav, alive, spacing,
+                         unlocked)[0]
+
+
+def follow_origin(prev_origin: np.ndarray, step: np.ndarray, positions: np.ndarray,
+                  offsets_of_uav: np.ndarray, alive: np.ndarray, spacing: float,
+                  locked: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """New formation origin (..., 2) m and lock flags (...,) from positions (..., N, 3).
 
     ``step`` (..., 2) is how far the commanded velocity moved the frame since
-    ``prev_origin``; ``offsets_of_uav`` (..., N, 2) are the UAVs' slot offsets E.
+    ``prev_origin``; ``offsets_of_uav`` (..., N, 2) are the UAVs' slot offsets E;
+    ``locked`` (...,) bool says the frame was locked at the previous step. The origin is
+    the inliers' mean when at least half the alive UAVs are inliers (the frame locks) or
+    when the frame is locked and some inlier is left; otherwise all alive UAVs' mean (the
+    frame unlocks). See the module docstring.
     """
     rel = positions[..., :2] - offsets_of_uav
     predicted = prev_origin + step
     dist2 = np.sum((rel - predicted[..., None, :]) ** 2, axis=-1)
     inlier = alive & (dist2 < (0.5 * spacing) ** 2)
     n_alive = alive.sum(axis=-1)
-    enough = inlier.sum(axis=-1) * 2 >= np.maximum(n_alive, 1)
+    n_inliers = inlier.sum(axis=-1)
+    enough = (n_inliers * 2 >= np.maximum(n_alive, 1)) | (np.asarray(locked) & (n_inliers > 0))
     weights = np.where(enough[..., None], inlier, alive).astype(float)
     total = weights.sum(axis=-1)
     mean = np.einsum("...n,...nk->...k", weights, rel) / np.maximum(total, 1.0)[..., None]
-    return np.where((total > 0)[..., None], mean, predicted)
+    return np.where((total > 0)[..., None], mean, predicted), enough & (n_inliers > 0)
 
 
 def nearest_slot(rel_xy: np.ndarray, rows: int, cols: int, spacing: float):

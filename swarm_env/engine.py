@@ -73,6 +73,7 @@ class SwarmEngine:
         self.time = np.zeros(B)
         self.steps = np.zeros(B, dtype=np.int64)
         self.origin = np.zeros((B, 2))
+        self.frame_locked = np.zeros(B, dtype=bool)  # see coverage.follow_origin
         self.phase_cos = np.ones((B, N, 6))
         self.phase_sin = np.zeros((B, N, 6))
         self.energy = np.zeros((B, N))
@@ -138,6 +139,7 @@ class SwarmEngine:
         self.last_action[idx] = 0.0
         rel = self.state[idx, :, :2] - self.offsets
         self.origin[idx] = rel.mean(axis=1)
+        self.frame_locked[idx] = False
         self._prev_alive[idx] = False  # force the topology cache to recompute
         self._reset_metrics(idx)
         self._refresh(idx)
@@ -182,9 +184,9 @@ class SwarmEngine:
         self.time = self.steps * cfg.control_dt
         died = self._fire_strikes()
         offsets_of_uav = self.offsets[self.slot_of]
-        self.origin = cov.update_origin(self.origin, self.formation_velocity * cfg.control_dt,
-                                        self.state[..., :3], offsets_of_uav, self.alive,
-                                        cfg.spacing)
+        self.origin, self.frame_locked = cov.follow_origin(
+            self.origin, self.formation_velocity * cfg.control_dt, self.state[..., :3],
+            offsets_of_uav, self.alive, cfg.spacing, self.frame_locked)
         everyone = np.arange(B)
         self._refresh(everyone)
         terms = reward_terms(self.geo, a, cfg.reward, cfg.spacing, receives)

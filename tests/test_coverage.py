@@ -93,3 +93,20 @@ def test_arriving_uav_takes_over_the_vacant_slot_and_its_links():
     assert engine.geo["coverage"][0] == pytest.approx(1.0, abs=1e-3)
     assert set(np.flatnonzero(engine.geo["adjacency"][0, 0]) + 1) == {20, 25, 27, 32}
     assert engine.geo["connected"][0]
+
+
+def test_locked_frame_keeps_following_the_uavs_that_stay():
+    """A whole-formation move of 20 of 36 UAVs (same direction, 8 m) must not drag a locked
+    frame; an unlocked one (a scattered start) still uses every UAV's mean."""
+    pos = formed_positions() + np.array([3.0, 2.0, 0.0])
+    alive = np.ones((1, 36), bool)
+    pos[0, :20, :2] += (8.0, 0.0)
+    prev = np.array([[3.0, 2.0]])
+    origin, locked = cov.follow_origin(prev, np.zeros((1, 2)), pos, OFFSETS[None], alive,
+                                       10.0, np.array([True]))
+    np.testing.assert_allclose(origin, prev)
+    assert locked[0]
+    origin, locked = cov.follow_origin(prev, np.zeros((1, 2)), pos, OFFSETS[None], alive,
+                                       10.0, np.array([False]))
+    np.testing.assert_allclose(origin, [[3.0 + 8.0 * 20 / 36, 2.0]])
+    assert not locked[0]
