@@ -37,8 +37,8 @@ from scipy.optimize import linear_sum_assignment
 
 from swarm_env import topology
 from swarm_env.config import EnvConfig
-from swarm_env.control.consensus import ConsensusGains, consensus_acceleration
-from swarm_env.control.nftsm import NFTSMGains, nftsm_acceleration
+from swarm_env.control.consensus import ConsensusGains
+from swarm_env.control.nftsm import NFTSMGains
 from swarm_env.control.repair import (
     NoInterceptError,
     RepairPlan,
@@ -47,6 +47,7 @@ from swarm_env.control.repair import (
     plan_repair,
 )
 from swarm_env.observation import decode_state
+from swarm_env.policies.tracking import FormationTracker
 
 
 @dataclass(frozen=True)
@@ -99,12 +100,8 @@ class CCCPolicy:
                              f"(got action_mode={config.action_mode!r})")
         self.config = config
         self.settings = (settings or CCCSettings()).validate()
-        n = config.num_uavs
-        self.offsets = np.zeros((n, 3))
-        self.offsets[:, :2] = topology.slot_offsets(config.rows, config.cols, config.spacing)
-        self.limits = np.array([config.accel_limit_xy, config.accel_limit_xy,
-                                config.accel_limit_z])
-        self.drag = np.asarray(config.quad.drag[:3]) / config.quad.mass
+        self.tracker = FormationTracker(config, self.settings.consensus, self.settings.nftsm)
+        self.offsets = self.tracker.offsets
         self.horizon = config.max_cycles * config.control_dt
         self.reset()
 
@@ -126,38 +123,25 @@ class CCCPolicy:
     # ------------------------------------------------------------------ acting
     def act(self, env) -> dict[str, np.ndarray]:
         """Actions for the env's live agents from ``env.state()``."""
-        actions = self(env.state())
-        index = {f"uav_{k + 1}": k for k in range(self.config.num_uavs)}
-        return {a: actions[index[a]] for a in env.agents}
+        return self.tracker.for_agents(self(env.state()), env.agents)
 
     def __call__(self, state: np.ndarray) -> np.ndarray:
         """Normalised actions (N, 3) for every UAV (zero rows for dead ones) from a state."""
         cfg = self.config
         s = decode_state(state, cfg.rows, cfg.cols, cfg.spacing, cfg.altitude)
         t = float(s["time_fraction"]) * self.horizon
-        alive, pos, vel, slot = s["alive"], s["position"], s["velocity"], s["slot"]
         self._update_plans(t, s)
         self._plan_vacancies(t, s)
-        moving = np.zeros(cfg.num_uavs, dtype=bool)
-        moving[list(self.plans)] = True
-        in_formation = alive & ~moving
-        goal = slot.copy()
+        goal = s["slot"].copy()
         for uav, target_slot in self._reassigned.items():
             goal[uav] = target_slot
-        adjacency = topology.uav_adjacency(goal, in_formation, cfg.rows, cfg.cols, pos,
-                                           cfg.comm_radius)
-        acc = consensus_acceleration(pos, vel, self.offsets[goal],
-                                     topology.laplacian(adjacency), s["formation_velocity"],
-                                     cfg.altitude, self.settings.consensus, self.drag)
-        for uav, plan in self.plans.items():
-            ref_pos, ref_vel, ref_acc = plan.reference(t)
+        tracked = np.array(list(self.plans), dtype=int)
+        refs = np.zeros((3, tracked.size, 3))
+        for k, plan in enumerate(self.plans.values()):
+            refs[:, k] = plan.reference(t)
             if t > plan.t_start + plan.duration:  # ride on the actual slot after arrival
-                ref_pos = self._slot_world(s, plan.slot)
-            acc[uav] = nftsm_acceleration(pos[uav] - ref_pos, vel[uav] - ref_vel, ref_acc,
-                                          vel[uav], self.settings.nftsm, self.drag)
-        actions = np.clip(acc / self.limits, -1.0, 1.0)
-        actions[~alive] = 0.0
-        return actions
+                refs[0, k] = self._slot_world(s, plan.slot)
+        return self.tracker.actions(s, goal, tracked, *refs)
 
     def _slot_world(self, s: dict, slot: int | np.ndarray) -> np.ndarray:
         """World position(s) (m) of slot(s) in the current formation frame."""

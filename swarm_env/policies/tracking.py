@@ -1,0 +1,68 @@
+"""The execution layer every planning policy shares: consensus in formation, NFTSM in flight.
+
+UAVs in formation follow the consensus law of eq. 13 over the topology of the UAVs in
+formation (UAVs flying a plan are taken out of the graph); UAVs flying a plan track their
+world references with the NFTSM law of eq. 17-18. The result is the env's normalised
+``acceleration`` action. :class:`~swarm_env.policies.CCCPolicy` and the comparison
+policies of :mod:`swarm_env.policies.reconfiguration` both act through it, so they differ
+only in what they plan.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from swarm_env import topology
+from swarm_env.config import EnvConfig
+from swarm_env.control.consensus import ConsensusGains, consensus_acceleration
+from swarm_env.control.nftsm import NFTSMGains, nftsm_acceleration
+
+
+class FormationTracker:
+    """Consensus for UAVs in formation, NFTSM for tracked ones, for an env's ``config``."""
+
+    def __init__(self, config: EnvConfig, consensus: ConsensusGains, nftsm: NFTSMGains):
+        if not isinstance(config, EnvConfig):
+            raise TypeError(f"config must be an EnvConfig, got {type(config).__name__}")
+        if config.action_mode != "acceleration":
+            raise ValueError("the formation tracker drives the env's 'acceleration' action "
+                             f"mode (got action_mode={config.action_mode!r})")
+        self.config = config
+        self.consensus = consensus.validate()
+        self.nftsm = nftsm.validate()
+        n = config.num_uavs
+        self.offsets = np.zeros((n, 3))
+        self.offsets[:, :2] = topology.slot_offsets(config.rows, config.cols, config.spacing)
+        self.limits = np.array([config.accel_limit_xy, config.accel_limit_xy,
+                                config.accel_limit_z])
+        self.drag = np.asarray(config.quad.drag[:3]) / config.quad.mass
+        self.agent_index = {f"uav_{k + 1}": k for k in range(n)}
+
+    def actions(self, s: dict, formation_slots: np.ndarray, tracked: np.ndarray,
+                ref_pos: np.ndarray, ref_vel: np.ndarray, ref_acc: np.ndarray) -> np.ndarray:
+        """Normalised actions (N, 3) (zero rows for dead UAVs) from a decoded state ``s``.
+
+        ``formation_slots`` (N,) the slot whose offset E_d each UAV in formation holds;
+        ``tracked`` (K,) indices of the UAVs flying a plan, with world references
+        ``ref_pos`` (K, 3) m, ``ref_vel`` (K, 3) m/s and ``ref_acc`` (K, 3) m/s^2.
+        """
+        cfg = self.config
+        alive, pos, vel = s["alive"], s["position"], s["velocity"]
+        tracked = np.asarray(tracked, dtype=int)
+        in_formation = alive.copy()
+        in_formation[tracked] = False
+        adjacency = topology.uav_adjacency(formation_slots, in_formation, cfg.rows, cfg.cols,
+                                           pos, cfg.comm_radius)
+        acc = consensus_acceleration(pos, vel, self.offsets[formation_slots],
+                                     topology.laplacian(adjacency), s["formation_velocity"],
+                                     cfg.altitude, self.consensus, self.drag)
+        if tracked.size:
+            acc[tracked] = nftsm_acceleration(pos[tracked] - ref_pos, vel[tracked] - ref_vel,
+                                              ref_acc, vel[tracked], self.nftsm, self.drag)
+        actions = np.clip(acc / self.limits, -1.0, 1.0)
+        actions[~alive] = 0.0
+        return actions
+
+    def for_agents(self, actions: np.ndarray, agents) -> dict[str, np.ndarray]:
+        """{agent: action} for the env's live ``agents`` from per-UAV actions (N, 3)."""
+        return {a: actions[self.agent_index[a]] for a in agents}
