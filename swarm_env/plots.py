@@ -142,3 +142,47 @@ def plot_episode(result: EpisodeResult, out_dir: str | Path, prefix: str = "") -
     ax2.set_ylabel("holes")
     save(fig, "coverage_holes")
     return paths
+
+
+def plot_fig13(report: dict, path: str | Path) -> Path:
+    """Fig. 13 style grouped bars of a comparison report (``swarm_env.comparison``) to a PNG.
+
+    Left: reconfiguration time (s) per scenario and method, mean with its 95% interval
+    (the paper's Fig. 13); right: hole-seconds. A method that left strikes unrestored is
+    marked with the count above its bar (those strikes are not in the mean).
+    """
+    plt = _pyplot()
+    methods = report["settings"]["methods"]
+    scenarios = report["settings"]["scenarios"]
+    summary = report["summary"]
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
+    width = 0.8 / max(len(methods), 1)
+    x = np.arange(len(scenarios))
+    for ax, key, label in ((axes[0], "reconfiguration_time", "reconfiguration time (s)"),
+                           (axes[1], "hole_seconds", "hole-seconds (slot s)")):
+        for k, method in enumerate(methods):
+            entries = [summary[method][s] for s in scenarios]
+            mean = np.array([e[key]["mean"] for e in entries], dtype=float)
+            low = np.array([e[key]["ci_low"] for e in entries], dtype=float)
+            high = np.array([e[key]["ci_high"] for e in entries], dtype=float)
+            err = np.nan_to_num(np.stack([mean - low, high - mean]), nan=0.0)
+            pos = x - 0.4 + width * (k + 0.5)
+            ax.bar(pos, np.nan_to_num(mean, nan=0.0), width, yerr=err, capsize=2,
+                   label=method)
+            if key == "reconfiguration_time":
+                for p, e, m in zip(pos, entries, mean):
+                    if e["unrestored_total"]:
+                        ax.annotate(f"{e['unrestored_total']}/{e['strikes']}\nunrestored",
+                                    (p, 0 if not np.isfinite(m) else m), ha="center",
+                                    va="bottom", fontsize=6)
+        ax.set_xticks(x, scenarios)
+        ax.set(ylabel=label, xlabel="scenario")
+    axes[0].set_title("Fig. 13: reconfiguration time (mean, 95% interval)")
+    axes[1].set_title("hole-seconds from the first strike on")
+    axes[0].legend(fontsize=7)
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out

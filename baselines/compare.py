@@ -1,0 +1,109 @@
+"""The paper's Fig. 13 comparison on swarm-env: CCC against whole-formation re-planning.
+
+    python baselines/compare.py                                  # Fig. 13 scenarios, 1 seed
+    python baselines/compare.py --episodes 10 --json out/fig13.json --plot out/fig13.png
+    python baselines/compare.py --scenarios single several --methods ccc pso rrt
+    python baselines/compare.py --model runs/ppo.zip --algo PPO  # adds a trained SB3 model
+    python baselines/compare.py --quick                          # seconds, for tests
+
+Runs every method (``--methods``, default all: ccc, whole-formation, pso, rrt, collocation,
+no-repair) on every scenario (``--scenarios``, default the paper's single / several /
+overload) for ``--episodes`` seeds starting at ``--seed`` (held-out seeds by default), and
+prints reconfiguration time, hole-seconds, path length, energy, minimum distance and
+planning wall time per method and scenario as mean [95% interval], and how many strikes
+each method restored. ``--quick`` runs 25 s episodes and a 20 x 20 PSO (not the paper's
+numbers). SB3 model files are pickles: load only models you trust.
+
+JSON report keys: ``settings`` (methods, scenarios, seeds, quick, model, PSO and RRT
+settings), ``episodes`` (one row per method, scenario and seed with every metric and the
+plans made), ``summary`` (method -> scenario -> metric -> mean / ci_low / ci_high).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from tqdm import tqdm
+
+from swarm_env.comparison import FIG13_SCENARIOS, METHODS, format_table, run_comparison
+from swarm_env.policies.sb3 import ALGORITHMS
+from swarm_env.scenarios import EVAL_SEEDS, SCENARIOS
+
+
+def run(methods=METHODS, scenarios=FIG13_SCENARIOS, episodes: int = 1,
+        seed: int = EVAL_SEEDS[0], quick: bool = False, model: str | None = None,
+        algo: str = "PPO", json_path: str | None = None, plot_path: str | None = None,
+        progress: bool = True, quiet: bool = False) -> dict:
+    """Run the comparison, print the table, write JSON / plot; return the report."""
+    total = len(scenarios) * episodes * (len(methods) + (model is not None and
+                                                         "sb3" not in methods))
+    bar = tqdm(total=total, desc="compare", disable=not progress, file=sys.stderr)
+
+    def tick(row):
+        bar.set_postfix_str(f"{row['scenario']} {row['method']} seed {row['seed']}")
+        bar.update()
+
+    try:
+        report = run_comparison(methods, scenarios, episodes, seed, quick, model, algo,
+                                on_episode=tick)
+    finally:
+        bar.close()
+    if not quiet:
+        print(f"reconfiguration comparison over seeds {report['settings']['seeds']}"
+              f"{' (quick mode)' if quick else ''}: mean [95% interval]")
+        print(format_table(report), end="")
+    if json_path:
+        Path(json_path).parent.mkdir(parents=True, exist_ok=True)
+        Path(json_path).write_text(json.dumps(report, indent=2, default=float))
+        print(f"wrote {json_path}")
+    if plot_path:
+        from swarm_env.plots import plot_fig13
+        print(f"wrote {plot_fig13(report, plot_path)}")
+    return report
+
+
+def main(argv=None) -> dict:
+    parser = argparse.ArgumentParser(description="Fig. 13: CCC against whole-formation "
+                                                 "reconfiguration planners on swarm-env")
+    parser.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS,
+                        metavar="METHOD", help=f"methods to run (default all: "
+                                               f"{' '.join(METHODS)})")
+    parser.add_argument("--scenarios", nargs="+", default=list(FIG13_SCENARIOS),
+                        choices=sorted(SCENARIOS), metavar="SCENARIO",
+                        help=f"scenarios (default {' '.join(FIG13_SCENARIOS)}; choose from "
+                             f"{' '.join(sorted(SCENARIOS))})")
+    parser.add_argument("--episodes", type=_positive_int, default=1,
+                        help="seeds per scenario: --seed, --seed + 1, ... (default 1)")
+    parser.add_argument("--seed", type=int, default=EVAL_SEEDS[0],
+                        help=f"first seed (default {EVAL_SEEDS[0]}, the first held-out seed)")
+    parser.add_argument("--model", metavar="PATH",
+                        help="an SB3 model file to add as method 'sb3' (pickle: trusted only)")
+    parser.add_argument("--algo", default="PPO", choices=ALGORITHMS,
+                        help="SB3 algorithm of --model (default PPO)")
+    parser.add_argument("--quick", action="store_true",
+                        help="25 s episodes and a 20 x 20 PSO: a smoke test, not the paper")
+    parser.add_argument("--json", metavar="PATH", help="write the report as JSON")
+    parser.add_argument("--plot", metavar="PATH", help="write a Fig. 13 style PNG")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    args = parser.parse_args(argv)
+    if args.model is not None and not Path(args.model).is_file() and \
+            not Path(args.model + ".zip").is_file():
+        parser.error(f"--model: no file at {args.model}")
+    if args.plot is not None and not args.plot.lower().endswith(".png"):
+        parser.error("--plot must name a .png file")
+    return run(args.methods, args.scenarios, args.episodes, args.seed, args.quick,
+               args.model, args.algo, args.json, args.plot, progress=not args.no_progress)
+
+
+def _positive_int(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,261 @@
+"""The Fig. 13 comparison: every reconfiguration method on the same seeded strike scenarios.
+
+``run_comparison`` runs each method on each scenario for ``episodes`` seeds and returns a
+JSON-friendly report; ``format_table`` prints it; ``swarm_env.plots.plot_fig13`` draws it.
+Methods (``METHODS``): the paper's CCC, the whole-formation reassignment and its PSO, RRT
+and direct-collocation planners (:mod:`swarm_env.policies.reconfiguration`), the consensus
+law without repair, and any SB3 model (``model=PATH``).
+
+Per episode (all from the env's episode metrics or the recorded trace):
+
+- ``reconfiguration_time`` (s): mean over the episode's strikes of the env's per-strike
+  reconfiguration time (strike to "no hole, coverage >= 0.99, and it stays so"); a strike
+  never restored counts in ``unrestored`` and is left out of the mean.
+- ``hole_seconds`` (slot-seconds) from the first strike on (the ``paper`` scenario's
+  scattered start has holes before it); ``energy`` (integral of |U|^2 over the episode,
+  all UAVs), ``min_distance`` (m) and ``collision_events``: the env's episode metrics.
+- ``path_length`` (m): distance flown relative to the commanded formation motion
+  (``p - v_f t``), summed over alive UAVs from the first strike to the end, so the cruise
+  does not count; UAVs holding formation add their small jitter (the no-repair baseline
+  shows it).
+- ``planning_time`` (s): wall time of the policy's ``act`` calls that made plans (the
+  planner plus assignment; CCC's and the whole-formation planners' alike).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable, Iterable
+
+import numpy as np
+
+from swarm_env.config import EnvConfig, make_config
+from swarm_env.evaluation import EpisodeResult, mean_ci, run_episode
+from swarm_env.planning.pso import PSOSettings
+from swarm_env.planning.rrt import RRTSettings
+from swarm_env.policies.ccc import CCCPolicy, NoRepairPolicy
+from swarm_env.policies.reconfiguration import (
+    CollocationPolicy,
+    PSOPolicy,
+    RRTPolicy,
+    WholeFormationPolicy,
+)
+from swarm_env.scenarios import EVAL_SEEDS, get_scenario
+
+METHODS = ("ccc", "whole-formation", "pso", "rrt", "collocation", "no-repair")
+FIG13_SCENARIOS = ("single", "several", "overload")  # the paper's three groups of bars
+METRICS = ("reconfiguration_time", "hole_seconds", "path_length", "energy", "min_distance",
+           "planning_time", "collision_events", "unrestored")
+QUICK_PSO = PSOSettings(particles=20, iterations=20)
+QUICK_DURATION = 25.0  # s per episode in quick mode (strikes at 5 s)
+
+
+def make_policy(method: str, config: EnvConfig, seed: int = 0, quick: bool = False,
+                model: str | None = None, algo: str = "PPO"):
+    """The policy called ``method`` for an env built with ``config`` (seeded planners)."""
+    if method == "ccc":
+        return CCCPolicy(config)
+    if method == "no-repair":
+        return NoRepairPolicy(config)
+    if method == "whole-formation":
+        return WholeFormationPolicy(config)
+    if method == "pso":
+        base = QUICK_PSO if quick else PSOSettings()
+        return PSOPolicy(config, dataclasses.replace(base, seed=seed))
+    if method == "rrt":
+        return RRTPolicy(config, RRTSettings(seed=seed))
+    if method == "collocation":
+        return CollocationPolicy(config)
+    if method == "sb3":
+        if model is None:
+            raise ValueError("method 'sb3' needs a model path")
+        from swarm_env.policies.sb3 import SB3Policy
+        return SB3Policy(model, algo)
+    raise ValueError(f"unknown method {method!r}; choose from {', '.join(METHODS)} or sb3")
+
+
+class TimedPolicy:
+    """Wraps a policy and adds up the wall time of the ``act`` calls that made plans."""
+
+    def __init__(self, policy):
+        self.policy = policy
+        self.planning_time = 0.0
+        self.planning_calls = 0
+
+    def reset(self) -> None:
+        """Reset the wrapped policy and the timer."""
+        self.policy.reset()
+        self.planning_time = 0.0
+        self.planning_calls = 0
+
+    def act(self, env):
+        """The wrapped policy's actions; time the call if it planned."""
+        before = len(getattr(self.policy, "history", ()))
+        started = time.perf_counter()
+        actions = self.policy.act(env)
+        elapsed = time.perf_counter() - started
+        if len(getattr(self.policy, "history", ())) > before:
+            self.planning_time += elapsed
+            self.planning_calls += 1
+        return actions
+
+    def __getattr__(self, name):
+        return getattr(self.policy, name)
+
+
+def frame_path_length(result: EpisodeResult, formation_velocity) -> float:
+    """Distance (m) flown relative to p - v_f t by alive UAVs after the first strike."""
+    tr = result.trace.arrays()
+    strikes = result.metrics["strikes"]
+    t0 = strikes[0]["time"] if strikes else tr["time"][0]
+    rel = tr["position"].copy()
+    rel[..., :2] -= np.asarray(formation_velocity)[None, None, :] * tr["time"][:, None, None]
+    step = np.linalg.norm(np.diff(rel, axis=0), axis=-1)  # (T-1, N)
+    keep = (tr["time"][1:] > t0)[:, None] & tr["alive"][1:] & tr["alive"][:-1]
+    return float(np.sum(np.where(keep, step, 0.0)))
+
+
+def hole_seconds_after_first_strike(result: EpisodeResult) -> float:
+    """Slot-seconds of holes (s) from the first strike to the end of a recorded episode."""
+    tr = result.trace.arrays()
+    strikes = result.metrics["strikes"]
+    if not strikes:
+        return 0.0
+    dt = np.diff(tr["time"], prepend=tr["time"][0])
+    after = tr["time"] > strikes[0]["time"]
+    return float(np.sum(tr["holes"][after] * dt[after]))
+
+
+def episode_row(method: str, result: EpisodeResult, timed: TimedPolicy,
+                formation_velocity) -> dict:
+    """The comparison metrics of one episode (module docstring) plus its plans."""
+    m = result.metrics
+    times = [s["reconfiguration_time"] for s in m["strikes"]]
+    restored = [t for t in times if t is not None]
+    plans = [{k: e[k] for k in ("time", "movers", "duration", "planning_time", "feasible")}
+             for e in result.events if e.get("event") == "plan"]
+    return {
+        "method": method, "scenario": result.scenario, "seed": result.seed,
+        "reconfiguration_time": float(np.mean(restored)) if restored else float("nan"),
+        "strike_reconfiguration_times": times,
+        "hole_seconds": hole_seconds_after_first_strike(result),
+        "path_length": frame_path_length(result, formation_velocity),
+        "energy": m["energy"],
+        "min_distance": m["min_distance"],
+        "planning_time": timed.planning_time,
+        "planning_calls": timed.planning_calls,
+        "collision_events": m["collision_events"],
+        "unrestored": m["unrestored_strikes"],
+        "strikes": len(times),
+        "coverage_final": m["coverage_final"],
+        "plans": plans,
+    }
+
+
+def run_comparison(methods: Iterable[str] = METHODS, scenarios: Iterable[str] = FIG13_SCENARIOS,
+                   episodes: int = 1, seed: int = EVAL_SEEDS[0], quick: bool = False,
+                   model: str | None = None, algo: str = "PPO",
+                   on_episode: Callable[[dict], None] | None = None) -> dict:
+    """Run every method on every scenario for seeds seed .. seed + episodes - 1.
+
+    ``quick`` shortens episodes to ``QUICK_DURATION`` s and the PSO to 20 particles x 20
+    iterations (for tests; the numbers are then not the paper's). ``model``: an SB3 model
+    file, added as method ``sb3``. ``on_episode(row)`` is called after every episode (a
+    progress bar). Returns the report (``settings``, ``episodes``, ``summary``).
+    """
+    methods, scenarios = list(methods), list(scenarios)
+    for name in scenarios:
+        get_scenario(name)
+    for name in methods:
+        if name not in METHODS and name != "sb3":
+            raise ValueError(f"unknown method {name!r}; choose from {', '.join(METHODS)}")
+    if model is not None and "sb3" not in methods:
+        methods.append("sb3")
+    if not isinstance(episodes, (int, np.integer)) or episodes < 1:
+        raise ValueError(f"episodes must be an integer >= 1 (got {episodes!r})")
+    seeds = [seed + k for k in range(episodes)]
+    overrides = {"max_cycles": int(round(QUICK_DURATION / 0.1))} if quick else {}
+    rows = []
+    sb3_policy = None
+    for scenario in scenarios:
+        for s in seeds:
+            config = make_config(**get_scenario(scenario).env_kwargs(s, **overrides))
+            for method in methods:
+                if method == "sb3":  # load once, reuse
+                    sb3_policy = sb3_policy or make_policy("sb3", config, model=model,
+                                                           algo=algo)
+                    policy = sb3_policy
+                else:
+                    policy = make_policy(method, config, seed=s, quick=quick)
+                timed = TimedPolicy(policy)
+                result = run_episode(timed, scenario, s, record=True, **overrides)
+                row = episode_row(method, result, timed, config.formation_velocity)
+                rows.append(row)
+                if on_episode is not None:
+                    on_episode(row)
+    return {
+        "settings": {"methods": methods, "scenarios": scenarios, "seeds": seeds,
+                     "quick": quick, "model": model, "algo": algo if model else None,
+                     "pso": dataclasses.asdict(QUICK_PSO if quick else PSOSettings()),
+                     "rrt": dataclasses.asdict(RRTSettings())},
+        "episodes": rows,
+        "summary": summarize_rows(rows, methods, scenarios),
+    }
+
+
+def summarize_rows(rows: list[dict], methods: list[str],
+                   scenarios: list[str]) -> dict[str, dict[str, dict]]:
+    """method -> scenario -> metric -> {mean, ci_low, ci_high} (and episode counts)."""
+    out: dict[str, dict[str, dict]] = {}
+    for method in methods:
+        out[method] = {}
+        for scenario in scenarios:
+            mine = [r for r in rows if r["method"] == method and r["scenario"] == scenario]
+            entry: dict = {"episodes": len(mine),
+                           "strikes": int(sum(r["strikes"] for r in mine))}
+            for key in METRICS:
+                m, lo, hi = mean_ci([r[key] for r in mine])
+                entry[key] = {"mean": m, "ci_low": lo, "ci_high": hi}
+            entry["unrestored_total"] = int(sum(r["unrestored"] for r in mine))
+            entry["collisions_total"] = int(sum(r["collision_events"] for r in mine))
+            out[method][scenario] = entry
+    return out
+
+
+COLUMNS = (("reconfiguration_time", "reconf. time (s)", "{:.1f}"),
+           ("hole_seconds", "hole-seconds", "{:.1f}"),
+           ("path_length", "path (m)", "{:.0f}"),
+           ("energy", "energy (1e3)", "{:.0f}"),
+           ("min_distance", "min dist (m)", "{:.2f}"),
+           ("planning_time", "planning (s)", "{:.3g}"))
+
+
+def format_table(report: dict) -> str:
+    """Plain-text table: mean [95% interval] per method and scenario, plus restorations."""
+    lines = []
+    header = f"{'scenario':<10}{'method':<17}" + "".join(f"{title:>24}" for _, title, _ in
+                                                         COLUMNS) + f"{'restored':>10}"
+    lines.append(header)
+    lines.append("-" * len(header))
+    summary = report["summary"]
+    for scenario in report["settings"]["scenarios"]:
+        for method in report["settings"]["methods"]:
+            entry = summary[method][scenario]
+            cells = []
+            for key, _, fmt in COLUMNS:
+                v = entry[key]
+                scale = 1e-3 if key == "energy" else 1.0
+                if not np.isfinite(v["mean"]):
+                    cells.append(f"{'-':>24}")
+                    continue
+                text = fmt.format(v["mean"] * scale)
+                if v["ci_high"] > v["ci_low"]:
+                    text += (f" [{fmt.format(v['ci_low'] * scale)}, "
+                             f"{fmt.format(v['ci_high'] * scale)}]")
+                cells.append(f"{text:>24}")
+            restored = entry["strikes"] - entry["unrestored_total"]
+            lines.append(f"{scenario:<10}{method:<17}" + "".join(cells)
+                         + f"{restored:>5}/{entry['strikes']:<4}")
+        lines.append("")
+    return "\n".join(lines).rstrip() + "\n"
