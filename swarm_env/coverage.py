@@ -7,10 +7,12 @@ Conventions (DESIGN.md section 4):
   mean of ``p_i - E_(slot_i)`` over *inliers*, the alive UAVs within half a spacing of
   where the previous origin, advanced at the commanded velocity, puts their slot (so a UAV
   flying off to repair does not drag the frame). When fewer than half the alive UAVs are
-  inliers (e.g. a scattered start), all alive UAVs are used, unless the frame is *locked*:
-  once at least half the UAVs were inliers, the frame keeps following its inliers while any
-  is left (:func:`follow_origin`), so a reconfiguration that moves most UAVs at once (a
-  whole-formation re-plan) does not drag the frame off the UAVs that stay.
+  inliers (e.g. a scattered start), all alive UAVs are used. Once half the UAVs *hold*
+  their slots (within ``lock_radius`` of them and slower than ``hold_speed`` relative to
+  the commanded velocity) the frame *locks* (:func:`follow_origin`): it then follows only
+  the holding UAVs while any is left. So a reconfiguration that moves most UAVs at once (a
+  whole-formation re-plan) can neither drag the frame nor, through UAVs that still own
+  the slots they are leaving, pull it along (a departing UAV is fast before it is far).
 - **Target shape** with ``n`` alive UAVs: all slots but the ``N - n`` trailing ones, in the
   fixed order of :func:`trailing_order` (depends only on the heading and ``n``).
 - **Hole**: a target slot with no alive UAV within ``fill_radius`` horizontally and
@@ -62,27 +64,39 @@ def update_origin(prev_origin: np.ndarray, step: np.ndarray, positions: np.ndarr
 
 def follow_origin(prev_origin: np.ndarray, step: np.ndarray, positions: np.ndarray,
                   offsets_of_uav: np.ndarray, alive: np.ndarray, spacing: float,
-                  locked: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                  locked: np.ndarray, frame_velocities: np.ndarray | None = None,
+                  lock_radius: float = 1.0,
+                  hold_speed: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
     """New formation origin (..., 2) m and lock flags (...,) from positions (..., N, 3).
 
     ``step`` (..., 2) is how far the commanded velocity moved the frame since
     ``prev_origin``; ``offsets_of_uav`` (..., N, 2) are the UAVs' slot offsets E;
-    ``locked`` (...,) bool says the frame was locked at the previous step. The origin is
-    the inliers' mean when at least half the alive UAVs are inliers (the frame locks) or
-    when the frame is locked and some inlier is left; otherwise all alive UAVs' mean (the
-    frame unlocks). See the module docstring.
+    ``locked`` (...,) says the frame was locked at the previous step;
+    ``frame_velocities`` (..., N, 2) m/s are the UAVs' velocities minus the commanded one
+    (None: no UAV holds, the frame never locks). *Holding* UAVs are within ``lock_radius``
+    (m) of their predicted slot and slower than ``hold_speed`` (m/s) in the frame. A locked
+    frame follows the holding UAVs' mean while any is left; otherwise the inliers' mean
+    (within half a spacing) when they are at least half the alive UAVs, else all alive
+    UAVs' mean. The frame locks once half the alive UAVs hold. See the module docstring.
     """
     rel = positions[..., :2] - offsets_of_uav
     predicted = prev_origin + step
     dist2 = np.sum((rel - predicted[..., None, :]) ** 2, axis=-1)
     inlier = alive & (dist2 < (0.5 * spacing) ** 2)
-    n_alive = alive.sum(axis=-1)
-    n_inliers = inlier.sum(axis=-1)
-    enough = (n_inliers * 2 >= np.maximum(n_alive, 1)) | (np.asarray(locked) & (n_inliers > 0))
-    weights = np.where(enough[..., None], inlier, alive).astype(float)
+    if frame_velocities is None:
+        holding = np.zeros_like(inlier)
+    else:
+        slow = np.sum(np.asarray(frame_velocities)[..., :2] ** 2, axis=-1) < hold_speed ** 2
+        holding = alive & (dist2 < lock_radius ** 2) & slow
+    half = np.maximum(alive.sum(axis=-1), 1)
+    n_holding = holding.sum(axis=-1)
+    tracking = np.asarray(locked) & (n_holding > 0)
+    enough = inlier.sum(axis=-1) * 2 >= half
+    weights = np.where(tracking[..., None], holding,
+                       np.where(enough[..., None], inlier, alive)).astype(float)
     total = weights.sum(axis=-1)
     mean = np.einsum("...n,...nk->...k", weights, rel) / np.maximum(total, 1.0)[..., None]
-    return np.where((total > 0)[..., None], mean, predicted), enough & (n_inliers > 0)
+    return np.where((total > 0)[..., None], mean, predicted), tracking | (n_holding * 2 >= half)
 
 
 def nearest_slot(rel_xy: np.ndarray, rows: int, cols: int, spacing: float):

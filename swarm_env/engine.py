@@ -186,7 +186,9 @@ class SwarmEngine:
         offsets_of_uav = self.offsets[self.slot_of]
         self.origin, self.frame_locked = cov.follow_origin(
             self.origin, self.formation_velocity * cfg.control_dt, self.state[..., :3],
-            offsets_of_uav, self.alive, cfg.spacing, self.frame_locked)
+            offsets_of_uav, self.alive, cfg.spacing, self.frame_locked,
+            frame_velocities=self.state[..., 3:5] - self.formation_velocity,
+            lock_radius=2.0 * cfg.fill_radius)
         everyone = np.arange(B)
         self._refresh(everyone)
         terms = reward_terms(self.geo, a, cfg.reward, cfg.spacing, receives)

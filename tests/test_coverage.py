@@ -95,18 +95,24 @@ def test_arriving_uav_takes_over_the_vacant_slot_and_its_links():
     assert engine.geo["connected"][0]
 
 
-def test_locked_frame_keeps_following_the_uavs_that_stay():
-    """A whole-formation move of 20 of 36 UAVs (same direction, 8 m) must not drag a locked
-    frame; an unlocked one (a scattered start) still uses every UAV's mean."""
+@pytest.mark.parametrize("shift", [0.3, 2.0, 8.0])
+def test_locked_frame_keeps_following_the_uavs_that_hold_their_slots(shift):
+    """A whole-formation move of 20 of 36 UAVs (same direction, 3 m/s, still owning their
+    old slots) must not drag a locked frame, however far into their flight they are; an
+    unlocked frame (a scattered start) behaves as before: the inliers' mean if they are at
+    least half, else every UAV's mean."""
     pos = formed_positions() + np.array([3.0, 2.0, 0.0])
     alive = np.ones((1, 36), bool)
-    pos[0, :20, :2] += (8.0, 0.0)
+    pos[0, :20, :2] += (shift, 0.0)
+    frame_v = np.zeros((1, 36, 2))
+    frame_v[0, :20, 0] = 3.0
     prev = np.array([[3.0, 2.0]])
-    origin, locked = cov.follow_origin(prev, np.zeros((1, 2)), pos, OFFSETS[None], alive,
-                                       10.0, np.array([True]))
+    args = (prev, np.zeros((1, 2)), pos, OFFSETS[None], alive, 10.0)
+    origin, locked = cov.follow_origin(*args, np.array([True]), frame_v)
     np.testing.assert_allclose(origin, prev)
     assert locked[0]
-    origin, locked = cov.follow_origin(prev, np.zeros((1, 2)), pos, OFFSETS[None], alive,
-                                       10.0, np.array([False]))
-    np.testing.assert_allclose(origin, [[3.0 + 8.0 * 20 / 36, 2.0]])
-    assert not locked[0]
+    origin, locked = cov.follow_origin(*args, np.array([False]), frame_v)
+    expected = 3.0 + shift * 20 / 36  # all inliers, or fewer than half: all UAVs
+    np.testing.assert_allclose(origin, [[expected, 2.0]])
+    assert not locked[0]  # 16 of 36 hold: not enough to lock
+    np.testing.assert_allclose(cov.update_origin(*args), origin)
