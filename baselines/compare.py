@@ -23,14 +23,26 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
-from tqdm import tqdm
+# Planning wall times are part of the report. The planners' matrices are small, and
+# multi-threaded OpenBLAS on a busy machine made one SLSQP solve 60x slower (26 s instead
+# of 0.46 s on 2 shared cores), so BLAS runs single-threaded unless the caller says otherwise.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-from swarm_env.comparison import FIG13_SCENARIOS, METHODS, format_table, run_comparison
-from swarm_env.policies.sb3 import ALGORITHMS
-from swarm_env.scenarios import EVAL_SEEDS, SCENARIOS
+from tqdm import tqdm  # noqa: E402
+
+from swarm_env.comparison import (  # noqa: E402
+    FIG13_SCENARIOS,
+    METHODS,
+    format_table,
+    run_comparison,
+)
+from swarm_env.policies.sb3 import ALGORITHMS  # noqa: E402
+from swarm_env.scenarios import EVAL_SEEDS, SCENARIOS  # noqa: E402
 
 
 def run(methods=METHODS, scenarios=FIG13_SCENARIOS, episodes: int = 1,

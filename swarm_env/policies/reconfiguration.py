@@ -11,7 +11,8 @@ from each other only in the planner:
 2. The planner solves eq. 34 for the movers in the formation frame
    (:class:`~swarm_env.planning.problem.ReconfigurationProblem`: minimum time, per-axis
    acceleration bound, ``v_max``, safety distance to every other UAV, communication
-   distance); its wall time is recorded.
+   distance); its wall time is recorded. A plan that fails the dense eq. 34 check (the
+   planner's best effort) is flown anyway and the ``plan`` event says ``feasible: False``.
 3. Movers track their time-parametrised references with the paper's NFTSM law (eq. 17-18);
    after a reference ends they ride on their slot until the env hands it to them and they
    have settled, then rejoin the formation. Everyone else follows the consensus law
