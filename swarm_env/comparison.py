@@ -228,13 +228,13 @@ COLUMNS = (("reconfiguration_time", "reconf. time (s)", "{:.1f}"),
            ("path_length", "path (m)", "{:.0f}"),
            ("energy", "energy (1e3)", "{:.0f}"),
            ("min_distance", "min dist (m)", "{:.2f}"),
-           ("planning_time", "planning (s)", "{:.3g}"))
+           ("planning_time", "planning (s)", "{:.3f}"))
 
 
 def format_table(report: dict) -> str:
     """Plain-text table: mean [95% interval] per method and scenario, plus restorations."""
     lines = []
-    header = f"{'scenario':<10}{'method':<17}" + "".join(f"{title:>24}" for _, title, _ in
+    header = f"{'scenario':<10}{'method':<17}" + "".join(f"{title:>22}" for _, title, _ in
                                                          COLUMNS) + f"{'restored':>10}"
     lines.append(header)
     lines.append("-" * len(header))
@@ -247,15 +247,15 @@ def format_table(report: dict) -> str:
                 v = entry[key]
                 scale = 1e-3 if key == "energy" else 1.0
                 if not np.isfinite(v["mean"]):
-                    cells.append(f"{'-':>24}")
+                    cells.append(f"{'-':>22}")
                     continue
                 text = fmt.format(v["mean"] * scale)
                 if v["ci_high"] > v["ci_low"]:
                     text += (f" [{fmt.format(v['ci_low'] * scale)}, "
                              f"{fmt.format(v['ci_high'] * scale)}]")
-                cells.append(f"{text:>24}")
+                cells.append(f" {text:>21}")
             restored = entry["strikes"] - entry["unrestored_total"]
             lines.append(f"{scenario:<10}{method:<17}" + "".join(cells)
-                         + f"{restored:>5}/{entry['strikes']:<4}")
+                         + f"{restored:>6}/{entry['strikes']}")
         lines.append("")
     return "\n".join(lines).rstrip() + "\n"
