@@ -275,3 +275,16 @@ def test_bad_planner_settings_raise(make, field, value):
 def test_check_plan_rejects_a_plan_for_other_movers():
     with pytest.raises(ValueError, match="trajectories for"):
         check_plan(blocked_problem(), plan_straight(chain_problem()).trajectories)
+
+
+def test_radio_range_is_kept_as_far_as_the_start_has_it():
+    """l_i of eq. 34: within D_comm (20 m) of another UAV, or no farther than at the start."""
+    far = ReconfigurationProblem([[0.0, 0, 0]], [[10.0, 0, 0]], [[-25.0, 0, 0]], VF)
+    np.testing.assert_allclose(far.comm_limits, [25.0])
+    result = plan_straight(far)  # ends 35 m from the only other UAV
+    assert not result.feasible and result.worst["comm"] == pytest.approx(10.0)
+    near = ReconfigurationProblem([[0.0, 0, 0]], [[10.0, 0, 0]], [[-5.0, 0, 0]], VF)
+    np.testing.assert_allclose(near.comm_limits, [20.0])
+    assert plan_straight(near).feasible  # ends 15 m away
+    alone = ReconfigurationProblem([[0.0, 0, 0]], [[10.0, 0, 0]], np.zeros((0, 3)), VF)
+    assert np.isinf(alone.comm_limits[0]) and plan_rrt(alone).feasible

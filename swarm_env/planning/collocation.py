@@ -195,7 +195,7 @@ class _Transcription:
         k = np.arange(1, K - 1)
         self.speed_cols = self._columns(1, np.arange(M)[:, None], k[None, :])
         # distance rows sign (|p_a - p_b|^2 - bound) >= 0, p_b a mover (has_b) or a point
-        d_safe, d_comm = (p.safe_distance + margin) ** 2, p.comm_distance ** 2
+        d_safe = (p.safe_distance + margin) ** 2
         a = [self._columns(0, ii[:, None], k[None, :]), self._columns(0, mi[:, None], k)]
         b = [self._columns(0, jj[:, None], k[None, :]), np.zeros((mi.size * (K - 2), 3), int)]
         has_b = [np.ones(len(a[0]), bool), np.zeros(len(a[1]), bool)]
@@ -212,7 +212,7 @@ class _Transcription:
             point.append(p.obstacles[obstacle] if p.obstacles.shape[0] else
                          np.zeros((obstacle.size, 3)))
             sign.append(-np.ones(m_grid.size))
-            bound.append(np.full(m_grid.size, d_comm))
+            bound.append((p.comm_limits[m_grid] ** 2).reshape(-1))
         self.dist_a, self.dist_b = np.concatenate(a), np.concatenate(b)
         self.dist_has_b, self.dist_point = np.concatenate(has_b), np.concatenate(point)
         self.dist_sign, self.dist_bound = np.concatenate(sign), np.concatenate(bound)

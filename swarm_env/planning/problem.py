@@ -19,7 +19,9 @@ Our reading, shared by every planner (DESIGN.md: the formation frame moves at v_
 - ``l``: printed as ``d - D_comm >= 0``, which would push UAVs *apart*; the sensible reading
   (a UAV must stay in radio range) is that every mover stays within ``D_comm`` of at least
   one other UAV (one that stays, or another mover at the same time), which is what we
-  check. In a 10 m grid with D_comm = 20 m it only binds for high leaps or long detours.
+  check, with each mover's limit raised to its distance at the start if that is already
+  larger (a plan cannot fix where a UAV starts; ``comm_limits``). In a 10 m grid with
+  D_comm = 20 m it only binds for high leaps or long detours.
 """
 
 from __future__ import annotations
@@ -87,6 +89,16 @@ class ReconfigurationProblem:
         """Number of movers M."""
         return self.starts.shape[0]
 
+    @property
+    def comm_limits(self) -> np.ndarray:
+        """Per-mover radio range (M,) m: D_comm, or the start's distance to the nearest
+        other UAV (mover or obstacle) where that is larger; inf for a lone UAV."""
+        others = np.concatenate([self.starts, self.obstacles])
+        dist = np.linalg.norm(self.starts[:, None, :] - others[None, :, :], axis=-1)
+        dist[np.arange(self.count), np.arange(self.count)] = np.inf
+        nearest = dist.min(axis=-1) if others.shape[0] > 1 else np.full(self.count, np.inf)
+        return np.maximum(self.comm_distance, nearest)
+
     def workspace(self, margin: float) -> np.ndarray:
         """Bounding box (2, 3) of starts, goals and obstacles grown by ``margin`` (m)."""
         points = np.concatenate([self.starts, self.goals, self.obstacles])
@@ -131,7 +143,7 @@ def violations(problem: ReconfigurationProblem, pos: np.ndarray, vel: np.ndarray
         nearest2 = np.minimum(nearest2, block.min(axis=-1))
     comm = np.zeros_like(safety)
     if blocks:
-        comm = np.maximum(np.sqrt(nearest2) - p.comm_distance, 0.0).sum(axis=(-1, -2))
+        comm = np.maximum(np.sqrt(nearest2) - p.comm_limits, 0.0).sum(axis=(-1, -2))
     return {"speed": speed, "accel": accel, "safety": safety, "comm": comm}
 
 
@@ -201,7 +213,7 @@ def _worst_violations(problem, pos, vel, acc) -> dict[str, float]:
     world_v[..., :2] += p.formation_velocity
     dist = _distances_to_others(p, pos)
     nearest = dist.min(axis=-1)
-    comm = 0.0 if dist.shape[-1] == 1 else max(float(nearest.max()) - p.comm_distance, 0.0)
+    comm = 0.0 if dist.shape[-1] == 1 else max(float((nearest - p.comm_limits).max()), 0.0)
     return {"speed": max(float(np.linalg.norm(world_v, axis=-1).max()) - p.v_max, 0.0),
             "accel": max(float(np.abs(acc).max()) - p.a_max, 0.0),
             "safety": max(p.safe_distance - float(nearest.min()), 0.0),

@@ -87,6 +87,8 @@ class _Checker:
         self.comm = problem.comm_distance
         if self.radio.shape[0] or earlier is not None:
             self.comm = max(self.comm, self._nearest(start[None], np.zeros(1))[0])
+        else:
+            self.comm = np.inf  # nobody to talk to
         self.check_step = check_step
 
     def _nearest(self, points: np.ndarray, times: np.ndarray) -> np.ndarray:
