@@ -80,6 +80,7 @@ class SwarmEngine:
         self.time = np.zeros(B)
         self.steps = np.zeros(B, dtype=np.int64)
         self.origin = np.zeros((B, 2))
+        self.frame_locked = np.zeros(B, dtype=bool)  # see coverage.follow_origin
         self.phase_cos = np.ones((B, N, 6))
         self.phase_sin = np.zeros((B, N, 6))
         self.energy = np.zeros((B, N))
@@ -155,6 +156,7 @@ class SwarmEngine:
         self.last_action[idx] = 0.0
         rel = self.state[idx, :, :2] - self.offsets
         self.origin[idx] = rel.mean(axis=1)
+        self.frame_locked[idx] = False
         self._prev_alive[idx] = False  # force the topology cache to recompute
         self._reset_metrics(idx)
         self._refresh(idx)
@@ -224,10 +226,10 @@ class SwarmEngine:
             rewards = np.empty((B, N))
             restored = np.empty(B, dtype=bool)
             kernels.driver("step", B)(
-                self.state, self.alive, self.slot_of, self.origin, self.time,
-                self._constants, self.offsets, self.rank, self.neighbours, self._geometry,
-                self._prev_links, self._prev_alive, self._connected, self._cut, a,
-                receives, weighted, rewards, self._prev_near, self.episode_min_distance,
+                self.state, self.alive, self.slot_of, self.origin, self.frame_locked,
+                self.time, self._constants, self.offsets, self.rank, self.neighbours,
+                self._geometry, self._prev_links, self._prev_alive, self._connected, self._cut,
+                a, receives, weighted, rewards, self._prev_near, self.episode_min_distance,
                 self.hole_seconds, self.disconnected_seconds, self.collision_events,
                 self.coverage_sum, self.formation_error_sum, restored)
             terms = dict(zip(REWARD_TERMS, weighted))
@@ -237,9 +239,11 @@ class SwarmEngine:
             rewards += terms["repair"]
         else:
             offsets_of_uav = self.offsets[self.slot_of]
-            self.origin = cov.update_origin(
+            self.origin, self.frame_locked = cov.follow_origin(
                 self.origin, self.formation_velocity * cfg.control_dt, self.state[..., :3],
-                offsets_of_uav, self.alive, cfg.spacing)
+                offsets_of_uav, self.alive, cfg.spacing, self.frame_locked,
+                frame_velocities=self.state[..., 3:5] - self.formation_velocity,
+                lock_radius=cov.FRAME_LOCK_RADII * cfg.fill_radius)
             self._refresh(np.arange(B))
             progress = repair_progress(repair_before, assigned, self.geo, cfg.spacing,
                                        cfg.fill_radius)

@@ -118,40 +118,58 @@ def _clip(x, low, high):
     return min(max(x, low), high)
 
 
-def _update_origin(b, state, alive, slot_of, offsets, origin, step_x, step_y, spacing):
-    """Kernel form of ``coverage.update_origin`` for swarm b (in place on ``origin``)."""
+def _update_origin(b, state, alive, slot_of, offsets, origin, locked, step_x, step_y, c):
+    """Kernel form of ``coverage.follow_origin`` for swarm b (in place on origin, locked)."""
     n = alive.shape[1]
+    spacing = c[C_SPACING]
     px = origin[b, 0] + step_x
     py = origin[b, 1] + step_y
     limit = (0.5 * spacing) ** 2
+    lock2 = (coverage.FRAME_LOCK_RADII * c[C_FILL_RADIUS]) ** 2
+    hold2 = coverage.FRAME_HOLD_SPEED ** 2
+    inlier = np.zeros(n, dtype=np.bool_)
+    holding = np.zeros(n, dtype=np.bool_)
     n_alive = 0
     n_in = 0
+    n_hold = 0
     for i in range(n):
         if alive[b, i]:
             n_alive += 1
             rx = state[b, i, 0] - offsets[slot_of[b, i], 0]
             ry = state[b, i, 1] - offsets[slot_of[b, i], 1]
-            if (rx - px) ** 2 + (ry - py) ** 2 < limit:
+            d2 = (rx - px) ** 2 + (ry - py) ** 2
+            inlier[i] = d2 < limit
+            vx = state[b, i, 3] - c[C_FVX]
+            vy = state[b, i, 4] - c[C_FVY]
+            holding[i] = d2 < lock2 and vx * vx + vy * vy < hold2
+            if inlier[i]:
                 n_in += 1
-    inliers_only = n_in * 2 >= max(n_alive, 1)
+            if holding[i]:
+                n_hold += 1
+    half = max(n_alive, 1)
+    tracking = locked[b] and n_hold > 0
+    inliers_only = n_in * 2 >= half
     sx = 0.0
     sy = 0.0
     total = 0.0
     for i in range(n):
-        if alive[b, i]:
-            rx = state[b, i, 0] - offsets[slot_of[b, i], 0]
-            ry = state[b, i, 1] - offsets[slot_of[b, i], 1]
-            if inliers_only and not (rx - px) ** 2 + (ry - py) ** 2 < limit:
+        if not alive[b, i]:
+            continue
+        if tracking:
+            if not holding[i]:
                 continue
-            sx += rx
-            sy += ry
-            total += 1.0
+        elif inliers_only and not inlier[i]:
+            continue
+        sx += state[b, i, 0] - offsets[slot_of[b, i], 0]
+        sy += state[b, i, 1] - offsets[slot_of[b, i], 1]
+        total += 1.0
     if total > 0:
         origin[b, 0] = sx / total
         origin[b, 1] = sy / total
     else:
         origin[b, 0] = px
         origin[b, 1] = py
+    locked[b] = tracking or n_hold * 2 >= half
 
 
 def _connected_without(links, alive, removed):
@@ -544,7 +562,7 @@ def _prepare_driver(actions, alive, state, k, clipped, cmd):
     return -1
 
 
-def _step_driver(state, alive, slot_of, origin, time, c, offsets, rank, neighbours, g,
+def _step_driver(state, alive, slot_of, origin, locked, time, c, offsets, rank, neighbours, g,
                  prev_links, prev_alive, connected_cache, cut_cache, actions, receives,
                  terms, rewards, prev_near, m_min_distance, m_hole_seconds, m_disconnected,
                  m_collisions, m_coverage_sum, m_formation_sum, restored):
@@ -552,8 +570,7 @@ def _step_driver(state, alive, slot_of, origin, time, c, offsets, rank, neighbou
     step_x = c[C_FVX] * c[C_DT]
     step_y = c[C_FVY] * c[C_DT]
     for b in numba.prange(alive.shape[0]):
-        _update_origin(b, state, alive, slot_of, offsets, origin, step_x, step_y,
-                       c[C_SPACING])
+        _update_origin(b, state, alive, slot_of, offsets, origin, locked, step_x, step_y, c)
         n_holes = _refresh(b, state, alive, slot_of, origin, time, c, offsets, rank,
                            neighbours, g, prev_links, prev_alive, connected_cache,
                            cut_cache)
