@@ -34,19 +34,21 @@ from swarm_env.config import EnvConfig, make_config
 from swarm_env.evaluation import EpisodeResult, mean_ci, run_episode
 from swarm_env.planning.pso import PSOSettings
 from swarm_env.planning.rrt import RRTSettings
-from swarm_env.policies.ccc import CCCPolicy, NoRepairPolicy
+from swarm_env.policies.ccc import CCCPolicy, NoRepairPolicy, RandomPolicy
 from swarm_env.policies.reconfiguration import (
     CollocationPolicy,
     PSOPolicy,
     RRTPolicy,
     WholeFormationPolicy,
 )
+from swarm_env.policies.scripted import ScriptedRepairPolicy
 from swarm_env.scenarios import EVAL_SEEDS, get_scenario
 
 METHODS = ("ccc", "whole-formation", "pso", "rrt", "collocation", "no-repair")
+EXTRA_METHODS = ("random", "scripted")  # baselines for learned policies (agents/evaluate.py)
 FIG13_SCENARIOS = ("single", "several", "overload")  # the paper's three groups of bars
 METRICS = ("reconfiguration_time", "hole_seconds", "path_length", "energy", "min_distance",
-           "planning_time", "collision_events", "unrestored")
+           "planning_time", "collision_events", "unrestored", "coverage_mean")
 QUICK_PSO = PSOSettings(particles=20, iterations=20)
 QUICK_DURATION = 25.0  # s per episode in quick mode (strikes at 5 s)
 
@@ -67,12 +69,17 @@ def make_policy(method: str, config: EnvConfig, seed: int = 0, quick: bool = Fal
         return RRTPolicy(config, RRTSettings(seed=seed))
     if method == "collocation":
         return CollocationPolicy(config)
+    if method == "random":
+        return RandomPolicy(config, seed=seed)
+    if method == "scripted":
+        return ScriptedRepairPolicy(config)
     if method == "sb3":
         if model is None:
             raise ValueError("method 'sb3' needs a model path")
         from swarm_env.policies.sb3 import SB3Policy
         return SB3Policy(model, algo)
-    raise ValueError(f"unknown method {method!r}; choose from {', '.join(METHODS)} or sb3")
+    raise ValueError(f"unknown method {method!r}; choose from "
+                     f"{', '.join(METHODS + EXTRA_METHODS)} or sb3")
 
 
 class TimedPolicy:
@@ -149,6 +156,7 @@ def episode_row(method: str, result: EpisodeResult, timed: TimedPolicy,
         "unrestored": m["unrestored_strikes"],
         "strikes": len(times),
         "coverage_final": m["coverage_final"],
+        "coverage_mean": m["coverage_mean"],
         "plans": plans,
     }
 
@@ -168,8 +176,9 @@ def run_comparison(methods: Iterable[str] = METHODS, scenarios: Iterable[str] = 
     for name in scenarios:
         get_scenario(name)
     for name in methods:
-        if name not in METHODS and name != "sb3":
-            raise ValueError(f"unknown method {name!r}; choose from {', '.join(METHODS)}")
+        if name not in METHODS + EXTRA_METHODS and name != "sb3":
+            raise ValueError(f"unknown method {name!r}; choose from "
+                             f"{', '.join(METHODS + EXTRA_METHODS)}")
     if model is not None and "sb3" not in methods:
         methods.append("sb3")
     if not isinstance(episodes, (int, np.integer)) or episodes < 1:
@@ -231,11 +240,23 @@ COLUMNS = (("reconfiguration_time", "reconf. time (s)", "{:.1f}"),
            ("planning_time", "planning (s)", "{:.3f}"))
 
 
-def format_table(report: dict) -> str:
-    """Plain-text table: mean [95% interval] per method and scenario, plus restorations."""
+EVALUATION_COLUMNS = (("coverage_mean", "coverage", "{:.4f}"),
+                      ("hole_seconds", "hole-seconds", "{:.1f}"),
+                      ("reconfiguration_time", "reconf. time (s)", "{:.1f}"),
+                      ("min_distance", "min dist (m)", "{:.2f}"),
+                      ("collision_events", "collisions", "{:.2f}"),
+                      ("energy", "energy (1e3)", "{:.0f}"))
+
+
+def format_table(report: dict, columns=COLUMNS) -> str:
+    """Plain-text table: mean [95% interval] per method and scenario, plus restorations.
+
+    ``columns``: (metric, title, format) triples, :data:`COLUMNS` (the Fig. 13 comparison)
+    or :data:`EVALUATION_COLUMNS` (learned policies against the baselines).
+    """
     lines = []
     header = f"{'scenario':<10}{'method':<17}" + "".join(f"{title:>22}" for _, title, _ in
-                                                         COLUMNS) + f"{'restored':>10}"
+                                                         columns) + f"{'restored':>10}"
     lines.append(header)
     lines.append("-" * len(header))
     summary = report["summary"]
@@ -243,7 +264,7 @@ def format_table(report: dict) -> str:
         for method in report["settings"]["methods"]:
             entry = summary[method][scenario]
             cells = []
-            for key, _, fmt in COLUMNS:
+            for key, _, fmt in columns:
                 v = entry[key]
                 scale = 1e-3 if key == "energy" else 1.0
                 if not np.isfinite(v["mean"]):

@@ -142,7 +142,8 @@ def plot_episode(result: EpisodeResult, out_dir: str | Path, prefix: str = "") -
     return paths
 
 
-def plot_fig13(report: dict, path: str | Path) -> Path:
+def plot_fig13(report: dict, path: str | Path,
+               title: str = "Fig. 13: reconfiguration time (mean, 95% interval)") -> Path:
     """Fig. 13 style grouped bars of a comparison report (``swarm_env.comparison``) to a PNG.
 
     Left: reconfiguration time (s) per scenario and method, mean with its 95% interval
@@ -175,7 +176,7 @@ def plot_fig13(report: dict, path: str | Path) -> Path:
                                     va="bottom", fontsize=6)
         ax.set_xticks(x, scenarios)
         ax.set(ylabel=label, xlabel="scenario")
-    axes[0].set_title("Fig. 13: reconfiguration time (mean, 95% interval)")
+    axes[0].set_title(title)
     axes[1].set_title("hole-seconds from the first strike on")
     axes[0].legend(fontsize=7)
     out = Path(path)

@@ -124,6 +124,15 @@ class ResidualConsensus:
         return np.clip(out, -1.0, 1.0)
 
 
+    def env_actions(self, env, agents: list[str], learned: np.ndarray) -> dict[str, np.ndarray]:
+        """Env actions for ``agents`` of a swarm_env env from their learned actions (n, k)."""
+        base = env.unwrapped
+        index = [base.possible_agents.index(a) for a in agents]
+        full = np.zeros((1, base.engine.num_uavs, self.action_dim))
+        full[0, index] = learned
+        out = self(base.engine.geo, full)[0]
+        return {a: out[k] for a, k in zip(agents, index)}
+
     def _detached_command(self, geo: dict, u: np.ndarray) -> np.ndarray:
         """Normalised acceleration of detached UAVs from their learned actions (B, N, 3)."""
         st = self.settings

@@ -92,3 +92,32 @@ def test_train_cli_bad_arguments(args, message):
     proc = subprocess.run([sys.executable, "agents/train_ppo.py", *args], cwd=ROOT,
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2 and message in proc.stderr
+
+
+def test_evaluate_produces_the_table_and_json_with_every_policy(smoke_run, tmp_path):
+    out, path, _ = smoke_run
+    json_path, png = tmp_path / "eval.json", tmp_path / "eval.png"
+    proc = subprocess.run(
+        [sys.executable, "agents/evaluate.py", "--model", str(path), "--episodes", "1",
+         "--scenarios", "single", "--quick", "--methods", "ccc", "no-repair", "random",
+         "scripted", "--json", str(json_path), "--plot", str(png), "--no-progress"],
+        cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    for title in ("coverage", "hole-seconds", "reconf. time (s)", "min dist (m)",
+                  "collisions", "energy"):
+        assert title in proc.stdout
+    rows = [line.split()[1] for line in proc.stdout.splitlines() if line.startswith("single")]
+    assert rows == ["sb3", "ccc", "no-repair", "random", "scripted"]
+    report = json.loads(json_path.read_text())
+    assert set(report["summary"]) == set(rows)
+    assert png.read_bytes()[:4] == b"\x89PNG"
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--model", "/nonexistent/model.zip"], "no file"),
+    (["--episodes", "0"], "must be >= 1"), (["--methods", "dqn"], "invalid choice"),
+])
+def test_evaluate_bad_arguments(args, message):
+    proc = subprocess.run([sys.executable, "agents/evaluate.py", *args], cwd=ROOT,
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and message in proc.stderr

@@ -107,7 +107,4 @@ class SB3Policy:
             return dict(zip(agents, learned))
         if self._layer is None or self._layer.config is not base.config:
             self._layer = ResidualConsensus(base.config, self.residual)
-        full = np.zeros((1, base.engine.num_uavs, self._layer.action_dim))
-        full[0, index] = learned
-        env_actions = self._layer(base.engine.geo, full)[0]
-        return {a: env_actions[k] for a, k in zip(agents, index)}
+        return self._layer.env_actions(env, agents, learned)

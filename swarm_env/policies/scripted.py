@@ -15,7 +15,7 @@ import numpy as np
 
 from swarm_env.config import EnvConfig
 from swarm_env.observation import OBS_SLICES, VELOCITY_SCALE
-from swarm_env.residual import ResidualSettings
+from swarm_env.residual import ResidualConsensus, ResidualSettings
 
 
 class ScriptedRepairPolicy:
@@ -33,6 +33,7 @@ class ScriptedRepairPolicy:
         self.gain, self.kp, self.kd, self.climb = gain, kp, kd, climb
         self.limits = np.array([config.accel_limit_xy, config.accel_limit_xy,
                                 config.accel_limit_z])
+        self._layer = None
 
     @classmethod
     def for_env(cls, env, **kwargs) -> ScriptedRepairPolicy:
@@ -63,11 +64,21 @@ class ScriptedRepairPolicy:
         return np.where(surplus[..., None], np.clip(command, -1, 1), 0.0)
 
     def act(self, env, observations: dict | None = None) -> dict[str, np.ndarray]:
-        """Actions for the env's live agents from their observations."""
+        """Actions for the env's live agents from their observations.
+
+        On a :class:`~swarm_env.residual.ResidualParallelEnv` these are its learned actions;
+        on a plain swarm_env env the policy applies the residual layer itself.
+        """
+        agents = list(env.agents)
+        if not agents:
+            return {}
         if observations is None:
             obs = env.unwrapped.engine.observations()[0]
             index = {a: k for k, a in enumerate(env.possible_agents)}
-            observations = {a: obs[index[a]] for a in env.agents}
-        agents = [a for a in observations if a in env.agents]
-        acts = self.actions(np.stack([observations[a] for a in agents]))
-        return dict(zip(agents, acts))
+            observations = {a: obs[index[a]] for a in agents}
+        learned = self.actions(np.stack([observations[a] for a in agents]))
+        if getattr(env, "layer", None) is not None:
+            return dict(zip(agents, learned))
+        if self._layer is None or self._layer.config is not env.unwrapped.config:
+            self._layer = ResidualConsensus(env.unwrapped.config, self.settings)
+        return self._layer.env_actions(env, agents, learned)

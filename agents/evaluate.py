@@ -1,0 +1,95 @@
+"""Evaluate a saved SB3 model against CCC, no-repair and random on held-out strike scenarios.
+
+    python agents/evaluate.py --model agents/models/ppo_repair.zip
+    python agents/evaluate.py --model runs/ppo/best_model.zip --scenarios single several \\
+        --episodes 20 --json eval.json --plot eval.png
+    python agents/evaluate.py --episodes 5          # the baselines alone
+
+Every policy meets the same seeded strikes (``swarm_env.scenarios``, held-out seeds from
+10000 by default). Prints, per scenario and policy, the mean and 95% interval of coverage,
+hole-seconds (from the first strike on), reconfiguration time, minimum distance,
+collisions and energy, and how many strikes each policy restored. ``--json`` writes the
+report (keys as ``baselines/compare.py``'s), ``--plot`` a comparison figure.
+
+SB3 model files are pickles: they can run code when loaded. Load only trusted models.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from tqdm import tqdm
+
+from swarm_env.comparison import EVALUATION_COLUMNS, format_table, run_comparison
+from swarm_env.policies.sb3 import ALGORITHMS
+from swarm_env.scenarios import EVAL_SEEDS, SCENARIOS
+
+BASELINES = ("ccc", "no-repair", "random", "scripted")
+DEFAULT_BASELINES = ("ccc", "no-repair", "random")
+
+
+def run(model: str | None = None, algo: str = "PPO", methods=DEFAULT_BASELINES,
+        scenarios=("single", "several"), episodes: int = 20, seed: int = EVAL_SEEDS[0],
+        quick: bool = False, json_path: str | None = None, plot_path: str | None = None,
+        progress: bool = True, quiet: bool = False) -> dict:
+    """Evaluate ``model`` (if given) and ``methods``; print the table; return the report."""
+    methods = (["sb3"] if model else []) + list(methods)
+    bar = tqdm(total=len(scenarios) * episodes * len(methods), desc="evaluate",
+               disable=not progress, file=sys.stderr)
+
+    def tick(row):
+        bar.set_postfix_str(f"{row['scenario']} {row['method']} seed {row['seed']}")
+        bar.update()
+
+    report = run_comparison(methods, scenarios, episodes, seed, quick, model, algo,
+                            on_episode=tick)
+    bar.close()
+    if not quiet:
+        print(f"evaluation over held-out seeds {report['settings']['seeds']}"
+              f"{' (quick mode)' if quick else ''}: mean [95% interval]")
+        print(format_table(report, EVALUATION_COLUMNS))
+    if json_path:
+        Path(json_path).parent.mkdir(parents=True, exist_ok=True)
+        Path(json_path).write_text(json.dumps(report, indent=2, default=float))
+        print(f"wrote {json_path}")
+    if plot_path:
+        from swarm_env.plots import plot_fig13
+        plot_fig13(report, plot_path, title="reconfiguration time (mean, 95% interval)")
+        print(f"wrote {plot_path}")
+    return report
+
+
+def _positive_int(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+def main(argv=None) -> dict:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--model", metavar="PATH", help="a saved SB3 model (.zip); trusted only")
+    p.add_argument("--algo", choices=ALGORITHMS, default="PPO", help="its algorithm (PPO)")
+    p.add_argument("--methods", nargs="+", choices=BASELINES, default=list(DEFAULT_BASELINES),
+                   help="baselines next to the model (default: ccc no-repair random)")
+    p.add_argument("--scenarios", nargs="+", choices=sorted(SCENARIOS),
+                   default=["single", "several"], help="strike scenarios (single several)")
+    p.add_argument("--episodes", type=_positive_int, default=20,
+                   help="held-out seeds per scenario (default 20)")
+    p.add_argument("--seed", type=int, default=EVAL_SEEDS[0], help="first seed (10000)")
+    p.add_argument("--quick", action="store_true", help="25 s episodes, for smoke tests")
+    p.add_argument("--json", metavar="PATH", help="write the report as JSON")
+    p.add_argument("--plot", metavar="PATH", help="write a comparison PNG")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    args = p.parse_args(argv)
+    if args.model and not Path(args.model).exists() and not Path(args.model + ".zip").exists():
+        p.error(f"--model: no file at {args.model}")
+    return run(args.model, args.algo, args.methods, args.scenarios, args.episodes, args.seed,
+               args.quick, args.json, args.plot, progress=not args.no_progress)
+
+
+if __name__ == "__main__":
+    main()
