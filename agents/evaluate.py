@@ -23,6 +23,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from swarm_env.cli import positive_int
 from swarm_env.comparison import EVALUATION_COLUMNS, format_table, run_comparison
 from swarm_env.policies.sb3 import ALGORITHMS
 from swarm_env.scenarios import EVAL_SEEDS, SCENARIOS
@@ -62,12 +63,6 @@ def run(model: str | None = None, algo: str = "PPO", methods=DEFAULT_BASELINES,
     return report
 
 
-def _positive_int(text: str) -> int:
-    value = int(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
-    return value
-
 
 def main(argv=None) -> dict:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -77,7 +72,7 @@ def main(argv=None) -> dict:
                    help="baselines next to the model (default: ccc no-repair random)")
     p.add_argument("--scenarios", nargs="+", choices=sorted(SCENARIOS),
                    default=["single", "several"], help="strike scenarios (single several)")
-    p.add_argument("--episodes", type=_positive_int, default=20,
+    p.add_argument("--episodes", type=positive_int, default=20,
                    help="held-out seeds per scenario (default 20)")
     p.add_argument("--seed", type=int, default=EVAL_SEEDS[0], help="first seed (10000)")
     p.add_argument("--quick", action="store_true", help="25 s episodes, for smoke tests")

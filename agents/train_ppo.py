@@ -16,15 +16,9 @@ import argparse
 import dataclasses
 import sys
 
+from swarm_env.cli import positive_int
 from swarm_env.reward import REWARD_TERMS
 from swarm_env.training import ACTION_LAYERS, DEFAULT_CURRICULUM, PhaseConfig, TrainConfig
-
-
-def _positive_int(text: str) -> int:
-    value = int(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
-    return value
 
 
 def _weight(text: str) -> tuple[str, float]:
@@ -63,9 +57,9 @@ def main(argv=None):
     d = TrainConfig()
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--output", required=True, help="folder for the model, logs and config")
-    p.add_argument("--timesteps", type=_positive_int, default=d.total_timesteps,
+    p.add_argument("--timesteps", type=positive_int, default=d.total_timesteps,
                    help=f"total agent-steps (default {d.total_timesteps:,})")
-    p.add_argument("--num-swarms", type=_positive_int, default=d.num_swarms,
+    p.add_argument("--num-swarms", type=positive_int, default=d.num_swarms,
                    help=f"swarms in the vector env, 36 slots each (default {d.num_swarms})")
     p.add_argument("--action-layer", choices=ACTION_LAYERS, default=d.action_layer,
                    help="residual: consensus + learned residual, surplus UAVs detached; "
@@ -74,26 +68,26 @@ def main(argv=None):
     p.add_argument("--residual-scale", type=float, default=d.residual_scale,
                    help="residual range of attached UAVs, fraction of the limits "
                         "(default 0: they fly the consensus law alone)")
-    p.add_argument("--uavs-per-strike", type=_positive_int, default=4,
+    p.add_argument("--uavs-per-strike", type=positive_int, default=4,
                    help="UAVs per strike in the second curriculum phase (default 4)")
     p.add_argument("--strike-rate", type=float, default=0.5,
                    help="strikes per second after t = 2 s, one strike per episode (0.5)")
     p.add_argument("--no-curriculum", action="store_true",
                    help="train on --uavs-per-strike holes from the start")
-    p.add_argument("--max-cycles", type=_positive_int, default=d.max_cycles,
+    p.add_argument("--max-cycles", type=positive_int, default=d.max_cycles,
                    help=f"episode length in control steps (default {d.max_cycles})")
     p.add_argument("--reward-weight", type=_weight, action="append", metavar="NAME=VALUE",
                    help=f"override a reward weight ({', '.join(REWARD_TERMS)}); repeatable")
     p.add_argument("--seed", type=int, default=d.seed, help="seed of the whole run (0)")
     p.add_argument("--resume", metavar="MODEL", help="continue from a saved model .zip")
-    p.add_argument("--n-steps", type=_positive_int, default=d.n_steps,
+    p.add_argument("--n-steps", type=positive_int, default=d.n_steps,
                    help=f"PPO rollout length per slot (default {d.n_steps})")
-    p.add_argument("--batch-size", type=_positive_int, default=None,
+    p.add_argument("--batch-size", type=positive_int, default=None,
                    help="PPO minibatch (default: an eighth of a rollout)")
     p.add_argument("--learning-rate", type=float, default=d.learning_rate)
     p.add_argument("--eval-freq", type=int, default=d.eval_freq,
                    help="timesteps between held-out evaluations, 0 for none")
-    p.add_argument("--eval-episodes", type=_positive_int, default=d.eval_episodes,
+    p.add_argument("--eval-episodes", type=positive_int, default=d.eval_episodes,
                    help="held-out seeds per scenario in each evaluation")
     p.add_argument("--checkpoint-freq", type=int, default=d.checkpoint_freq,
                    help="timesteps between checkpoints, 0 for none")

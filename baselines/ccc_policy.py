@@ -28,6 +28,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from swarm_env.cli import positive_int
 from swarm_env.config import make_config
 from swarm_env.evaluation import run_episode, strike_summary, summarize
 from swarm_env.policies import CCCPolicy, CCCSettings
@@ -105,7 +106,7 @@ def main(argv=None) -> dict | None:
                         help="run the evaluation (the paper's experiment by default)")
     parser.add_argument("--scenario", default="paper", choices=sorted(SCENARIOS),
                         help="strike scenario (default: paper)")
-    parser.add_argument("--episodes", type=_positive_int, default=1,
+    parser.add_argument("--episodes", type=positive_int, default=1,
                         help="episodes, on seeds --seed, --seed + 1, ... (default 1)")
     parser.add_argument("--seed", type=int, default=EVAL_SEEDS[0],
                         help=f"first seed (default {EVAL_SEEDS[0]}, the first held-out seed)")
@@ -122,12 +123,6 @@ def main(argv=None) -> dict | None:
     return run(args.scenario, args.episodes, args.seed, args.json, args.plot,
                progress=not args.no_progress, control_dt=args.control_dt)
 
-
-def _positive_int(text: str) -> int:
-    value = int(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
-    return value
 
 
 if __name__ == "__main__":

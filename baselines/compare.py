@@ -35,6 +35,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 from tqdm import tqdm  # noqa: E402
 
+from swarm_env.cli import positive_int
 from swarm_env.comparison import (  # noqa: E402
     FIG13_SCENARIOS,
     METHODS,
@@ -87,7 +88,7 @@ def main(argv=None) -> dict:
                         choices=sorted(SCENARIOS), metavar="SCENARIO",
                         help=f"scenarios (default {' '.join(FIG13_SCENARIOS)}; choose from "
                              f"{' '.join(sorted(SCENARIOS))})")
-    parser.add_argument("--episodes", type=_positive_int, default=1,
+    parser.add_argument("--episodes", type=positive_int, default=1,
                         help="seeds per scenario: --seed, --seed + 1, ... (default 1)")
     parser.add_argument("--seed", type=int, default=EVAL_SEEDS[0],
                         help=f"first seed (default {EVAL_SEEDS[0]}, the first held-out seed)")
@@ -109,12 +110,6 @@ def main(argv=None) -> dict:
     return run(args.methods, args.scenarios, args.episodes, args.seed, args.quick,
                args.model, args.algo, args.json, args.plot, progress=not args.no_progress)
 
-
-def _positive_int(text: str) -> int:
-    value = int(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
-    return value
 
 
 if __name__ == "__main__":

@@ -93,14 +93,10 @@ class CCCPolicy:
     """
 
     def __init__(self, config: EnvConfig, settings: CCCSettings | None = None):
-        if not isinstance(config, EnvConfig):
-            raise TypeError(f"config must be an EnvConfig, got {type(config).__name__}")
-        if config.action_mode != "acceleration":
-            raise ValueError("CCCPolicy drives the env's 'acceleration' action mode "
-                             f"(got action_mode={config.action_mode!r})")
-        self.config = config
         self.settings = (settings or CCCSettings()).validate()
+        # checks the config (an EnvConfig in the 'acceleration' action mode)
         self.tracker = FormationTracker(config, self.settings.consensus, self.settings.nftsm)
+        self.config = config
         self.offsets = self.tracker.offsets
         self.horizon = config.max_cycles * config.control_dt
         self.reset()
