@@ -6,7 +6,7 @@
     tensorboard --logdir runs/ppo/tb
 
 Writes ``model.zip`` with ``model.json`` (the exact config), ``best_model.zip`` (best
-held-out hole-seconds), ``checkpoints/``, ``eval_history.json``, ``training_curve.json`` and
+validation hole-seconds), ``checkpoints/``, ``eval_history.json``, ``training_curve.json`` and
 TensorBoard logs (SB3's plus ``env/*`` and ``eval/*``) to ``--output``.
 """
 
@@ -86,9 +86,9 @@ def main(argv=None):
                    help="PPO minibatch (default: an eighth of a rollout)")
     p.add_argument("--learning-rate", type=float, default=d.learning_rate)
     p.add_argument("--eval-freq", type=int, default=d.eval_freq,
-                   help="timesteps between held-out evaluations, 0 for none")
+                   help="timesteps between validation evaluations, 0 for none")
     p.add_argument("--eval-episodes", type=positive_int, default=d.eval_episodes,
-                   help="held-out seeds per scenario in each evaluation")
+                   help="validation seeds per scenario in each evaluation")
     p.add_argument("--checkpoint-freq", type=int, default=d.checkpoint_freq,
                    help="timesteps between checkpoints, 0 for none")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")

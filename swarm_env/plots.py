@@ -185,3 +185,42 @@ def plot_fig13(report: dict, path: str | Path,
     fig.savefig(out, dpi=110)
     plt.close(fig)
     return out
+
+
+def plot_training_curve(run_dir: str | Path, path: str | Path | None = None) -> Path:
+    """Training curve of an ``agents/train_ppo.py`` run folder to a PNG.
+
+    Left: hole-seconds of the training episodes (swarm episodes, running mean over 200)
+    against timesteps; right: the in-training evaluation's hole-seconds per scenario
+    (``eval_history.json``). Written to ``run_dir/training_curve.png`` by default.
+    """
+    import json
+
+    plt = _pyplot()
+    run = Path(run_dir)
+    curve = json.loads((run / "training_curve.json").read_text())
+    rows = np.asarray(curve["rows"], dtype=float).reshape(-1, 3)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    if len(rows):
+        k = min(200, len(rows))
+        smooth = np.convolve(rows[:, 2], np.ones(k) / k, mode="valid")
+        axes[0].plot(rows[:, 0], rows[:, 2], ".", ms=1, alpha=0.2, color="tab:gray")
+        axes[0].plot(rows[k - 1:, 0], smooth, color="tab:blue", label=f"mean of {k}")
+        axes[0].legend()
+    axes[0].set(xlabel="timesteps (agent-steps)", ylabel="hole-seconds per episode",
+                title="training episodes")
+    history_file = run / "eval_history.json"
+    if history_file.is_file():
+        history = json.loads(history_file.read_text())
+        steps = [h["timesteps"] for h in history]
+        for key in sorted({k for h in history for k in h if k.endswith("/hole_seconds")}):
+            axes[1].plot(steps, [h.get(key, np.nan) for h in history], "o-", ms=3,
+                         label=key.split("/")[0])
+        axes[1].legend()
+    axes[1].set(xlabel="timesteps (agent-steps)", ylabel="hole-seconds per episode",
+                title="in-training evaluation (deterministic policy)")
+    out = Path(path) if path is not None else run / "training_curve.png"
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out

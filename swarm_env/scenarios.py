@@ -28,7 +28,8 @@ import numpy as np
 from swarm_env.coverage import heading_of, trailing_order
 from swarm_env.topology import slot_offsets
 
-EVAL_SEEDS = tuple(range(10_000, 10_020))  # held out: never used for training
+EVAL_SEEDS = tuple(range(10_000, 10_020))  # held out: never used for training or selection
+VALIDATION_SEEDS = tuple(range(20_000, 20_020))  # model selection during training
 ROWS = COLS = 6
 
 

@@ -6,8 +6,9 @@ the repair, not formation flight; episodes start in formation and strike early; 
 curriculum trains on single holes first, then on several holes per strike.
 
 :func:`train` is what ``agents/train_ppo.py`` runs: it builds the vector env, logs the
-env's own metrics to TensorBoard next to SB3's, evaluates on held-out scenario seeds
-during training, writes checkpoints and saves the exact config beside the model.
+env's own metrics to TensorBoard next to SB3's, evaluates on validation scenario seeds
+(distinct from the held-out test seeds) during training, writes checkpoints and saves the
+exact config beside the model.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ except ImportError as exc:  # pragma: no cover - depends on the install
                       "pip install 'swarm-env[rl]'") from exc
 
 from swarm_env.residual import ResidualSettings
-from swarm_env.scenarios import EVAL_SEEDS
+from swarm_env.scenarios import VALIDATION_SEEDS
 
 ACTION_LAYERS = ("residual", "residual-detach", "raw")
 
@@ -60,7 +61,7 @@ DEFAULT_CURRICULUM = (PhaseConfig(0.4, uavs_per_strike=2, max_strikes=1),
 class TrainConfig:
     """Everything that defines a training run (saved as JSON beside the model)."""
 
-    total_timesteps: int = 10_000_000
+    total_timesteps: int = 20_000_000
     num_swarms: int = 16
     seed: int = 0
     action_layer: str = "residual"
@@ -80,9 +81,9 @@ class TrainConfig:
     ent_coef: float = 0.0
     log_std_init: float = -1.0
     net_arch: tuple[int, ...] = (128, 128)
-    eval_freq: int = 500_000  # timesteps between held-out evaluations (0: never)
+    eval_freq: int = 500_000  # timesteps between validation evaluations (0: never)
     eval_scenarios: tuple[str, ...] = ("single", "several")
-    eval_episodes: int = 4  # held-out seeds per scenario during training
+    eval_episodes: int = 4  # validation seeds per scenario during training
     checkpoint_freq: int = 1_000_000  # timesteps between checkpoints (0: never)
     torch_threads: int = 1
 
@@ -204,11 +205,13 @@ class EnvMetricsCallback(BaseCallback):
         return True
 
 
-class HeldOutEvalCallback(BaseCallback):
-    """Every ``eval_freq`` timesteps: the current policy on held-out scenario seeds.
+class ValidationEvalCallback(BaseCallback):
+    """Every ``eval_freq`` timesteps: the current policy on validation scenario seeds.
 
-    Logs ``eval/...`` to TensorBoard, appends to ``eval_history.json`` and keeps the model
-    with the lowest mean hole-seconds as ``best_model.zip`` (+ ``best_model.json``).
+    The validation seeds (``scenarios.VALIDATION_SEEDS``) are neither trained on nor used
+    for the final evaluation (``EVAL_SEEDS``), so picking the best model does not bias the
+    reported numbers. Logs ``eval/...`` to TensorBoard, appends to ``eval_history.json``
+    and keeps the model with the lowest mean hole-seconds as ``best_model.zip`` (+ .json).
     """
 
     def __init__(self, config: TrainConfig, out: Path):
@@ -225,7 +228,7 @@ class HeldOutEvalCallback(BaseCallback):
         return True
 
     def evaluate(self) -> dict:
-        """Run the held-out evaluation now; return its row."""
+        """Run the validation evaluation now; return its row."""
         from swarm_env.evaluation import run_episode
         from swarm_env.policies.sb3 import SB3Policy
 
@@ -234,7 +237,8 @@ class HeldOutEvalCallback(BaseCallback):
         row = {"timesteps": int(self.num_timesteps)}
         scores = []
         for scenario in cfg.eval_scenarios:
-            results = [run_episode(policy, scenario, s) for s in EVAL_SEEDS[:cfg.eval_episodes]]
+            results = [run_episode(policy, scenario, s)
+                       for s in VALIDATION_SEEDS[:cfg.eval_episodes]]
             for key in ("hole_seconds", "unrestored_strikes", "collision_events"):
                 row[f"{scenario}/{key}"] = float(np.mean([r.metrics[key] for r in results]))
                 self.logger.record(f"eval/{scenario}/{key}", row[f"{scenario}/{key}"])
@@ -276,8 +280,9 @@ def train(config: TrainConfig, output: str | Path, resume: str | Path | None = N
     """Train (or continue) parameter-shared PPO; return the path of the final model.
 
     Writes to ``output``: ``model.zip`` + ``model.json`` (the exact config), ``best_model``
-    (best held-out hole-seconds), ``checkpoints/``, ``eval_history.json``, TensorBoard logs
-    under ``tb/``, and ``training_curve.json`` (timesteps, mean swarm return, hole-seconds).
+    (best validation hole-seconds), ``checkpoints/``, ``eval_history.json``, TensorBoard logs
+    under ``tb/``, ``training_curve.json`` (timesteps, mean swarm return, hole-seconds) and
+    ``training_curve.png`` (with matplotlib).
     """
     import torch
     from stable_baselines3 import PPO
@@ -290,7 +295,7 @@ def train(config: TrainConfig, output: str | Path, resume: str | Path | None = N
     torch.set_num_threads(config.torch_threads)
     set_random_seed(config.seed)
     save_config(out / "model.json", config)
-    evaluator = HeldOutEvalCallback(config, out)
+    evaluator = ValidationEvalCallback(config, out)
     curve = CurveCallback()
     venv = make_vec_env(config, config.curriculum[0], config.seed)
     if resume is not None:
@@ -327,4 +332,9 @@ def train(config: TrainConfig, output: str | Path, resume: str | Path | None = N
     if config.eval_freq:
         evaluator.evaluate()
     curve.save(out / "training_curve.json", wall_time=time.time() - start)
+    try:
+        from swarm_env.plots import plot_training_curve
+        plot_training_curve(out)
+    except ImportError:  # matplotlib is optional (the plot extra)
+        pass
     return out / "model.zip"
