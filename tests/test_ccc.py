@@ -76,7 +76,7 @@ def test_paper_scenario_repairs_uav_26_hole_with_uav_1(paper):
     assert np.isfinite(tr["position"]).all() and np.isfinite(tr["attitude"]).all()
     assert np.abs(np.where(tr["alive"][after][..., None], tr["attitude"][after], 0)).max() < 0.6
     assert tr["slot"][-1][0] == 25  # topology reconstruction: UAV 1 owns slot 26 now
-    # Reconfiguration time: measured 17.2 s; t_b = 15.85 s to the slot centre, and no
+    # Reconfiguration time: measured 16.1 s; t_b = 15.85 s to the slot centre, and no
     # UAV at 8 m/s can enter the 0.5 m fill radius before 15.65 s.
     rec = m["strikes"][0]["reconfiguration_time"]
     bound = fill_time_bound(np.array([10.0, 40.0]), np.array([4.0, 4.0]), 8.0, 0.5)
