@@ -171,9 +171,9 @@ def plot_fig13(report: dict, path: str | Path,
             if key == "reconfiguration_time":
                 for p, e, m in zip(pos, entries, mean):
                     if e["unrestored_total"]:
-                        ax.annotate(f"{e['unrestored_total']}/{e['strikes']}\nunrestored",
+                        ax.annotate(f"{e['unrestored_total']}/{e['strikes']} unrestored",
                                     (p, 0 if not np.isfinite(m) else m), ha="center",
-                                    va="bottom", fontsize=6)
+                                    va="bottom", fontsize=7, rotation=90)
         ax.set_xticks(x, scenarios)
         ax.set(ylabel=label, xlabel="scenario")
     axes[0].set_title(title)
