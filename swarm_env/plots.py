@@ -147,8 +147,9 @@ def plot_fig13(report: dict, path: str | Path,
     """Fig. 13 style grouped bars of a comparison report (``swarm_env.comparison``) to a PNG.
 
     Left: reconfiguration time (s) per scenario and method, mean with its 95% interval
-    (the paper's Fig. 13); right: hole-seconds. A method that left strikes unrestored is
-    marked with the count above its bar (those strikes are not in the mean).
+    (the paper's Fig. 13); right: hole-seconds (log scale when they span more than 50x).
+    A method that left strikes unrestored is marked with the count above its bar (those
+    strikes are not in the mean).
     """
     plt = _pyplot()
     methods = report["settings"]["methods"]
@@ -176,6 +177,11 @@ def plot_fig13(report: dict, path: str | Path,
                                     va="bottom", fontsize=7, rotation=90)
         ax.set_xticks(x, scenarios)
         ax.set(ylabel=label, xlabel="scenario")
+    holes = np.array([summary[m][s]["hole_seconds"]["mean"] for m in methods
+                      for s in scenarios], dtype=float)
+    holes = holes[np.isfinite(holes) & (holes > 0)]
+    if holes.size and holes.max() > 50 * holes.min():  # e.g. a random policy's 1000 s
+        axes[1].set_yscale("log")
     axes[0].set_title(title)
     axes[1].set_title("hole-seconds from the first strike on")
     axes[0].legend(fontsize=7)
