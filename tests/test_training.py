@@ -40,6 +40,7 @@ def test_training_smoke_run_saves_reloads_and_evaluates(smoke_run):
     curve = json.loads((out / "training_curve.json").read_text())
     assert curve["rows"], "finished swarm episodes are recorded"
     assert list((out / "tb").rglob("events.out.tfevents.*"))
+    assert (out / "training_curve.png").read_bytes()[:4] == b"\x89PNG"
     policy = SB3Policy(path)
     assert policy.residual == config.residual_settings()  # read from model.json
     result = run_episode(policy, "single", 10_000, max_cycles=50)
@@ -121,3 +122,21 @@ def test_evaluate_bad_arguments(args, message):
     proc = subprocess.run([sys.executable, "agents/evaluate.py", *args], cwd=ROOT,
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2 and message in proc.stderr
+
+
+SHIPPED = ROOT / "agents" / "models" / "ppo_repair.zip"
+
+
+def test_shipped_model_loads_and_beats_no_repair_on_fixed_seeds():
+    """The model in agents/models repairs: fewer hole-seconds than the consensus law alone."""
+    from swarm_env.comparison import run_comparison
+
+    policy = SB3Policy(SHIPPED)
+    assert policy.residual is not None  # read from ppo_repair.json: the residual layer
+    report = run_comparison(["sb3", "no-repair"], ["single", "several"], episodes=3,
+                            model=str(SHIPPED))
+    for scenario in ("single", "several"):
+        learned = report["summary"]["sb3"][scenario]["hole_seconds"]["mean"]
+        baseline = report["summary"]["no-repair"][scenario]["hole_seconds"]["mean"]
+        assert learned < baseline, (scenario, learned, baseline)
+    assert report["summary"]["sb3"]["single"]["unrestored_total"] == 0  # every hole filled
