@@ -13,8 +13,12 @@ REWARD_TERMS = tuple(f.name for f in dataclasses.fields(RewardWeights))
 
 def assigned_distance(g: dict, assigned: np.ndarray) -> np.ndarray:
     """Distance (m) of each UAV to the slot ``assigned`` (B, N) gives it; 0 where it is -1."""
-    target = np.take_along_axis(g["slot_world"], np.maximum(assigned, 0)[..., None], axis=1)
-    return np.where(assigned >= 0, np.linalg.norm(target - g["pos"], axis=-1), 0.0)
+    dist = np.zeros(assigned.shape)
+    b, i = np.nonzero(assigned >= 0)  # few UAVs, and none at all between strikes
+    if b.size:
+        gap = g["slot_world"][b, assigned[b, i]] - g["pos"][b, i]
+        dist[b, i] = np.sqrt(np.einsum("kd,kd->k", gap, gap))
+    return dist
 
 
 def repair_potential(d: np.ndarray, spacing: float, fill_radius: float) -> np.ndarray:
@@ -36,10 +40,13 @@ def repair_progress(before: np.ndarray, assigned: np.ndarray, g_after: dict,
     A potential difference sums to ``Phi(start) - Phi(end)`` over a repair, so it changes
     how fast PPO learns, not which policy is best.
     """
-    after = assigned_distance(g_after, assigned)
-    gain = repair_potential(before, spacing, fill_radius) - repair_potential(
-        after, spacing, fill_radius)
-    return np.where(assigned >= 0, gain, 0.0)
+    gain = np.zeros(assigned.shape)
+    has = assigned >= 0
+    if has.any():
+        after = assigned_distance(g_after, assigned)
+        gain[has] = (repair_potential(before[has], spacing, fill_radius)
+                     - repair_potential(after[has], spacing, fill_radius))
+    return gain
 
 
 def reward_terms(g: dict, actions: np.ndarray, weights: RewardWeights, spacing: float,
