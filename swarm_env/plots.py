@@ -1,10 +1,12 @@
-"""PNG figures of one recorded episode, in the spirit of the paper's Fig. 4-12.
+"""PNG figures: one recorded episode in the spirit of the paper's Fig. 4-12, Fig. 13 style
+comparison bars, and training curves.
 
 Needs matplotlib (``pip install 'swarm-env[plot]'``); uses the non-interactive Agg backend.
 """
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -200,8 +202,6 @@ def plot_training_curve(run_dir: str | Path, path: str | Path | None = None) -> 
     against timesteps; right: the in-training evaluation's hole-seconds per scenario
     (``eval_history.json``). Written to ``run_dir/training_curve.png`` by default.
     """
-    import json
-
     plt = _pyplot()
     run = Path(run_dir)
     curve = json.loads((run / "training_curve.json").read_text())
