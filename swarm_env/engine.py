@@ -384,14 +384,15 @@ class SwarmEngine:
         g["slot_world"][idx] = slot_world
         g["slot_distance"][idx] = np.linalg.norm(error, axis=-1)
         g["slot_distance_xy"][idx] = distance_xy = np.linalg.norm(error[..., :2], axis=-1)
-        in_target = np.take_along_axis(target, slot_of, axis=1) & alive
+        slot_in_target = np.take_along_axis(target, slot_of, axis=1)
+        in_target = slot_in_target & alive
         total = np.sum(np.where(in_target, distance_xy, 0.0), axis=-1)
         g["formation_error_pct"][idx] = (100.0 * total / np.maximum(in_target.sum(axis=-1), 1)
                                          / cfg.spacing)
         g["origin"][idx] = self.origin[idx]
         g["time"][idx] = self.time[idx]
         g["assigned"][idx] = -1
-        surplus = alive & ~np.take_along_axis(target, slot_of, axis=1)
+        surplus = alive & ~slot_in_target
         for bl in np.flatnonzero(surplus.any(axis=1)):  # swarms with repairs to do
             b = idx[bl]
             cov.assign_surplus(pos[bl], alive[bl], slot_of[bl], target[bl], owner[bl],

@@ -46,8 +46,7 @@ from swarm_env.control.repair import (
     intercept_time,
     plan_repair,
 )
-from swarm_env.observation import decode_state
-from swarm_env.policies.tracking import FormationTracker
+from swarm_env.policies.tracking import TrackingPolicy
 
 
 @dataclass(frozen=True)
@@ -83,7 +82,7 @@ SETTLED_POSITION = 0.25  # m, a repair UAV this close to its new slot ...
 SETTLED_SPEED = 0.25  # m/s, ... and this slow relative to it rejoins the consensus
 
 
-class CCCPolicy:
+class CCCPolicy(TrackingPolicy):
     """Consensus + NFTSM continuous coverage control (see the module docstring).
 
     Build it from the env's config (``CCCPolicy(env.config)``, or ``CCCPolicy.for_env``),
@@ -94,17 +93,8 @@ class CCCPolicy:
 
     def __init__(self, config: EnvConfig, settings: CCCSettings | None = None):
         self.settings = (settings or CCCSettings()).validate()
-        # checks the config (an EnvConfig in the 'acceleration' action mode)
-        self.tracker = FormationTracker(config, self.settings.consensus, self.settings.nftsm)
-        self.config = config
-        self.offsets = self.tracker.offsets
-        self.horizon = config.max_cycles * config.control_dt
+        self._init_tracking(config, self.settings.consensus, self.settings.nftsm)
         self.reset()
-
-    @classmethod
-    def for_env(cls, env, settings: CCCSettings | None = None) -> CCCPolicy:
-        """A policy for a swarm_env Parallel or AEC env (reads ``env.unwrapped.config``)."""
-        return cls(env.unwrapped.config, settings)
 
     def reset(self) -> None:
         """Forget plans and history (call at every episode start)."""
@@ -117,15 +107,9 @@ class CCCPolicy:
         self._warned = False
 
     # ------------------------------------------------------------------ acting
-    def act(self, env) -> dict[str, np.ndarray]:
-        """Actions for the env's live agents from ``env.state()``."""
-        return self.tracker.for_agents(self(env.state()), env.agents)
-
     def __call__(self, state: np.ndarray) -> np.ndarray:
         """Normalised actions (N, 3) for every UAV (zero rows for dead ones) from a state."""
-        cfg = self.config
-        s = decode_state(state, cfg.rows, cfg.cols, cfg.spacing, cfg.altitude)
-        t = float(s["time_fraction"]) * self.horizon
+        s, t = self._decode(state)
         self._update_plans(t, s)
         self._plan_vacancies(t, s)
         goal = s["slot"].copy()

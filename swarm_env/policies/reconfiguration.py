@@ -38,7 +38,6 @@ import numpy as np
 from swarm_env.config import EnvConfig
 from swarm_env.control.consensus import ConsensusGains
 from swarm_env.control.nftsm import NFTSMGains
-from swarm_env.observation import decode_state
 from swarm_env.planning.assignment import formation_assignment
 from swarm_env.planning.collocation import CollocationSettings, plan_collocation
 from swarm_env.planning.problem import PlanResult, ReconfigurationProblem
@@ -47,7 +46,7 @@ from swarm_env.planning.rrt import RRTSettings, plan_rrt
 from swarm_env.planning.straight import plan_straight
 from swarm_env.planning.trajectory import FrameTrajectories
 from swarm_env.policies.ccc import SETTLED_POSITION, SETTLED_SPEED
-from swarm_env.policies.tracking import FormationTracker
+from swarm_env.policies.tracking import TrackingPolicy
 
 Planner = Callable[[ReconfigurationProblem], PlanResult]
 
@@ -132,7 +131,7 @@ def _to_world(pos, vel, acc, tau, origin, vf, altitude):
     return world_pos, world_vel, np.asarray(acc, dtype=float)
 
 
-class ReconfigurationPolicy:
+class ReconfigurationPolicy(TrackingPolicy):
     """Whole-formation re-planning with a pluggable eq. 34 planner (module docstring).
 
     ``planner(problem) -> PlanResult``; ``method`` names it in events and reports.
@@ -157,18 +156,11 @@ class ReconfigurationPolicy:
         self.planner = planner
         if method is not None:
             self.method = method
-        self.tracker = FormationTracker(config, self.settings.consensus, self.settings.nftsm)
-        self.offsets = self.tracker.offsets
-        self.horizon = config.max_cycles * config.control_dt
+        self._init_tracking(config, self.settings.consensus, self.settings.nftsm)
         comm = self.settings.comm_distance
         self.comm_distance = comm if comm is not None else (
             config.comm_radius if config.comm_radius is not None else 2.0 * config.spacing)
         self.reset()
-
-    @classmethod
-    def for_env(cls, env, *args, **kwargs):
-        """A policy for a swarm_env Parallel or AEC env (reads ``env.unwrapped.config``)."""
-        return cls(env.unwrapped.config, *args, **kwargs)
 
     def reset(self) -> None:
         """Forget plans and history (call at every episode start)."""
@@ -186,15 +178,9 @@ class ReconfigurationPolicy:
         self._origin0 = np.zeros(2)
 
     # ------------------------------------------------------------------ acting
-    def act(self, env) -> dict[str, np.ndarray]:
-        """Actions for the env's live agents from ``env.state()``."""
-        return self.tracker.for_agents(self(env.state()), env.agents)
-
     def __call__(self, state: np.ndarray) -> np.ndarray:
         """Normalised actions (N, 3) for every UAV (zero rows for dead ones) from a state."""
-        cfg = self.config
-        s = decode_state(state, cfg.rows, cfg.cols, cfg.spacing, cfg.altitude)
-        t = float(s["time_fraction"]) * self.horizon
+        s, t = self._decode(state)
         if self._alive is not None and np.any(s["alive"] != self._alive):
             self._plan(t, s)
         self._alive = s["alive"].copy()

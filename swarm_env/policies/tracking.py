@@ -16,6 +16,7 @@ from swarm_env import topology
 from swarm_env.config import EnvConfig
 from swarm_env.control.consensus import ConsensusGains, consensus_acceleration
 from swarm_env.control.nftsm import NFTSMGains, nftsm_acceleration
+from swarm_env.observation import decode_state
 
 
 class FormationTracker:
@@ -66,3 +67,34 @@ class FormationTracker:
     def for_agents(self, actions: np.ndarray, agents) -> dict[str, np.ndarray]:
         """{agent: action} for the env's live ``agents`` from per-UAV actions (N, 3)."""
         return {a: actions[self.agent_index[a]] for a in agents}
+
+
+class TrackingPolicy:
+    """Base of the policies that plan from ``env.state()`` and fly through a tracker.
+
+    Subclasses set up ``self.tracker`` with :meth:`_init_tracking` and implement
+    ``__call__(state) -> (N, 3)`` actions; :meth:`act` and :meth:`for_env` come from here.
+    """
+
+    def _init_tracking(self, config: EnvConfig, consensus: ConsensusGains,
+                       nftsm: NFTSMGains) -> None:
+        # checks the config (an EnvConfig in the 'acceleration' action mode)
+        self.tracker = FormationTracker(config, consensus, nftsm)
+        self.config = config
+        self.offsets = self.tracker.offsets
+        self.horizon = config.max_cycles * config.control_dt  # s
+
+    @classmethod
+    def for_env(cls, env, *args, **kwargs):
+        """A policy for a swarm_env Parallel or AEC env (reads ``env.unwrapped.config``)."""
+        return cls(env.unwrapped.config, *args, **kwargs)
+
+    def act(self, env) -> dict[str, np.ndarray]:
+        """Actions for the env's live agents from ``env.state()``."""
+        return self.tracker.for_agents(self(env.state()), env.agents)
+
+    def _decode(self, state: np.ndarray) -> tuple[dict, float]:
+        """The decoded ``state()`` vector and the episode time (s) it was taken at."""
+        cfg = self.config
+        s = decode_state(state, cfg.rows, cfg.cols, cfg.spacing, cfg.altitude)
+        return s, float(s["time_fraction"]) * self.horizon
