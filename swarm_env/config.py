@@ -51,6 +51,11 @@ class QuadrotorParams:
     disturbance_amplitude: float = 0.1  # m/s^2 and rad/s^2, the paper's 0.1 sin(t)
     disturbance_frequency: float = 1.0  # rad/s
 
+    @property
+    def linear_drag(self) -> tuple[float, float, float]:
+        """Translational drag per unit mass, Gamma_1..3 / m (1/s), of eq. 2."""
+        return tuple(gamma / self.mass for gamma in self.drag[:3])
+
     def validate(self) -> QuadrotorParams:
         """Check every field; return self so calls can be chained."""
         owner = "QuadrotorParams"
@@ -202,6 +207,11 @@ class EnvConfig:
     def num_uavs(self) -> int:
         """Number of UAVs (= grid slots)."""
         return self.rows * self.cols
+
+    @property
+    def accel_limits(self) -> tuple[float, float, float]:
+        """Limits (x, y, z) of the 'acceleration' action's desired acceleration (m/s^2)."""
+        return (self.accel_limit_xy, self.accel_limit_xy, self.accel_limit_z)
 
     @property
     def substeps(self) -> int:

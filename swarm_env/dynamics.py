@@ -46,7 +46,7 @@ def pack_params(quad: QuadrotorParams, gains: AttitudeGains) -> np.ndarray:
     """Pack the model and attitude-loop constants into the float64 vector the kernels use."""
     p = np.zeros(NUM_PARAMS)
     p[P_GRAVITY] = quad.gravity
-    p[P_LIN_DRAG:P_LIN_DRAG + 3] = np.asarray(quad.drag[:3]) / quad.mass
+    p[P_LIN_DRAG:P_LIN_DRAG + 3] = quad.linear_drag
     p[P_ANG_DRAG:P_ANG_DRAG + 3] = quad.arm_length * np.asarray(quad.drag[3:]) / np.asarray(
         quad.inertia)
     p[P_H], p[P_K] = gains.h, gains.k

@@ -268,7 +268,7 @@ class SwarmEngine:
         cfg = self.config
         g = cfg.quad.gravity
         if self.mode == dynamics.MODE_ATTITUDE:
-            limits = np.array([cfg.accel_limit_xy, cfg.accel_limit_xy, cfg.accel_limit_z])
+            limits = np.array(cfg.accel_limits)
             accel = actions * limits
             vel = self.state[..., 3:5]
             accel[..., 0], accel[..., 1] = dynamics._govern_speed(

@@ -90,9 +90,8 @@ class ResidualConsensus:
         self.action_space = spaces.Box(-1.0, 1.0, (self.action_dim,), np.float32)
         offsets = topology.slot_offsets(config.rows, config.cols, config.spacing)
         self.offsets = np.column_stack([offsets, np.zeros(len(offsets))])
-        self.limits = np.array([config.accel_limit_xy, config.accel_limit_xy,
-                                config.accel_limit_z])
-        self.drag = np.asarray(config.quad.drag[:3]) / config.quad.mass
+        self.limits = np.array(config.accel_limits)
+        self.drag = np.array(config.quad.linear_drag)
 
     def detached(self, geo: dict, learned: np.ndarray) -> np.ndarray:
         """Which UAVs fly on the learned action alone, (B, N) bool."""

@@ -31,8 +31,7 @@ class ScriptedRepairPolicy:
         self.config = config
         self.settings = (settings or ResidualSettings()).validate()
         self.gain, self.kp, self.kd, self.climb = gain, kp, kd, climb
-        self.limits = np.array([config.accel_limit_xy, config.accel_limit_xy,
-                                config.accel_limit_z])
+        self.limits = np.array(config.accel_limits)
         self._layer = None
 
     @classmethod

@@ -34,9 +34,8 @@ class FormationTracker:
         n = config.num_uavs
         self.offsets = np.zeros((n, 3))
         self.offsets[:, :2] = topology.slot_offsets(config.rows, config.cols, config.spacing)
-        self.limits = np.array([config.accel_limit_xy, config.accel_limit_xy,
-                                config.accel_limit_z])
-        self.drag = np.asarray(config.quad.drag[:3]) / config.quad.mass
+        self.limits = np.array(config.accel_limits)
+        self.drag = np.array(config.quad.linear_drag)
         self.agent_index = {f"uav_{k + 1}": k for k in range(n)}
 
     def actions(self, s: dict, formation_slots: np.ndarray, tracked: np.ndarray,
