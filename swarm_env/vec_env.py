@@ -334,7 +334,8 @@ class ResidualVecEnv(VecEnvWrapper):
     effect, so their slots carry no learning signal, only noise that dilutes PPO's
     normalised advantages (33 of 36 slots once a strike leaves 3 repair candidates). Such
     *passive* slots report a zero observation and a zero reward, like the masked slots of
-    struck UAVs, while they are attached; a repair candidate's slot reports normally.
+    struck UAVs, while they are attached; a repair candidate's slot reports normally. With
+    ``detach="action"`` no slot is passive: every UAV's fourth component can detach it.
     """
 
     def __init__(self, venv: SwarmVecEnv, settings=None):
@@ -343,7 +344,8 @@ class ResidualVecEnv(VecEnvWrapper):
         if not isinstance(venv, SwarmVecEnv):
             raise TypeError(f"ResidualVecEnv wraps a SwarmVecEnv, got {type(venv).__name__}")
         self.layer = ResidualConsensus(venv.config, settings)
-        self.passive_attached = self.layer.settings.residual_scale == 0.0
+        st = self.layer.settings
+        self.passive_attached = st.residual_scale == 0.0 and st.detach == "auto"
         self._passive = np.zeros((venv.num_swarms, venv.num_uavs), dtype=bool)
         super().__init__(venv, action_space=self.layer.action_space)
 
@@ -355,8 +357,7 @@ class ResidualVecEnv(VecEnvWrapper):
         geo = self.venv.engine.geo
         if not self.passive_attached:
             return np.zeros_like(self._passive)
-        k = self.layer.action_dim
-        return geo["alive"] & ~self.layer.detached(geo, np.zeros(geo["alive"].shape + (k,)))
+        return geo["alive"] & ~self.layer.detached(geo, np.zeros(geo["alive"].shape + (3,)))
 
     def _quiet(self, obs: np.ndarray) -> np.ndarray:
         obs[self._passive_now().reshape(-1)] = 0.0

@@ -92,3 +92,26 @@ def test_residual_vec_env_matches_the_parallel_wrapper():
                                    rtol=1e-5, atol=1e-6)
     with pytest.raises(ValueError, match="shape"):
         venv.step(np.zeros((72, 4)))
+
+
+@pytest.mark.parametrize("detach", ["auto", "action"])
+def test_passive_slots_only_where_actions_cannot_matter(detach):
+    """Residual 0: attached UAVs' slots go quiet (zero obs and reward), repair candidates' do
+    not; with a detach action component every slot can act, so none goes quiet."""
+    from swarm_env.vec_env import ResidualVecEnv, SwarmVecEnv
+    settings = ResidualSettings(residual_scale=0.0, detach=detach)
+    venv = ResidualVecEnv(SwarmVecEnv(num_swarms=1, seed=3, strikes=[(0.5, ["uav_8"])],
+                                      max_cycles=40), settings)
+    venv.reset()
+    for _ in range(10):  # the strike at 0.5 s leaves a surplus UAV
+        obs, rew, done, _ = venv.step(np.zeros((36, venv.layer.action_dim)))
+    geo = venv.venv.engine.geo
+    alive = geo["alive"][0]
+    surplus = alive & ~geo["target"][0][geo["slot_of"][0]]
+    assert surplus.any() and (alive & ~surplus).any()
+    quiet = ~np.any(obs != 0.0, axis=1)
+    if detach == "auto":
+        np.testing.assert_array_equal(quiet[alive], ~surplus[alive])
+        assert np.all(rew[alive & ~surplus] == 0.0)
+    else:
+        assert not quiet[alive].any()
