@@ -123,10 +123,18 @@ class ResidualConsensus:
         return np.clip(out, -1.0, 1.0)
 
 
+    @classmethod
+    def cached(cls, layer: ResidualConsensus | None, config: EnvConfig,
+               settings: ResidualSettings | None) -> ResidualConsensus:
+        """``layer`` if it was built for ``config``, else a new layer for it."""
+        if layer is not None and layer.config is config:
+            return layer
+        return cls(config, settings)
+
     def env_actions(self, env, agents: list[str], learned: np.ndarray) -> dict[str, np.ndarray]:
         """Env actions for ``agents`` of a swarm_env env from their learned actions (n, k)."""
         base = env.unwrapped
-        index = [base.possible_agents.index(a) for a in agents]
+        index = agent_indices(env, agents)
         full = np.zeros((1, base.engine.num_uavs, self.action_dim))
         full[0, index] = learned
         out = self(base.engine.geo, full)[0]
@@ -143,6 +151,19 @@ class ResidualConsensus:
         desired[..., 2] = st.detached_climb * u[..., 2]
         accel = (desired - geo["vel"]) / st.velocity_tau + self.drag * geo["vel"]
         return accel / self.limits
+
+
+def agent_indices(env, agents: list[str]) -> list[int]:
+    """UAV indices (0-based) of ``agents`` in a swarm_env env."""
+    index = {a: k for k, a in enumerate(env.unwrapped.possible_agents)}
+    return [index[a] for a in agents]
+
+
+def agent_observations(env, agents: list[str], observations: dict | None = None) -> np.ndarray:
+    """Observations (n, obs_dim) of ``agents``: from ``observations`` or the env's engine."""
+    if observations is not None:
+        return np.stack([observations[a] for a in agents])
+    return env.unwrapped.engine.observations()[0][agent_indices(env, agents)]
 
 
 class ResidualParallelEnv(BaseParallelWrapper):

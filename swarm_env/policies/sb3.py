@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from swarm_env.residual import ResidualConsensus, ResidualSettings
+from swarm_env.residual import ResidualConsensus, ResidualSettings, agent_observations
 
 ALGORITHMS = ("A2C", "DDPG", "PPO", "SAC", "TD3")
 
@@ -95,16 +95,12 @@ class SB3Policy:
         agents = list(env.agents)
         if not agents:
             return {}
-        index = [base.possible_agents.index(a) for a in agents]
-        obs = base.engine.observations()[0][index] if observations is None else \
-            np.stack([observations[a] for a in agents])
-        learned = self(obs)
+        learned = self(agent_observations(env, agents, observations))
         if self.residual is None:
             if base.engine.act_dim != self.act_shape[0]:
                 raise ValueError(f"the model outputs {self.act_shape[0]} numbers per agent "
                                  f"but the env's action_mode={base.config.action_mode!r} "
                                  f"takes {base.engine.act_dim}")
             return dict(zip(agents, learned))
-        if self._layer is None or self._layer.config is not base.config:
-            self._layer = ResidualConsensus(base.config, self.residual)
+        self._layer = ResidualConsensus.cached(self._layer, base.config, self.residual)
         return self._layer.env_actions(env, agents, learned)

@@ -15,7 +15,7 @@ import numpy as np
 
 from swarm_env.config import EnvConfig
 from swarm_env.observation import OBS_SLICES, VELOCITY_SCALE
-from swarm_env.residual import ResidualConsensus, ResidualSettings
+from swarm_env.residual import ResidualConsensus, ResidualSettings, agent_observations
 
 
 class ScriptedRepairPolicy:
@@ -71,13 +71,9 @@ class ScriptedRepairPolicy:
         agents = list(env.agents)
         if not agents:
             return {}
-        if observations is None:
-            obs = env.unwrapped.engine.observations()[0]
-            index = {a: k for k, a in enumerate(env.possible_agents)}
-            observations = {a: obs[index[a]] for a in agents}
-        learned = self.actions(np.stack([observations[a] for a in agents]))
+        learned = self.actions(agent_observations(env, agents, observations))
         if getattr(env, "layer", None) is not None:
             return dict(zip(agents, learned))
-        if self._layer is None or self._layer.config is not env.unwrapped.config:
-            self._layer = ResidualConsensus(env.unwrapped.config, self.settings)
+        self._layer = ResidualConsensus.cached(self._layer, env.unwrapped.config,
+                                               self.settings)
         return self._layer.env_actions(env, agents, learned)
