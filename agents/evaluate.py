@@ -23,8 +23,8 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from swarm_env.cli import positive_int
-from swarm_env.comparison import EVALUATION_COLUMNS, format_table, run_comparison
+from swarm_env.experiments.cli import positive_int
+from swarm_env.experiments.comparison import EVALUATION_COLUMNS, format_table, run_comparison
 from swarm_env.policies.sb3 import ALGORITHMS
 from swarm_env.scenarios import EVAL_SEEDS, SCENARIOS
 
@@ -57,7 +57,7 @@ def run(model: str | None = None, algo: str = "PPO", methods=DEFAULT_BASELINES,
         Path(json_path).write_text(json.dumps(report, indent=2, default=float))
         print(f"wrote {json_path}")
     if plot_path:
-        from swarm_env.plots import plot_fig13
+        from swarm_env.experiments.plots import plot_fig13
         plot_fig13(report, plot_path, title="reconfiguration time (mean, 95% interval)")
         print(f"wrote {plot_path}")
     return report

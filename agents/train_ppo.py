@@ -16,9 +16,14 @@ import argparse
 import dataclasses
 import sys
 
-from swarm_env.cli import positive_int
-from swarm_env.reward import REWARD_TERMS
-from swarm_env.training import ACTION_LAYERS, DEFAULT_CURRICULUM, PhaseConfig, TrainConfig
+from swarm_env.experiments.cli import positive_int
+from swarm_env.experiments.training import (
+    ACTION_LAYERS,
+    DEFAULT_CURRICULUM,
+    PhaseConfig,
+    TrainConfig,
+)
+from swarm_env.sim.reward import REWARD_TERMS
 
 
 def _weight(text: str) -> tuple[str, float]:
@@ -98,7 +103,7 @@ def main(argv=None):
         config = build_config(args)
     except ValueError as exc:
         p.error(str(exc))
-    from swarm_env.training import train
+    from swarm_env.experiments.training import train
     path = train(config, args.output, resume=args.resume, progress=not args.no_progress,
                  verbose=args.verbose)
     print(f"saved {path}", file=sys.stderr)

@@ -28,11 +28,11 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from swarm_env.cli import positive_int
 from swarm_env.config import make_config
-from swarm_env.evaluation import run_episode, strike_summary, summarize
+from swarm_env.experiments.cli import positive_int
+from swarm_env.experiments.evaluation import run_episode, strike_summary, summarize
+from swarm_env.experiments.reproduction import format_rows, paper_comparison
 from swarm_env.policies import CCCPolicy, CCCSettings
-from swarm_env.reproduction import format_rows, paper_comparison
 from swarm_env.scenarios import EVAL_SEEDS, SCENARIOS, get_scenario
 
 
@@ -72,7 +72,7 @@ def run(scenario: str = "paper", episodes: int = 1, seed: int = EVAL_SEEDS[0],
         Path(json_path).write_text(json.dumps(report, indent=2, default=float))
         print(f"wrote {json_path}")
     if plot_dir:
-        from swarm_env.plots import plot_episode
+        from swarm_env.experiments.plots import plot_episode
         paths = plot_episode(results[0], plot_dir, prefix=f"{scenario}_")
         print(f"wrote {len(paths)} figures to {plot_dir}")
     return report

@@ -35,8 +35,8 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 from tqdm import tqdm  # noqa: E402
 
-from swarm_env.cli import positive_int
-from swarm_env.comparison import (  # noqa: E402
+from swarm_env.experiments.cli import positive_int
+from swarm_env.experiments.comparison import (  # noqa: E402
     FIG13_SCENARIOS,
     METHODS,
     format_table,
@@ -73,7 +73,7 @@ def run(methods=METHODS, scenarios=FIG13_SCENARIOS, episodes: int = 1,
         Path(json_path).write_text(json.dumps(report, indent=2, default=float))
         print(f"wrote {json_path}")
     if plot_path:
-        from swarm_env.plots import plot_fig13
+        from swarm_env.experiments.plots import plot_fig13
         print(f"wrote {plot_fig13(report, plot_path)}")
     return report
 

@@ -36,9 +36,9 @@ import numpy as np
 from pettingzoo.utils.wrappers import BaseParallelWrapper
 
 import swarm_env
-from swarm_env import physics
 from swarm_env.config import make_config
-from swarm_env.engine import SwarmEngine
+from swarm_env.sim import physics
+from swarm_env.sim.engine import SwarmEngine
 
 N = 36
 RESULTS = Path(__file__).with_name("RESULTS.md")
@@ -98,7 +98,7 @@ def engine_step(num_swarms: int):
 
 def vec_env_step(num_swarms: int):
     """One ``SwarmVecEnv.step`` (the SB3 API: float32 actions per slot, infos list)."""
-    from swarm_env.vec_env import SwarmVecEnv
+    from swarm_env.envs.vec_env import SwarmVecEnv
     venv = SwarmVecEnv(num_swarms=num_swarms, seed=0, max_cycles=ENDLESS)
     venv.reset()
     pool = np.random.default_rng(0).uniform(-1, 1, (4, venv.num_envs, 3)).astype(np.float32)
@@ -208,7 +208,7 @@ def bench_ppo(num_swarms: int, n_steps: int, rollouts: int, repeats: int,
     import torch
     from stable_baselines3 import PPO
 
-    from swarm_env.vec_env import SwarmVecEnv
+    from swarm_env.envs.vec_env import SwarmVecEnv
     routes = {"SwarmVecEnv": lambda: SwarmVecEnv(num_swarms=num_swarms, seed=0, **env_kwargs),
               "SuperSuit": lambda: supersuit_vec_env(num_swarms, **env_kwargs)}
     models, envs = {}, {}

@@ -32,14 +32,14 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-from swarm_env.coverage import heading_of, target_mask, trailing_order  # noqa: E402
 from swarm_env.planning import (  # noqa: E402
     CollocationSettings,
     ReconfigurationProblem,
     formation_assignment,
     plan_collocation,
 )
-from swarm_env.topology import slot_offsets  # noqa: E402
+from swarm_env.sim.coverage import heading_of, target_mask, trailing_order  # noqa: E402
+from swarm_env.sim.topology import slot_offsets  # noqa: E402
 
 VF = np.array([4.0, 4.0])
 

@@ -7,8 +7,8 @@ consensus + NFTSM continuous coverage control as the reference policy.
 """
 
 from swarm_env.config import EnvConfig, StrikeConfig, make_config
-from swarm_env.engine import SwarmEngine
-from swarm_env.env import env, parallel_env, raw_env
+from swarm_env.envs.pettingzoo import env, parallel_env, raw_env
+from swarm_env.sim.engine import SwarmEngine
 
 __version__ = "0.1.0"
 
@@ -20,6 +20,6 @@ def __getattr__(name: str):
     """``SwarmVecEnv``/``SwarmVecMonitor``/``ResidualVecEnv`` on first use (they need
     stable-baselines3)."""
     if name in ("SwarmVecEnv", "SwarmVecMonitor", "ResidualVecEnv"):
-        from swarm_env import vec_env
+        from swarm_env.envs import vec_env
         return getattr(vec_env, name)
     raise AttributeError(f"module 'swarm_env' has no attribute {name!r}")

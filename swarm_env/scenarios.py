@@ -25,8 +25,8 @@ from typing import Any
 
 import numpy as np
 
-from swarm_env.coverage import heading_of, trailing_order
-from swarm_env.topology import slot_offsets
+from swarm_env.sim.coverage import heading_of, trailing_order
+from swarm_env.sim.topology import slot_offsets
 
 EVAL_SEEDS = tuple(range(10_000, 10_020))  # held out: never used for training or selection
 VALIDATION_SEEDS = tuple(range(20_000, 20_020))  # model selection during training

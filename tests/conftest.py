@@ -9,7 +9,7 @@ os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 from swarm_env.config import make_config  # noqa: E402
-from swarm_env.engine import SwarmEngine  # noqa: E402
+from swarm_env.sim.engine import SwarmEngine  # noqa: E402
 
 
 def make_engine(num_swarms=1, seed=0, **kwargs):

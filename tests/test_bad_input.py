@@ -75,7 +75,7 @@ def test_non_dict_actions_and_stepping_a_finished_episode(env):
 
 def test_engine_rejects_bad_batches():
     from swarm_env.config import make_config
-    from swarm_env.engine import SwarmEngine
+    from swarm_env.sim.engine import SwarmEngine
     engine = SwarmEngine(make_config(), 2)
     with pytest.raises(RuntimeError, match="reset"):
         engine.step(np.zeros((2, 36, 3)))

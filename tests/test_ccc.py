@@ -10,7 +10,7 @@ import pytest
 
 import swarm_env
 from swarm_env.config import make_config
-from swarm_env.evaluation import fill_time_bound, run_episode, strike_summary
+from swarm_env.experiments.evaluation import fill_time_bound, run_episode, strike_summary
 from swarm_env.policies import CCCPolicy, NoRepairPolicy, RandomPolicy
 from swarm_env.scenarios import SCENARIOS, scenario_kwargs
 

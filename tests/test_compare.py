@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 import swarm_env
-from swarm_env.comparison import METHODS, format_table, run_comparison
-from swarm_env.observation import OBS_DIM
+from swarm_env.experiments.comparison import METHODS, format_table, run_comparison
 from swarm_env.scenarios import scenario_kwargs
+from swarm_env.sim.observation import OBS_DIM
 
 ROOT = Path(__file__).resolve().parents[1]
 

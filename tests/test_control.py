@@ -19,7 +19,7 @@ from swarm_env.control import (
     sig,
 )
 from swarm_env.control.repair import bottleneck_assignment
-from swarm_env.topology import laplacian, slot_offsets, uav_adjacency
+from swarm_env.sim.topology import laplacian, slot_offsets, uav_adjacency
 
 
 def test_planner_reproduces_eq_33():

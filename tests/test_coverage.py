@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from conftest import make_engine, zero_actions
 
-from swarm_env import coverage as cov
-from swarm_env.topology import slot_offsets
+from swarm_env.sim import coverage as cov
+from swarm_env.sim.topology import slot_offsets
 
 OFFSETS = slot_offsets(6, 6, 10.0)
 
@@ -106,7 +106,7 @@ def test_assigned_hole_matches_surplus_uavs_to_distinct_vacancies():
     assert sorted(picks + 1) == [15, 22, 29]
     assert (g["assigned"][0][~np.isin(np.arange(36), surplus)] == -1).all()
     obs = engine.observations()[0]
-    from swarm_env.observation import OBS_SLICES
+    from swarm_env.sim.observation import OBS_SLICES
     block = obs[:, OBS_SLICES["assigned_hole"]]
     assert (block[surplus, 0] == 1).all() and (block[np.setdiff1d(np.arange(36), surplus), 0]
                                                 == 0).all()

@@ -7,8 +7,8 @@ import pytest
 
 import swarm_env
 from swarm_env.config import make_config
-from swarm_env.engine import SwarmEngine
-from swarm_env.reward import REWARD_TERMS
+from swarm_env.sim.engine import SwarmEngine
+from swarm_env.sim.reward import REWARD_TERMS
 
 SEED, K, STEPS = 40, 5, 90
 SETTINGS = [
@@ -99,7 +99,7 @@ def test_vec_env_slots_of_swarm_k_match_parallel_env():
     """SwarmVecEnv swarm K (seed + K) gives parallel_env's observations, rewards and dones
     to every live slot; a struck slot is done once and then masked with zeros."""
     pytest.importorskip("stable_baselines3")
-    from swarm_env.vec_env import SwarmVecEnv
+    from swarm_env.envs.vec_env import SwarmVecEnv
     kwargs = SETTINGS[1]
     actions = _actions(3, swarms=6)
     venv = SwarmVecEnv(num_swarms=6, seed=SEED, max_cycles=STEPS, **kwargs)

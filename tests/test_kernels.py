@@ -1,12 +1,12 @@
-"""The compiled per-step kernels (swarm_env.kernels) equal the numpy reference path."""
+"""The compiled per-step kernels (swarm_env.sim.kernels) equal the numpy reference path."""
 
 import numpy as np
 import pytest
 
-from swarm_env import kernels
 from swarm_env.config import make_config
-from swarm_env.engine import SwarmEngine
-from swarm_env.reward import REWARD_TERMS
+from swarm_env.sim import kernels
+from swarm_env.sim.engine import SwarmEngine
+from swarm_env.sim.reward import REWARD_TERMS
 
 pytestmark = pytest.mark.skipif(not kernels.numba_available(), reason="numba not installed")
 
@@ -136,7 +136,7 @@ def test_kernels_guard_the_observation_layout():
 
 def test_compiled_names_carry_the_source_stamp_and_the_parallel_flag():
     """numba's disk cache must not serve code compiled from other sources or options."""
-    from swarm_env import jit, physics
+    from swarm_env.sim import jit, physics
     stamp = jit.source_stamp()
     for parallel in (False, True):
         name = physics._get_numba_kernel(parallel).py_func.__qualname__

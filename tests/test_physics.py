@@ -6,8 +6,8 @@ from conftest import make_engine, zero_actions
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from swarm_env import dynamics, physics
 from swarm_env.config import AttitudeGains, QuadrotorParams
+from swarm_env.sim import dynamics, physics
 
 ANGLES = st.floats(-np.pi, np.pi, allow_nan=False)
 

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 import swarm_env
+from swarm_env.envs.residual import ResidualConsensus, ResidualSettings, residual_parallel_env
 from swarm_env.policies.scripted import ScriptedRepairPolicy
-from swarm_env.residual import ResidualConsensus, ResidualSettings, residual_parallel_env
 from swarm_env.scenarios import scenario_kwargs
 
 
@@ -71,7 +71,7 @@ def test_scripted_observation_only_policy_repairs_without_collision(scenario, se
 
 def test_residual_vec_env_matches_the_parallel_wrapper():
     pytest.importorskip("stable_baselines3")
-    from swarm_env.vec_env import ResidualVecEnv, SwarmVecEnv
+    from swarm_env.envs.vec_env import ResidualVecEnv, SwarmVecEnv
     kwargs = dict(strikes=[(0.5, ["uav_8"])], max_cycles=40)
     venv = ResidualVecEnv(SwarmVecEnv(num_swarms=2, seed=7, **kwargs))
     obs = venv.reset()
@@ -98,7 +98,7 @@ def test_residual_vec_env_matches_the_parallel_wrapper():
 def test_passive_slots_only_where_actions_cannot_matter(detach):
     """Residual 0: attached UAVs' slots go quiet (zero obs and reward), repair candidates' do
     not; with a detach action component every slot can act, so none goes quiet."""
-    from swarm_env.vec_env import ResidualVecEnv, SwarmVecEnv
+    from swarm_env.envs.vec_env import ResidualVecEnv, SwarmVecEnv
     settings = ResidualSettings(residual_scale=0.0, detach=detach)
     venv = ResidualVecEnv(SwarmVecEnv(num_swarms=1, seed=3, strikes=[(0.5, ["uav_8"])],
                                       max_cycles=40), settings)

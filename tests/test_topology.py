@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from swarm_env import topology
+from swarm_env.sim import topology
 
 
 def full_grid(rows=6, cols=6):

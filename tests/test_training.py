@@ -10,9 +10,9 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from swarm_env.evaluation import run_episode  # noqa: E402
+from swarm_env.experiments.evaluation import run_episode  # noqa: E402
+from swarm_env.experiments.training import PhaseConfig, TrainConfig, load_config, train  # noqa: E402
 from swarm_env.policies.sb3 import SB3Policy  # noqa: E402
-from swarm_env.training import PhaseConfig, TrainConfig, load_config, train  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -129,7 +129,7 @@ SHIPPED = ROOT / "agents" / "models" / "ppo_repair.zip"
 
 def test_shipped_model_loads_and_beats_no_repair_on_fixed_seeds():
     """The model in agents/models repairs: fewer hole-seconds than the consensus law alone."""
-    from swarm_env.comparison import run_comparison
+    from swarm_env.experiments.comparison import run_comparison
 
     policy = SB3Policy(SHIPPED)
     assert policy.residual is not None  # read from ppo_repair.json: the residual layer

@@ -9,7 +9,7 @@ from stable_baselines3 import PPO  # noqa: E402
 from stable_baselines3.common.monitor import Monitor  # noqa: E402
 from stable_baselines3.common.vec_env import VecMonitor, VecNormalize  # noqa: E402
 
-from swarm_env.vec_env import SwarmVecEnv, SwarmVecMonitor  # noqa: E402
+from swarm_env.envs.vec_env import SwarmVecEnv, SwarmVecMonitor  # noqa: E402
 
 N = 36
 

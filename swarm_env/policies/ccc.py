@@ -35,7 +35,6 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from swarm_env import topology
 from swarm_env.config import EnvConfig
 from swarm_env.control.consensus import ConsensusGains
 from swarm_env.control.nftsm import NFTSMGains
@@ -47,6 +46,7 @@ from swarm_env.control.repair import (
     plan_repair,
 )
 from swarm_env.policies.tracking import TrackingPolicy
+from swarm_env.sim import topology
 
 
 @dataclass(frozen=True)

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from swarm_env.residual import ResidualConsensus, ResidualSettings, agent_observations
+from swarm_env.envs.residual import ResidualConsensus, ResidualSettings, agent_observations
 
 ALGORITHMS = ("A2C", "DDPG", "PPO", "SAC", "TD3")
 
@@ -67,7 +67,7 @@ class SB3Policy:
             residual = None
             config_path = self.path.with_suffix(".json") if self.path is not None else None
             if config_path is not None and config_path.is_file():
-                from swarm_env.training import load_config
+                from swarm_env.experiments.training import load_config
                 residual = load_config(config_path).residual_settings()
         elif residual is not None and not isinstance(residual, ResidualSettings):
             raise ValueError(f"residual must be ResidualSettings, None or 'from_config', got "

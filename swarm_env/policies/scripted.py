@@ -5,7 +5,7 @@ towards the vacant slot the env matched to them (``assigned_hole``) with a PD la
 formation frame, climbing
 ``climb`` metres while farther than a spacing so they pass above the formation; everyone
 else outputs a zero residual (the consensus law of the residual layer holds the formation).
-It acts through :class:`swarm_env.residual.ResidualParallelEnv`, exactly like a learned
+It acts through :class:`swarm_env.envs.residual.ResidualParallelEnv`, exactly like a learned
 policy, so it shows whether the observation suffices for repair.
 """
 
@@ -14,8 +14,8 @@ from __future__ import annotations
 import numpy as np
 
 from swarm_env.config import EnvConfig
-from swarm_env.observation import OBS_SLICES, VELOCITY_SCALE
-from swarm_env.residual import ResidualConsensus, ResidualSettings, agent_observations
+from swarm_env.envs.residual import ResidualConsensus, ResidualSettings, agent_observations
+from swarm_env.sim.observation import OBS_SLICES, VELOCITY_SCALE
 
 
 class ScriptedRepairPolicy:
@@ -65,7 +65,7 @@ class ScriptedRepairPolicy:
     def act(self, env, observations: dict | None = None) -> dict[str, np.ndarray]:
         """Actions for the env's live agents from their observations.
 
-        On a :class:`~swarm_env.residual.ResidualParallelEnv` these are its learned actions;
+        On a :class:`~swarm_env.envs.residual.ResidualParallelEnv` these are its learned actions;
         on a plain swarm_env env the policy applies the residual layer itself.
         """
         agents = list(env.agents)

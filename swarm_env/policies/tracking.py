@@ -12,11 +12,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from swarm_env import topology
 from swarm_env.config import EnvConfig
 from swarm_env.control.consensus import ConsensusGains, consensus_acceleration
 from swarm_env.control.nftsm import NFTSMGains, nftsm_acceleration
-from swarm_env.observation import decode_state
+from swarm_env.sim import topology
+from swarm_env.sim.observation import decode_state
 
 
 class FormationTracker:

@@ -34,9 +34,9 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo.utils.wrappers import BaseParallelWrapper
 
-from swarm_env import topology
 from swarm_env.config import EnvConfig
 from swarm_env.control.consensus import ConsensusGains, consensus_acceleration
+from swarm_env.sim import topology
 
 DETACH_MODES = ("auto", "action")
 DETACHED_ACTIONS = ("velocity", "acceleration")

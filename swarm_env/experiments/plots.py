@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from swarm_env.evaluation import EpisodeResult
+from swarm_env.experiments.evaluation import EpisodeResult
 
 
 def _pyplot():
@@ -146,7 +146,7 @@ def plot_episode(result: EpisodeResult, out_dir: str | Path, prefix: str = "") -
 
 def plot_fig13(report: dict, path: str | Path,
                title: str = "Fig. 13: reconfiguration time (mean, 95% interval)") -> Path:
-    """Fig. 13 style grouped bars of a comparison report (``swarm_env.comparison``) to a PNG.
+    """Fig. 13 style grouped bars of a comparison report (``experiments.comparison``) to a PNG.
 
     Left: reconfiguration time (s) per scenario and method, mean with its 95% interval
     (the paper's Fig. 13); right: hole-seconds (log scale when they span more than 50x).

@@ -1,7 +1,8 @@
 """The Fig. 13 comparison: every reconfiguration method on the same seeded strike scenarios.
 
 ``run_comparison`` runs each method on each scenario for ``episodes`` seeds and returns a
-JSON-friendly report; ``format_table`` prints it; ``swarm_env.plots.plot_fig13`` draws it.
+JSON-friendly report; ``format_table`` prints it;
+:func:`swarm_env.experiments.plots.plot_fig13` draws it.
 Methods (``METHODS``): the paper's CCC, the whole-formation reassignment and its PSO, RRT
 and direct-collocation planners (:mod:`swarm_env.policies.reconfiguration`), the consensus
 law without repair, and any SB3 model (``model=PATH``).
@@ -31,7 +32,7 @@ from collections.abc import Callable, Iterable
 import numpy as np
 
 from swarm_env.config import EnvConfig, make_config
-from swarm_env.evaluation import EpisodeResult, mean_ci, run_episode
+from swarm_env.experiments.evaluation import EpisodeResult, mean_ci, run_episode
 from swarm_env.planning.pso import PSOSettings
 from swarm_env.planning.rrt import RRTSettings
 from swarm_env.policies.ccc import CCCPolicy, NoRepairPolicy, RandomPolicy

@@ -2,7 +2,7 @@
 
 :func:`integrate` advances ``(M, 12)`` states (``M`` = swarms x UAVs, flattened) by
 ``substeps`` RK4 steps of ``sim_dt`` with the command held (zero-order hold over the control
-period). Two backends run the *same* model source from :mod:`swarm_env.dynamics`:
+period). Two backends run the *same* model source from :mod:`swarm_env.sim.dynamics`:
 
 - ``numpy``: vectorised over the UAVs, a Python loop over the substeps only;
 - ``numba``: the same functions compiled and fused into one loop per UAV (parallel over
@@ -16,8 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from swarm_env import dynamics
-from swarm_env.jit import njit_cached
+from swarm_env.sim import dynamics
+from swarm_env.sim.jit import njit_cached
 
 try:  # numba is a core dependency, but the numpy path keeps working without it
     import numba
@@ -92,7 +92,7 @@ def _get_numba_kernel(parallel: bool = True):
     """Compile the dynamics helpers with numba, wired to each other, and the fused loop.
 
     The kernel is a module-level function (a closure would miss numba's disk cache and
-    recompile in every process); :func:`swarm_env.jit.njit_cached` keeps the cache of the
+    recompile in every process); :func:`swarm_env.sim.jit.njit_cached` keeps the cache of the
     parallel and the serial build apart and in step with ``dynamics.py``.
     """
     global _numba_substep

@@ -30,9 +30,9 @@ from pettingzoo import ParallelEnv
 from pettingzoo.utils import conversions
 
 from swarm_env.config import make_config
-from swarm_env.engine import SwarmEngine
-from swarm_env.observation import decode_state
-from swarm_env.reward import REWARD_TERMS
+from swarm_env.sim.engine import SwarmEngine
+from swarm_env.sim.observation import decode_state
+from swarm_env.sim.reward import REWARD_TERMS
 
 
 class raw_env(ParallelEnv, EzPickle):  # noqa: N801 - PettingZoo's naming convention
@@ -211,7 +211,7 @@ class raw_env(ParallelEnv, EzPickle):  # noqa: N801 - PettingZoo's naming conven
             warnings.warn("render() called without render_mode; pass render_mode='rgb_array' "
                           "or 'human' to parallel_env()", stacklevel=2)
             return None
-        from swarm_env.render import render_swarm
+        from swarm_env.envs.render import render_swarm
         frame = render_swarm(self.engine, 0, self.render_size)
         if self.render_mode == "rgb_array":
             return frame
@@ -220,12 +220,12 @@ class raw_env(ParallelEnv, EzPickle):  # noqa: N801 - PettingZoo's naming conven
 
     def _render_if_human(self) -> None:
         if self.render_mode == "human":
-            from swarm_env.render import render_swarm
+            from swarm_env.envs.render import render_swarm
             self._show(render_swarm(self.engine, 0, self.render_size))
 
     def _show(self, frame: np.ndarray) -> None:
         if self._window is None:
-            from swarm_env.render import HumanWindow
+            from swarm_env.envs.render import HumanWindow
             self._window = HumanWindow(self.render_size, self.metadata["render_fps"])
         self._window.show(frame)
 

@@ -1,7 +1,7 @@
 """Parameter-shared PPO on :class:`swarm_env.SwarmVecEnv` for learned repair (issue 5).
 
 Task design (README, "Learned repair"): every UAV is one slot of a shared policy; the
-policy acts through the residual consensus layer (:mod:`swarm_env.residual`), so it learns
+policy acts through the residual consensus layer (:mod:`swarm_env.envs.residual`), so it learns
 the repair, not formation flight; episodes start in formation and strike early; a
 curriculum trains on single holes first, then on several holes per strike.
 
@@ -26,10 +26,10 @@ import numpy as np
 try:
     from stable_baselines3.common.callbacks import BaseCallback
 except ImportError as exc:  # pragma: no cover - depends on the install
-    raise ImportError("swarm_env.training needs stable-baselines3: "
+    raise ImportError("swarm_env.experiments.training needs stable-baselines3: "
                       "pip install 'swarm-env[rl]'") from exc
 
-from swarm_env.residual import ResidualSettings
+from swarm_env.envs.residual import ResidualSettings
 from swarm_env.scenarios import VALIDATION_SEEDS
 
 ACTION_LAYERS = ("residual", "residual-detach", "raw")
@@ -148,7 +148,7 @@ class TrainConfig:
 
 def make_vec_env(config: TrainConfig, phase: PhaseConfig, seed: int):
     """A seeded SwarmVecEnv for ``phase`` with the config's action layer."""
-    from swarm_env.vec_env import ResidualVecEnv, SwarmVecEnv
+    from swarm_env.envs.vec_env import ResidualVecEnv, SwarmVecEnv
 
     venv = SwarmVecEnv(num_swarms=config.num_swarms, seed=seed, **config.env_kwargs(phase))
     settings = config.residual_settings()
@@ -229,7 +229,7 @@ class ValidationEvalCallback(BaseCallback):
 
     def evaluate(self) -> dict:
         """Run the validation evaluation now; return its row."""
-        from swarm_env.evaluation import run_episode
+        from swarm_env.experiments.evaluation import run_episode
         from swarm_env.policies.sb3 import SB3Policy
 
         cfg = self.config
@@ -333,7 +333,7 @@ def train(config: TrainConfig, output: str | Path, resume: str | Path | None = N
         evaluator.evaluate()
     curve.save(out / "training_curve.json", wall_time=time.time() - start)
     try:
-        from swarm_env.plots import plot_training_curve
+        from swarm_env.experiments.plots import plot_training_curve
         plot_training_curve(out)
     except ImportError:  # matplotlib is optional (the plot extra)
         pass

@@ -19,7 +19,7 @@ Eq. 2 with drag ``Gamma_1..6`` and disturbances ``d(t) = A sin(w t + phase)``::
 
 The functions named ``_...`` below are written in scalar style on tuples, so the same source
 runs vectorised on numpy arrays (one array per state component) and compiled by numba on
-scalars (see :mod:`swarm_env.physics`).
+scalars (see :mod:`swarm_env.sim.physics`).
 """
 
 from __future__ import annotations

@@ -1,8 +1,8 @@
 """Compiled per-step work of the batched engine: geometry, observations, rewards, metrics.
 
-The numpy modules (:mod:`swarm_env.coverage`, :mod:`swarm_env.topology`,
-:mod:`swarm_env.observation`, :mod:`swarm_env.reward` and the metric code of
-:mod:`swarm_env.engine`) are the readable reference, vectorised over swarms. This module
+The numpy modules (:mod:`swarm_env.sim.coverage`, :mod:`swarm_env.sim.topology`,
+:mod:`swarm_env.sim.observation`, :mod:`swarm_env.sim.reward` and the metric code of
+:mod:`swarm_env.sim.engine`) are the readable reference, vectorised over swarms. This module
 computes the same quantities with numba as loops over UAVs inside one ``prange`` loop
 over swarms, so one control step of B swarms costs one pass over memory instead of a few
 hundred numpy calls (at B = 1 those calls cost 20x the physics). The engine picks it when
@@ -10,8 +10,8 @@ hundred numpy calls (at B = 1 those calls cost 20x the physics). The engine pick
 give the same trajectories, observations, rewards and metrics on episodes with strikes.
 
 Formulas that read the same on arrays and scalars are shared, not copied: the footprint
-overlap (:func:`swarm_env.coverage.interval_overlap`), the slot takeover
-(:func:`swarm_env.coverage.claim_slots`) and eq. 19 (``dynamics._desired_attitude``) are
+overlap (:func:`swarm_env.sim.coverage.interval_overlap`), the slot takeover
+(:func:`swarm_env.sim.coverage.claim_slots`) and eq. 19 (``dynamics._desired_attitude``) are
 the numpy path's own functions, compiled here.
 What differs is only the loop structure, plus exact shortcuts: footprint overlaps are
 evaluated only for the slots a footprint can reach, the communication graph is kept as
@@ -19,7 +19,7 @@ each UAV's four grid links (compared with the last step's to detect a topology c
 and walked instead of a dense matrix product), and square roots of pair distances are
 taken only where they can decide something.
 
-Every kernel is compiled on first use and cached on disk (:func:`swarm_env.jit.njit_cached`;
+Every kernel is compiled on first use and cached on disk (:func:`swarm_env.sim.jit.njit_cached`;
 set ``NUMBA_CACHE_DIR`` to move the cache). Each driver exists twice from one source: a
 ``parallel=True`` build for many swarms and a serial build for a few (thread start-up
 costs more than the work at B = 1).
@@ -31,10 +31,10 @@ from collections import namedtuple
 
 import numpy as np
 
-from swarm_env import coverage, dynamics
-from swarm_env.jit import njit_cached
-from swarm_env.observation import OBS_DIM, OBS_SLICES, VELOCITY_SCALE
-from swarm_env.reward import REWARD_TERMS
+from swarm_env.sim import coverage, dynamics
+from swarm_env.sim.jit import njit_cached
+from swarm_env.sim.observation import OBS_DIM, OBS_SLICES, VELOCITY_SCALE
+from swarm_env.sim.reward import REWARD_TERMS
 
 try:  # numba is a core dependency, but the numpy path keeps working without it
     import numba
@@ -67,7 +67,7 @@ NEIGHBOUR_BLOCK = 7
 
 if REWARD_TERMS != ("coverage", "holes", "formation", "collision", "connectivity", "effort",
                     "repair"):
-    raise RuntimeError("reward terms changed: update swarm_env.kernels._rewards")
+    raise RuntimeError("reward terms changed: update swarm_env.sim.kernels._rewards")
 
 
 def numba_available() -> bool:
@@ -109,7 +109,7 @@ def observation_layout() -> np.ndarray:
     nbr = [OBS_SLICES[f"neighbour_{d}"].start for d in ("+x", "-x", "+y", "-y")]
     if np.any(np.diff(nbr) != NEIGHBOUR_BLOCK) or OBS_SLICES["nearest_hole"].stop != \
             starts[O_HOLE] + 4:
-        raise RuntimeError("observation layout no longer matches swarm_env.kernels")
+        raise RuntimeError("observation layout no longer matches swarm_env.sim.kernels")
     return starts
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from swarm_env.topology import NEIGHBOUR_DIRECTIONS
+from swarm_env.sim.topology import NEIGHBOUR_DIRECTIONS
 
 VELOCITY_SCALE = 10.0  # m/s and rad/s
 ORIGIN_SCALE = 100.0  # m, formation origin in the global state

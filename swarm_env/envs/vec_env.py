@@ -52,11 +52,11 @@ from gymnasium import spaces
 try:
     from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 except ImportError as exc:  # pragma: no cover - depends on the install
-    raise ImportError("swarm_env.vec_env needs stable-baselines3: "
+    raise ImportError("swarm_env.envs.vec_env needs stable-baselines3: "
                       "pip install 'swarm-env[rl]'") from exc
 
 from swarm_env.config import make_config
-from swarm_env.engine import SwarmEngine
+from swarm_env.sim.engine import SwarmEngine
 
 
 class SwarmSlot:
@@ -265,7 +265,7 @@ class SwarmVecEnv(VecEnv):
     # ------------------------------------------------------------------ rendering
     def swarm_image(self, b: int) -> np.ndarray:
         """RGB top view (render_size, render_size, 3) uint8 of swarm ``b``."""
-        from swarm_env.render import render_swarm
+        from swarm_env.envs.render import render_swarm
         return render_swarm(self.engine, int(b), self.render_size)
 
     def get_images(self) -> list[np.ndarray]:
@@ -327,7 +327,7 @@ class ResidualVecEnv(VecEnvWrapper):
 
     The learned action of each slot (3 components, or 4 with ``detach="action"``) is
     turned into the env's acceleration action by
-    :class:`swarm_env.residual.ResidualConsensus` from the engine's current geometry, for
+    :class:`swarm_env.envs.residual.ResidualConsensus` from the engine's current geometry, for
     all B x N slots at once; dones, masking and infos are the wrapped env's.
 
     With ``residual_scale = 0`` the actions of UAVs attached to the formation have no
@@ -339,7 +339,7 @@ class ResidualVecEnv(VecEnvWrapper):
     """
 
     def __init__(self, venv: SwarmVecEnv, settings=None):
-        from swarm_env.residual import ResidualConsensus
+        from swarm_env.envs.residual import ResidualConsensus
 
         if not isinstance(venv, SwarmVecEnv):
             raise TypeError(f"ResidualVecEnv wraps a SwarmVecEnv, got {type(venv).__name__}")

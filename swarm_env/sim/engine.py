@@ -6,15 +6,16 @@ engine knows nothing of PettingZoo: it takes normalised actions ``(B, N, act_dim
 [-1, 1] and returns arrays.
 
 One control step (``control_dt``): hold the commands, run ``substeps`` RK4 physics steps
-(:mod:`swarm_env.physics`), advance the clocks, fire due strikes, update the formation
+(:mod:`swarm_env.sim.physics`), advance the clocks, fire due strikes, update the formation
 frame, let UAVs that arrived on a vacant slot take it over (topology reconstruction),
 recompute topology, holes and coverage, then rewards and episode metrics.
 
 Two implementations of the per-step work after the physics, chosen by ``config.backend``
 (the same switch as the physics): ``numpy`` runs the readable, vectorised reference code
-of :mod:`swarm_env.coverage`, :mod:`swarm_env.topology`, :mod:`swarm_env.observation` and
-:mod:`swarm_env.reward`; ``numba`` (the default when installed) runs their compiled
-counterparts in :mod:`swarm_env.kernels`, one ``prange`` loop over swarms. Both give the
+of :mod:`swarm_env.sim.coverage`, :mod:`swarm_env.sim.topology`,
+:mod:`swarm_env.sim.observation` and
+:mod:`swarm_env.sim.reward`; ``numba`` (the default when installed) runs their compiled
+counterparts in :mod:`swarm_env.sim.kernels`, one ``prange`` loop over swarms. Both give the
 same results to float rounding (``tests/test_kernels.py``).
 """
 
@@ -24,13 +25,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from swarm_env import coverage as cov
-from swarm_env import dynamics, kernels, physics, topology
 from swarm_env.config import EnvConfig
-from swarm_env.initial import initial_states
-from swarm_env.observation import OBS_DIM, build_observations, build_state, state_dim
-from swarm_env.reward import REWARD_TERMS, assigned_distance, repair_progress, reward_terms
-from swarm_env.strikes import StrikeProcess
+from swarm_env.sim import coverage as cov
+from swarm_env.sim import dynamics, kernels, physics, topology
+from swarm_env.sim.initial import initial_states
+from swarm_env.sim.observation import OBS_DIM, build_observations, build_state, state_dim
+from swarm_env.sim.reward import REWARD_TERMS, assigned_distance, repair_progress, reward_terms
+from swarm_env.sim.strikes import StrikeProcess
 
 
 @dataclass
@@ -416,7 +417,7 @@ class SwarmEngine:
         return build_observations(g, self.config.spacing, self.config.obs_clip)
 
     def global_state(self) -> np.ndarray:
-        """Global state (B, state_dim) float32 (layout in :mod:`swarm_env.observation`)."""
+        """Global state (B, state_dim) float32 (layout in :mod:`swarm_env.sim.observation`)."""
         g = dict(self.geo, formation_velocity=self.formation_velocity)
         return build_state(g, self.offsets, self.config.spacing, self.config.altitude,
                            self.horizon)
