@@ -115,17 +115,20 @@ def physics_step(num_swarms: int):
     """The bare physics of one control step (all RK4 substeps) of num_swarms x N UAVs."""
     engine = SwarmEngine(make_config(), num_swarms)
     engine.reset(seeds=0)
+    backend = engine.backend
+    backend.prepare(np.zeros((num_swarms, N, 3)))  # hover commands
     m = num_swarms * N
     state = engine.state.reshape(m, 12).copy()
-    cmd = engine.commands(np.zeros((num_swarms, N, 3))).reshape(m, 4)
+    cmd = backend.commands.reshape(m, 4).copy()
     alive, t, energy = np.ones(m, bool), np.zeros(m), np.zeros(m)
     pc, ps = engine.phase_cos.reshape(m, 6), engine.phase_sin.reshape(m, 6)
     cfg = engine.config
 
     def step():
-        physics.integrate(state, cmd, alive, t, pc, ps, engine.mode, cfg.substeps, cfg.sim_dt,
-                          cfg.quad.disturbance_amplitude, cfg.quad.disturbance_frequency,
-                          engine.params, energy, engine.backend)
+        physics.integrate(state, cmd, alive, t, pc, ps, backend.mode, cfg.substeps,
+                          cfg.sim_dt, cfg.quad.disturbance_amplitude,
+                          cfg.quad.disturbance_frequency, backend.params, energy,
+                          backend.physics_backend)
 
     return step
 

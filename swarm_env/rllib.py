@@ -147,7 +147,8 @@ def episode_summary(info: Mapping[str, Any]) -> dict[str, float]:
     episode = info.get("episode")
     if episode is None:
         raise ValueError("info has no 'episode' entry: pass the info of an episode's last step")
-    values = {name: float(episode[name]) for name in EPISODE_METRICS if name in episode}
+    values = {name: float(episode[name]) for name in EPISODE_METRICS
+              if episode.get(name) is not None}
     values["holes_final"] = float(info["metrics"]["holes"])
     return values
 
@@ -554,7 +555,8 @@ def summarize(episodes: Sequence[Mapping[str, Any]],
 
     summary = {}
     for name in names:
-        values = np.array([float(e[name]) for e in episodes if name in e], dtype=float)
+        values = np.array([float(e[name]) for e in episodes if e.get(name) is not None],
+                      dtype=float)
         values = values[np.isfinite(values)]
         n = values.size
         mean = float(values.mean()) if n else float("nan")

@@ -12,9 +12,11 @@ import swarm_env
 
 
 def snapshot(env):
-    e = env.engine
-    return (e.state.copy(), e.alive.copy(), e.slot_of.copy(), e.time.copy(), e.steps.copy(),
-            e.origin.copy(), e.energy.copy(), list(env.agents),
+    """Every array the engine's backend keeps between steps, plus agents, log and RNG."""
+    e = env.unwrapped.engine
+    k = e.backend
+    arrays = [x.copy() for group in (k.arrays, k.metrics, k.caches, k.geometry) for x in group]
+    return (*arrays, list(env.agents), copy.deepcopy(e.strike_log),
             copy.deepcopy(e._rngs[0].bit_generator.state))
 
 

@@ -84,39 +84,39 @@ def test_arriving_uav_takes_over_the_vacant_slot_and_its_links():
     engine = make_engine(strikes=[(0.1, ["uav_26"])], disturbance_phase="zero",
                          quadrotor={"disturbance_amplitude": 0.0})
     engine.step(zero_actions(engine))
-    assert engine.geo["holes"][0].sum() == 1 and engine.geo["holes"][0, 25]
-    engine.state[0, 0, :2] = engine.geo["slot_world"][0, 25, :2]  # moves with the frame
+    assert engine.geometry.holes[0].sum() == 1 and engine.geometry.holes[0, 25]
+    engine.state[0, 0, :2] = engine.geometry.slot_world[0, 25, :2]  # moves with the frame
     engine.state[0, 0, 2] = 100.0
     engine.step(zero_actions(engine))
     assert engine.slot_of[0, 0] == 25
-    assert engine.geo["holes"][0].sum() == 0
-    assert engine.geo["coverage"][0] == pytest.approx(1.0, abs=1e-3)
-    assert set(np.flatnonzero(engine.geo["adjacency"][0, 0]) + 1) == {20, 25, 27, 32}
-    assert engine.geo["connected"][0]
+    assert engine.geometry.holes[0].sum() == 0
+    assert engine.geometry.coverage[0] == pytest.approx(1.0, abs=1e-3)
+    assert set(np.flatnonzero(engine.geometry.adjacency[0, 0]) + 1) == {20, 25, 27, 32}
+    assert engine.geometry.connected[0]
 
 
 def test_assigned_hole_matches_surplus_uavs_to_distinct_vacancies():
     """Three struck UAVs: the three surplus UAVs each see a different vacant slot."""
     engine = make_engine(strikes=[(0.1, ["uav_15", "uav_22", "uav_29"])])
     engine.step(zero_actions(engine))
-    g = engine.geo
-    surplus = np.flatnonzero(~g["target"][0, engine.slot_of[0]] & engine.alive[0])
+    g = engine.geometry
+    surplus = np.flatnonzero(~g.target[0, engine.slot_of[0]] & engine.alive[0])
     assert sorted(surplus + 1) == [1, 2, 7]
-    picks = g["assigned"][0, surplus]
+    picks = g.assigned[0, surplus]
     assert sorted(picks + 1) == [15, 22, 29]
-    assert (g["assigned"][0][~np.isin(np.arange(36), surplus)] == -1).all()
+    assert (g.assigned[0][~np.isin(np.arange(36), surplus)] == -1).all()
     obs = engine.observations()[0]
     from swarm_env.sim.observation import OBS_SLICES
     block = obs[:, OBS_SLICES["assigned_hole"]]
     assert (block[surplus, 0] == 1).all() and (block[np.setdiff1d(np.arange(36), surplus), 0]
                                                 == 0).all()
     for i, s in zip(surplus, picks):
-        np.testing.assert_allclose(block[i, 1:] * 10.0, g["slot_world"][0, s] - g["pos"][0, i],
+        np.testing.assert_allclose(block[i, 1:] * 10.0, g.slot_world[0, s] - g.pos[0, i],
                                    atol=1e-4)
     # the greedy match is the closest pair first
-    d = np.linalg.norm(g["slot_world"][0, picks, :2] - g["pos"][0, surplus, :2], axis=1)
-    holes_xy = g["slot_world"][0][[14, 21, 28], :2]
-    uavs_xy = g["pos"][0][surplus, :2]
+    d = np.linalg.norm(g.slot_world[0, picks, :2] - g.pos[0, surplus, :2], axis=1)
+    holes_xy = g.slot_world[0][[14, 21, 28], :2]
+    uavs_xy = g.pos[0][surplus, :2]
     all_pairs = np.linalg.norm(holes_xy[:, None, :] - uavs_xy[None, :, :], axis=-1)
     assert d.min() == pytest.approx(all_pairs.min())
 
@@ -128,12 +128,12 @@ def test_repair_reward_is_the_progress_towards_the_assigned_hole(backend):
                          quadrotor={"disturbance_amplitude": 0.0})
     first = engine.step(zero_actions(engine))
     assert not first.terms["repair"].any()  # nobody was assigned at the start of the step
-    g = engine.geo
-    to_hole = g["slot_world"][0, 25] - g["pos"][0, 0]
+    g = engine.geometry
+    to_hole = g.slot_world[0, 25] - g.pos[0, 0]
     engine.state[0, 0, 3:6] = [4.0, 4.0, 0.0] + 5.0 * to_hole / np.linalg.norm(to_hole)
     before = np.linalg.norm(to_hole)
     result = engine.step(zero_actions(engine))
-    after = np.linalg.norm(engine.geo["slot_world"][0, 25] - engine.geo["pos"][0, 0])
+    after = np.linalg.norm(engine.geometry.slot_world[0, 25] - engine.geometry.pos[0, 0])
     repair = result.terms["repair"][0]
     phi = lambda d: d / 10.0 + 0.5 * np.log1p(d / 0.5)  # noqa: E731
     assert repair[0] == pytest.approx(phi(before) - phi(after), rel=1e-9)

@@ -135,7 +135,7 @@ def test_decode_state_round_trips_positions():
     np.testing.assert_allclose(decoded["position"], env.engine.state[0, :, :3], atol=1e-3)
     np.testing.assert_array_equal(decoded["slot"], np.arange(36))
     assert decoded["alive"].all()
-    np.testing.assert_array_equal(decoded["holes"], env.engine.geo["holes"][0])
+    np.testing.assert_array_equal(decoded["holes"], env.engine.geometry.holes[0])
     assert decoded["holes"].all()  # the eq. 31 scatter starts far below 100 m
 
 

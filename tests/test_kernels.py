@@ -1,19 +1,21 @@
-"""The compiled per-step kernels (swarm_env.sim.kernels) equal the numpy reference path."""
+"""The numba backend (compiled kernels) equals the numpy reference backend."""
 
 import numpy as np
 import pytest
 
 from swarm_env.config import make_config
-from swarm_env.sim import kernels
+from swarm_env.sim.backends import numba_backend, numba_kernels
 from swarm_env.sim.engine import SwarmEngine
 from swarm_env.sim.reward import REWARD_TERMS
 
-pytestmark = pytest.mark.skipif(not kernels.numba_available(), reason="numba not installed")
+pytestmark = pytest.mark.skipif(not numba_backend.numba_available(), reason="numba not installed")
 
 B = 4
+PARALLEL_B = numba_backend.PARALLEL_FROM  # enough swarms for the parallel kernels
 
 
-def _episode_log(backend, steps, teleport_at=None, scale=0.3, collide_at=None, **kwargs):
+def _episode_log(backend, steps, teleport_at=None, scale=0.3, collide_at=None, swarms=B,
+                 **kwargs):
     """Run B swarms for ``steps`` control steps with seeded random actions; log everything.
 
     Finished swarms are reset (auto-reset), and their episode metrics logged. At step
@@ -21,21 +23,23 @@ def _episode_log(backend, steps, teleport_at=None, scale=0.3, collide_at=None, *
     neighbour), which makes it claim that slot (topology reconstruction). At step
     ``collide_at`` UAV 2 is put 0.5 m from UAV 1 (a collision event in every swarm).
     """
-    engine = SwarmEngine(make_config(backend=backend, **kwargs), B)
+    engine = SwarmEngine(make_config(backend=backend, **kwargs), swarms)
     engine.reset(seeds=11)
     rng = np.random.default_rng(5)
-    log = [("reset", engine.observations(), {k: v.copy() for k, v in engine.geo.items()})]
+    log = [("reset", engine.observations(),
+            {k: v.copy() for k, v in engine.geometry._asdict().items()})]
     episodes = []
     for t in range(steps):
         if t == teleport_at:
-            for b in range(B):
-                holes = np.flatnonzero(engine.geo["holes"][b])
+            for b in range(swarms):
+                holes = np.flatnonzero(engine.geometry.holes[b])
                 slot = holes[0] if holes.size else 7
-                engine.state[b, 0, :3] = engine.geo["slot_world"][b, slot]
+                engine.state[b, 0, :3] = engine.geometry.slot_world[b, slot]
         if t == collide_at:
             engine.state[:, 1, :3] = engine.state[:, 0, :3] + [0.5, 0.0, 0.0]
-        result = engine.step(rng.uniform(-1, 1, (B, 36, engine.act_dim)) * scale)
-        log.append(("step", engine.observations(), {k: v.copy() for k, v in engine.geo.items()},
+        result = engine.step(rng.uniform(-1, 1, (swarms, 36, engine.act_dim)) * scale)
+        log.append(("step", engine.observations(),
+                    {k: v.copy() for k, v in engine.geometry._asdict().items()},
                     result.rewards, result.terms, result.died, engine.global_state(),
                     engine.energy.copy()))
         finished = np.flatnonzero(engine.finished())
@@ -43,8 +47,8 @@ def _episode_log(backend, steps, teleport_at=None, scale=0.3, collide_at=None, *
         if finished.size:
             engine.reset(indices=finished)
             log.append(("reset", engine.observations(finished),
-                        {k: v[finished].copy() for k, v in engine.geo.items()}))
-    episodes.extend(engine.episode_metrics(b) for b in range(B))
+                        {k: v[finished].copy() for k, v in engine.geometry._asdict().items()}))
+    episodes.extend(engine.episode_metrics(b) for b in range(swarms))
     return log, episodes
 
 
@@ -85,6 +89,16 @@ def _compare(steps, **kwargs):
     for a, b in zip(ref_episodes, fast_episodes):
         _assert_same_metrics(a, b)
     return ref, ref_episodes
+
+
+def test_parallel_kernels_at_many_swarms():
+    """From PARALLEL_FROM swarms on the drivers run their parallel builds (prange over
+    swarms, and the physics over UAVs): they must agree with numpy too."""
+    log, episodes = _compare(45, swarms=PARALLEL_B, max_cycles=30, initial="scatter",
+                             strikes={"rate": 1.0, "uavs_per_strike": 2})
+    assert numba_backend.driver("update", PARALLEL_B).py_func.__qualname__.startswith(
+        "_update_driver_parallel_")
+    assert len(episodes) > PARALLEL_B and sum(e["uavs_lost"] for e in episodes) > 50
 
 
 def test_random_strikes_scatter_start_and_auto_resets():
@@ -130,8 +144,8 @@ def test_non_finite_actions_of_dead_uavs_are_ignored_in_both_paths():
 
 
 def test_kernels_guard_the_observation_layout():
-    starts = kernels.observation_layout()
-    assert starts[kernels.O_SLOT] == 0 and starts[kernels.O_ALIVE] == 54
+    starts = numba_backend.observation_layout()
+    assert starts[numba_kernels.O_SLOT] == 0 and starts[numba_kernels.O_ALIVE] == 54
 
 
 def test_compiled_names_carry_the_source_stamp_and_the_parallel_flag():
@@ -141,7 +155,7 @@ def test_compiled_names_carry_the_source_stamp_and_the_parallel_flag():
     for parallel in (False, True):
         name = physics._get_numba_kernel(parallel).py_func.__qualname__
         assert name.endswith(stamp) and ("_parallel_" in name) == parallel
-        assert kernels.driver("observe", 64 if parallel else 1).py_func.__qualname__ == \
+        assert numba_backend.driver("observe", 64 if parallel else 1).py_func.__qualname__ == \
             f"_observe_driver_{'parallel' if parallel else 'serial'}_{stamp}"
     here = jit.Path(jit.__file__).parent
     assert all((here / name).exists() for name in jit.SOURCES)

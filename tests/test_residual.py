@@ -26,7 +26,7 @@ def test_surplus_uavs_are_detached_and_fly_on_the_learned_action():
     env = swarm_env.parallel_env(strikes=[(0.1, ["uav_15"])])
     env.reset(seed=0)
     env.step({a: np.zeros(3) for a in env.agents})
-    geo = env.engine.geo
+    geo = env.engine.geometry
     learned = np.full((1, 36, 3), 0.5)
     accel_layer = ResidualConsensus(env.config, ResidualSettings(detached_action="acceleration"))
     detached = accel_layer.detached(geo, learned)
@@ -40,7 +40,7 @@ def test_surplus_uavs_are_detached_and_fly_on_the_learned_action():
     still = layer(geo, np.zeros((1, 36, 3)))
     assert np.abs(still[0, 0]).max() < 0.02
     # ... and u asks for v_f + (8, 8, 5) u m/s through a 0.5 s velocity loop
-    v = geo["vel"][0, 0]
+    v = geo.vel[0, 0]
     want = (np.array([4.0 + 4.0, 4.0 + 4.0, 2.5]) - v) / 0.5 + 0.005 * v
     np.testing.assert_allclose(layer(geo, learned)[0, 0], np.clip(want / [8, 8, 8], -1, 1))
 
@@ -105,9 +105,9 @@ def test_passive_slots_only_where_actions_cannot_matter(detach):
     venv.reset()
     for _ in range(10):  # the strike at 0.5 s leaves a surplus UAV
         obs, rew, done, _ = venv.step(np.zeros((36, venv.layer.action_dim)))
-    geo = venv.venv.engine.geo
-    alive = geo["alive"][0]
-    surplus = alive & ~geo["target"][0][geo["slot_of"][0]]
+    geo = venv.venv.engine.geometry
+    alive = geo.alive[0]
+    surplus = alive & ~geo.target[0][geo.slot_of[0]]
     assert surplus.any() and (alive & ~surplus).any()
     quiet = ~np.any(obs != 0.0, axis=1)
     if detach == "auto":

@@ -37,7 +37,7 @@ def test_striking_the_trailing_corner_leaves_no_hole():
     for _ in range(5):
         engine.step(np.zeros((1, 36, 3)))
     assert not engine.alive[0, 0]
-    assert engine.geo["holes"][0].sum() == 0
+    assert engine.geometry.holes[0].sum() == 0
     assert engine.episode_metrics(0)["strikes"][0]["reconfiguration_time"] == 0.0
 
 
@@ -46,7 +46,7 @@ def test_schedule_accepts_names_and_numbers_and_several_uavs():
     for _ in range(3):
         engine.step(np.zeros((1, 36, 3)))
     assert set(np.flatnonzero(~engine.alive[0]) + 1) == {8, 15, 22}
-    assert engine.geo["holes"][0].sum() == 3
+    assert engine.geometry.holes[0].sum() == 3
 
 
 def _strike_victims(seed, **strikes):

@@ -31,6 +31,7 @@ from pettingzoo.utils import conversions
 
 from swarm_env.config import make_config
 from swarm_env.sim.engine import SwarmEngine
+from swarm_env.sim.geometry import Geometry
 from swarm_env.sim.observation import decode_state
 from swarm_env.sim.reward import REWARD_TERMS
 
@@ -54,6 +55,7 @@ class raw_env(ParallelEnv, EzPickle):  # noqa: N801 - PettingZoo's naming conven
             raise ValueError(f"render_size must be an integer >= 64, got {render_size!r}")
         self.config = make_config(**kwargs)
         self.engine = SwarmEngine(self.config, num_swarms=1)
+        self._geometry = self.engine.geometry.swarm(0)  # views: they follow the engine
         self.render_mode = render_mode
         self.render_size = render_size
         self.possible_agents = [f"uav_{k + 1}" for k in range(self.config.num_uavs)]
@@ -77,6 +79,12 @@ class raw_env(ParallelEnv, EzPickle):  # noqa: N801 - PettingZoo's naming conven
         if not isinstance(value, (int, np.integer)) or value < 1:
             raise ValueError(f"max_cycles must be an integer >= 1, got {value!r}")
         self.engine.max_cycles = int(value)
+
+    @property
+    def geometry(self) -> Geometry:
+        """Read-only live view of the swarm's geometry: arrays (N, ...) or (S, ...) with
+        positions, slots, target shape, holes, links (see :mod:`swarm_env.sim.geometry`)."""
+        return self._geometry
 
     def observation_space(self, agent: str) -> spaces.Box:
         """The (shared) observation space; the same object for every agent."""

@@ -72,16 +72,16 @@ class _Canvas:
 
 def render_swarm(engine, b: int = 0, size: int = 512) -> np.ndarray:
     """RGB top view (size, size, 3) uint8 of swarm ``b`` of a :class:`SwarmEngine`."""
-    cfg, g = engine.config, engine.geo
+    cfg, g = engine.config, engine.geometry
     extent = cfg.spacing * (max(cfg.rows, cfg.cols) + 2)
-    origin = g["origin"][b]
+    origin = g.origin[b]
     centre = origin + engine.offsets.mean(axis=0)
     canvas = _Canvas(size, centre, extent)
     half = 0.45 * cfg.spacing
-    for s in np.flatnonzero(g["target"][b]):
-        canvas.rect(g["slot_world"][b, s, :2], half, HOLE if g["holes"][b, s] else SLOT)
-    pos, alive = g["pos"][b], g["alive"][b]
-    i, j = np.nonzero(np.triu(g["adjacency"][b]))
+    for s in np.flatnonzero(g.target[b]):
+        canvas.rect(g.slot_world[b, s, :2], half, HOLE if g.holes[b, s] else SLOT)
+    pos, alive = g.pos[b], g.alive[b]
+    i, j = np.nonzero(np.triu(g.adjacency[b]))
     for a, c in zip(i, j):
         canvas.line(pos[a, :2], pos[c, :2], LINK)
     colours = altitude_colour(pos[:, 2] - cfg.altitude)
@@ -89,7 +89,7 @@ def render_swarm(engine, b: int = 0, size: int = 512) -> np.ndarray:
     for k in np.flatnonzero(alive):
         canvas.disc(pos[k, :2], radius, colours[k])
     now = engine.time[b]
-    for rec in engine.strike_log[b]:
+    for rec in engine.strike_records(b):
         if now - rec["time"] <= STRIKE_MEMORY:
             for p in rec["positions"]:
                 canvas.cross(np.asarray(p[:2]), 1.5 * radius, STRIKE)

@@ -37,6 +37,7 @@ from pettingzoo.utils.wrappers import BaseParallelWrapper
 from swarm_env.config import EnvConfig
 from swarm_env.control.consensus import ConsensusGains, consensus_acceleration
 from swarm_env.sim import topology
+from swarm_env.sim.geometry import Geometry
 
 DETACH_MODES = ("auto", "action")
 DETACHED_ACTIONS = ("velocity", "acceleration")
@@ -93,33 +94,36 @@ class ResidualConsensus:
         self.limits = np.array(config.accel_limits)
         self.drag = np.array(config.quad.linear_drag)
 
-    def detached(self, geo: dict, learned: np.ndarray) -> np.ndarray:
+    def detached(self, geo: Geometry, learned: np.ndarray) -> np.ndarray:
         """Which UAVs fly on the learned action alone, (B, N) bool."""
         if self.settings.detach == "action":
-            return geo["alive"] & (learned[..., 3] > 0)
-        detached = ~np.take_along_axis(geo["target"], geo["slot_of"], axis=1)
+            return geo.alive & (learned[..., 3] > 0)
+        detached = ~np.take_along_axis(geo.target, geo.slot_of, axis=1)
         if self.settings.detach_radius is not None:
-            detached |= geo["slot_distance"] > self.settings.detach_radius * self.config.spacing
-        return geo["alive"] & detached
+            detached |= geo.slot_distance > self.settings.detach_radius * self.config.spacing
+        return geo.alive & detached
 
-    def __call__(self, geo: dict, learned: np.ndarray) -> np.ndarray:
-        """Env actions (B, N, 3) in [-1, 1] from the engine geometry and learned actions."""
+    def __call__(self, geo: Geometry, learned: np.ndarray) -> np.ndarray:
+        """Env actions (B, N, 3) in [-1, 1] from a geometry view (B swarms, or one swarm's
+        view, then (N, 3)) and learned actions of the same leading shape."""
+        if geo.alive.ndim == 1:  # one swarm's view (parallel_env().geometry)
+            return self(geo.batched(), np.asarray(learned)[None])[0]
         cfg = self.config
         learned = np.clip(np.asarray(learned, dtype=float), -1.0, 1.0)
         if learned.shape[-1] != self.action_dim:
             raise ValueError(f"learned actions must have {self.action_dim} components, "
                              f"got shape {learned.shape}")
         detached = self.detached(geo, learned)
-        attached = geo["alive"] & ~detached
-        adjacency = topology.uav_adjacency(geo["slot_of"], attached, cfg.rows, cfg.cols,
-                                           geo["pos"], cfg.comm_radius)
-        base = consensus_acceleration(geo["pos"], geo["vel"], self.offsets[geo["slot_of"]],
+        attached = geo.alive & ~detached
+        adjacency = topology.uav_adjacency(geo.slot_of, attached, cfg.rows, cfg.cols,
+                                           geo.pos, cfg.comm_radius)
+        base = consensus_acceleration(geo.pos, geo.vel, self.offsets[geo.slot_of],
                                       topology.laplacian(adjacency),
                                       np.asarray(cfg.formation_velocity), cfg.altitude,
                                       self.settings.consensus, self.drag) / self.limits
         out = np.where(detached[..., None], self._detached_command(geo, learned[..., :3]),
                        base + self.settings.residual_scale * learned[..., :3])
-        out[~geo["alive"]] = 0.0
+        out[~geo.alive] = 0.0
         return np.clip(out, -1.0, 1.0)
 
 
@@ -135,12 +139,12 @@ class ResidualConsensus:
         """Env actions for ``agents`` of a swarm_env env from their learned actions (n, k)."""
         base = env.unwrapped
         index = agent_indices(env, agents)
-        full = np.zeros((1, base.engine.num_uavs, self.action_dim))
+        full = np.zeros((1, len(base.possible_agents), self.action_dim))
         full[0, index] = learned
-        out = self(base.engine.geo, full)[0]
+        out = self(base.geometry, full[0])
         return {a: out[k] for a, k in zip(agents, index)}
 
-    def _detached_command(self, geo: dict, u: np.ndarray) -> np.ndarray:
+    def _detached_command(self, geo: Geometry, u: np.ndarray) -> np.ndarray:
         """Normalised acceleration of detached UAVs from their learned actions (B, N, 3)."""
         st = self.settings
         if st.detached_action == "acceleration":
@@ -149,7 +153,7 @@ class ResidualConsensus:
         desired[..., :2] = np.asarray(self.config.formation_velocity) + st.detached_speed * u[
             ..., :2]
         desired[..., 2] = st.detached_climb * u[..., 2]
-        accel = (desired - geo["vel"]) / st.velocity_tau + self.drag * geo["vel"]
+        accel = (desired - geo.vel) / st.velocity_tau + self.drag * geo.vel
         return accel / self.limits
 
 
@@ -180,9 +184,8 @@ class ResidualParallelEnv(BaseParallelWrapper):
 
     def step(self, actions):
         """Turn learned actions into env actions with the consensus law, then step."""
-        engine = self.env.unwrapped.engine
-        learned = np.zeros((1, engine.num_uavs, self.layer.action_dim))
         index = {a: k for k, a in enumerate(self.env.possible_agents)}
+        learned = np.zeros((len(index), self.layer.action_dim))
         for agent, action in actions.items():
             if agent not in index:
                 raise ValueError(f"unknown agent {agent!r}")
@@ -190,8 +193,8 @@ class ResidualParallelEnv(BaseParallelWrapper):
             if arr.shape != (self.layer.action_dim,) or not np.isfinite(arr).all():
                 raise ValueError(f"action for {agent} must be a finite array of shape "
                                  f"({self.layer.action_dim},), got {arr!r}")
-            learned[0, index[agent]] = arr
-        env_actions = self.layer(engine.geo, learned)[0]
+            learned[index[agent]] = arr
+        env_actions = self.layer(self.env.unwrapped.geometry, learned)
         for agent in actions:
             if agent not in self.env.agents:
                 raise ValueError(f"action given for {agent}, which is dead")

@@ -57,6 +57,7 @@ except ImportError as exc:  # pragma: no cover - depends on the install
 
 from swarm_env.config import make_config
 from swarm_env.sim.engine import SwarmEngine
+from swarm_env.sim.geometry import Geometry
 
 
 class SwarmSlot:
@@ -137,6 +138,12 @@ class SwarmVecEnv(VecEnv):
         super().__init__(B * N, observation_space, action_space)
         if seed is not None:
             self.seed(int(seed))
+
+    @property
+    def geometry(self) -> Geometry:
+        """Read-only live view of every swarm's geometry, arrays (B, ...) (see
+        :mod:`swarm_env.sim.geometry`); what action layers and monitors read."""
+        return self.engine.geometry
 
     # ------------------------------------------------------------------ core API
     def seed(self, seed: int | None = None) -> list[int | None]:
@@ -354,10 +361,10 @@ class ResidualVecEnv(VecEnvWrapper):
         return self._quiet(self.venv.reset())
 
     def _passive_now(self) -> np.ndarray:
-        geo = self.venv.engine.geo
+        geo = self.venv.geometry
         if not self.passive_attached:
             return np.zeros_like(self._passive)
-        return geo["alive"] & ~self.layer.detached(geo, np.zeros(geo["alive"].shape + (3,)))
+        return geo.alive & ~self.layer.detached(geo, np.zeros(geo.alive.shape + (3,)))
 
     def _quiet(self, obs: np.ndarray) -> np.ndarray:
         obs[self._passive_now().reshape(-1)] = 0.0
@@ -372,7 +379,7 @@ class ResidualVecEnv(VecEnvWrapper):
             raise ValueError(f"actions must have shape ({venv.num_envs}, {k}), got {a.shape}")
         learned = a.reshape(venv.num_swarms, venv.num_uavs, k)
         self._passive = self._passive_now()
-        env_actions = self.layer(venv.engine.geo, learned)
+        env_actions = self.layer(venv.geometry, learned)
         venv.step_async(env_actions.reshape(venv.num_envs, -1))
 
     def step_wait(self):

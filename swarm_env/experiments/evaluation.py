@@ -33,21 +33,20 @@ class Trace:
     connected: list = field(default_factory=list)
 
     def record(self, env) -> None:
-        """Append the env's current step (reads the engine's arrays, for analysis only)."""
-        e = env.unwrapped.engine
-        g = e.geo
-        self.time.append(float(e.time[0]))
-        self.position.append(e.state[0, :, :3].copy())
-        self.velocity.append(e.state[0, :, 3:6].copy())
-        self.attitude.append(e.state[0, :, 6:9].copy())
-        self.alive.append(e.alive[0].copy())
-        self.slot.append(e.slot_of[0].copy())
-        self.origin.append(e.origin[0].copy())
-        self.coverage.append(float(g["coverage"][0]))
-        self.holes.append(int(g["holes"][0].sum()))
-        self.min_distance.append(float(g["min_distance"][0]))
-        self.formation_error_pct.append(float(e.formation_error_pct()[0]))
-        self.connected.append(bool(g["connected"][0]))
+        """Append the env's current step (from its public geometry view)."""
+        g = env.unwrapped.geometry
+        self.time.append(float(g.time))
+        self.position.append(g.pos.copy())
+        self.velocity.append(g.vel.copy())
+        self.attitude.append(g.att.copy())
+        self.alive.append(g.alive.copy())
+        self.slot.append(g.slot_of.copy())
+        self.origin.append(g.origin.copy())
+        self.coverage.append(float(g.coverage))
+        self.holes.append(int(g.holes.sum()))
+        self.min_distance.append(float(g.min_distance))
+        self.formation_error_pct.append(float(g.formation_error_pct))
+        self.connected.append(bool(g.connected))
 
     def arrays(self) -> dict[str, np.ndarray]:
         """Every field stacked into an array with a leading time axis."""

@@ -188,9 +188,9 @@ class EnvMetricsCallback(BaseCallback):
         venv = self.training_env
         while hasattr(venv, "venv"):
             venv = venv.venv
-        geo = venv.engine.geo
-        self.logger.record_mean("env/coverage_step", float(geo["coverage"].mean()))
-        self.logger.record_mean("env/holes_step", float(geo["holes"].sum(axis=1).mean()))
+        geo = venv.geometry
+        self.logger.record_mean("env/coverage_step", float(geo.coverage.mean()))
+        self.logger.record_mean("env/holes_step", float(geo.holes.sum(axis=1).mean()))
         for info in self.locals.get("infos", []):
             ep = info.get("episode")
             if not ep or "metrics" not in ep:
@@ -199,7 +199,7 @@ class EnvMetricsCallback(BaseCallback):
             for key in ("hole_seconds", "coverage_mean", "collision_events",
                         "unrestored_strikes", "min_distance"):
                 self.logger.record_mean(f"env/{key}", m[key])
-            if np.isfinite(m["reconfiguration_time_mean"]):
+            if m["reconfiguration_time_mean"] is not None:
                 self.logger.record_mean("env/reconfiguration_time",
                                         m["reconfiguration_time_mean"])
         return True

@@ -135,7 +135,7 @@ def interval_overlap(half0, half, cap, distance):
     ``distance`` apart, capped at ``cap`` (the shorter interval's length).
 
     Scalar-style: runs on numpy arrays here and compiled on scalars in
-    :mod:`swarm_env.sim.kernels`.
+    the numba backend (:mod:`swarm_env.sim.backends`).
     """
     return np.minimum(np.maximum(half0 + half - distance, 0.0), cap)
 
@@ -147,7 +147,7 @@ def claim_slots(slot_of, alive, nearest, on_slot) -> None:
     vacant, or whose alive owner is away from it, takes the slot over; the previous owner
     (if alive) gets the claimant's old slot, so alive UAVs always own distinct slots.
     Scalar loops: called from Python by the numpy engine only for swarms with a claim
-    (rare), and compiled by :mod:`swarm_env.sim.kernels`.
+    (rare), and compiled by the numba backend (:mod:`swarm_env.sim.backends`).
     """
     n = slot_of.shape[0]
     for i in range(n):
@@ -175,7 +175,7 @@ def assign_surplus(pos, alive, slot_of, target, owner, slot_world, assigned) -> 
     so each repair candidate knows which hole is its own. ``pos`` (N, 3), ``slot_world``
     (S, 3) world positions, ``alive`` (N,), ``slot_of`` (N,), ``target`` (S,), ``owner`` (S,)
     (-1 for none); ``assigned`` (N,) gets the slot or -1. Scalar loops, compiled by
-    :mod:`swarm_env.sim.kernels`; O(k^3) in the number of vacancies k.
+    the numba backend (:mod:`swarm_env.sim.backends`); O(k^3) in the number of vacancies k.
     """
     n = slot_of.shape[0]
     n_slots = target.shape[0]

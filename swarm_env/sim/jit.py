@@ -22,15 +22,16 @@ except ImportError:  # pragma: no cover - exercised only where numba is missing
     numba = None
 
 # Every module whose functions or constants end up inside compiled code.
-SOURCES = ("dynamics.py", "coverage.py", "observation.py", "reward.py", "physics.py",
-           "kernels.py", "jit.py")
+SOURCES = ("dynamics.py", "coverage.py", "observation.py", "reward.py", "geometry.py",
+           "physics.py", "jit.py", "backends/numba_kernels.py", "backends/numba_geometry.py",
+           "backends/numba_backend.py")
 
 
 @functools.cache
 def source_stamp() -> str:
     """Short content hash of the swarm_env sources that compiled code depends on."""
     digest = hashlib.sha256()
-    here = Path(__file__).resolve().parent
+    here = Path(__file__).resolve().parent  # swarm_env/sim
     for name in SOURCES:
         digest.update((here / name).read_bytes())
     return digest.hexdigest()[:12]

@@ -2,14 +2,16 @@
 
 Every agent gets the same fixed-size vector (parameter sharing). Positions are divided by
 the grid spacing, velocities and angular rates by ``VELOCITY_SCALE``; the whole vector is
-clipped to ``[-obs_clip, obs_clip]``. ``OBSERVATION_LAYOUT`` and ``STATE_LAYOUT`` are the
-single source of the README tables and of :func:`decode_state`.
+clipped to ``[-obs_clip, obs_clip]``. The layout tables ``OBSERVATION_LAYOUT``,
+``STATE_UAV_LAYOUT`` and ``STATE_GLOBAL_LAYOUT`` (name, size, meaning) are the one source of
+the index slices used here, of :func:`decode_state` and of the compiled observation kernel.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from swarm_env.sim.geometry import Geometry
 from swarm_env.sim.topology import NEIGHBOUR_DIRECTIONS
 
 VELOCITY_SCALE = 10.0  # m/s and rad/s
@@ -83,41 +85,40 @@ def state_dim(num_uavs: int, num_slots: int) -> int:
     return num_uavs * STATE_UAV_DIM + 2 * num_slots + layout_size(STATE_GLOBAL_LAYOUT)
 
 
-def build_observations(g: dict, spacing: float, obs_clip: float) -> np.ndarray:
-    """Observations (B, N, OBS_DIM) float32 from the engine's geometry snapshot ``g``.
+def build_observations(g: Geometry, rank_fraction: np.ndarray, neighbours: np.ndarray,
+                       formation_velocity: np.ndarray, spacing: float,
+                       obs_clip: float) -> np.ndarray:
+    """Observations (B, N, OBS_DIM) float32 from a geometry snapshot (layout: module doc).
 
-    ``g`` holds (shapes with B swarms, N UAVs, S slots): ``pos`` (B,N,3), ``vel`` (B,N,3),
-    ``att`` (B,N,3), ``rate`` (B,N,3), ``slot_world`` (B,S,3), ``slot_of`` (B,N) (the
-    last slot when dead), ``alive`` (B,N), ``adjacency`` (B,N,N), ``owner`` (B,S),
-    ``holes`` (B,S), ``target`` (B,S), ``cut`` (B,N), ``rank`` (S,) in [0, 1],
-    ``neighbours`` (S,4), ``formation_velocity`` (2,).
+    ``rank_fraction`` (S,) each slot's trailing rank in [0, 1], ``neighbours`` (S, 4) grid
+    neighbour slots (-1: none), ``formation_velocity`` (2,) m/s, ``spacing`` m.
     """
-    pos, vel, alive = g["pos"], g["vel"], g["alive"]
+    pos, vel, alive = g.pos, g.vel, g.alive
     B, N = alive.shape
     obs = np.zeros((B, N, OBS_DIM))
-    slot = g["slot_of"]
-    own_slot_world = np.take_along_axis(g["slot_world"], slot[..., None], axis=1)
+    slot = g.slot_of
+    own_slot_world = np.take_along_axis(g.slot_world, slot[..., None], axis=1)
     fv = np.zeros(3)
-    fv[:2] = g["formation_velocity"]
+    fv[:2] = formation_velocity
     obs[..., OBS_SLICES["slot_error"]] = (pos - own_slot_world) / spacing
     obs[..., OBS_SLICES["velocity_error"]] = (vel - fv) / VELOCITY_SCALE
-    obs[..., OBS_SLICES["attitude"]] = g["att"]
-    obs[..., OBS_SLICES["angular_rate"]] = g["rate"] / VELOCITY_SCALE
+    obs[..., OBS_SLICES["attitude"]] = g.att
+    obs[..., OBS_SLICES["angular_rate"]] = g.rate / VELOCITY_SCALE
 
     b_idx = np.arange(B)[:, None]
     for k in range(len(NEIGHBOUR_DIRECTIONS)):
-        nbr_slot = g["neighbours"][slot, k]  # (B, N)
-        j = np.where(nbr_slot >= 0, g["owner"][b_idx, np.maximum(nbr_slot, 0)], -1)
+        nbr_slot = neighbours[slot, k]  # (B, N)
+        j = np.where(nbr_slot >= 0, g.owner[b_idx, np.maximum(nbr_slot, 0)], -1)
         jj = np.maximum(j, 0)
-        present = (j >= 0) & g["adjacency"][b_idx, np.arange(N)[None, :], jj]
+        present = (j >= 0) & g.adjacency[b_idx, np.arange(N)[None, :], jj]
         block = obs[..., OBS_SLICES[f"neighbour_{_NEIGHBOUR_NAMES[k]}"]]
         block[..., 0] = present
         block[..., 1:4] = np.where(present[..., None], (pos[b_idx, jj] - pos) / spacing, 0.0)
         block[..., 4:7] = np.where(present[..., None],
                                    (vel[b_idx, jj] - vel) / VELOCITY_SCALE, 0.0)
 
-    holes = g["holes"]
-    to_hole = g["slot_world"][:, None, :, :] - pos[:, :, None, :]  # (B, N, S, 3)
+    holes = g.holes
+    to_hole = g.slot_world[:, None, :, :] - pos[:, :, None, :]  # (B, N, S, 3)
     d2 = np.where(holes[:, None, :], np.einsum("bnsk,bnsk->bns", to_hole, to_hole), np.inf)
     nearest = np.argmin(d2, axis=-1)
     any_hole = holes.any(axis=-1)[:, None]
@@ -125,51 +126,52 @@ def build_observations(g: dict, spacing: float, obs_clip: float) -> np.ndarray:
     block = obs[..., OBS_SLICES["nearest_hole"]]
     block[..., 0] = any_hole
     block[..., 1:4] = np.where(any_hole[..., None], hole_vec / spacing, 0.0)
-    assigned = g["assigned"]
+    assigned = g.assigned
     has = assigned >= 0
-    to_assigned = np.take_along_axis(g["slot_world"], np.maximum(assigned, 0)[..., None],
+    to_assigned = np.take_along_axis(g.slot_world, np.maximum(assigned, 0)[..., None],
                                      axis=1) - pos
     block = obs[..., OBS_SLICES["assigned_hole"]]
     block[..., 0] = has
     block[..., 1:4] = np.where(has[..., None], to_assigned / spacing, 0.0)
-    n_target = np.maximum(g["target"].sum(axis=-1), 1)
+    n_target = np.maximum(g.target.sum(axis=-1), 1)
     obs[..., OBS_SLICES["hole_fraction"]] = (holes.sum(axis=-1) / n_target)[:, None, None]
-    obs[..., OBS_SLICES["in_target"]] = np.take_along_axis(g["target"], slot, axis=1)[..., None]
-    obs[..., OBS_SLICES["trailing_rank"]] = g["rank"][slot][..., None]
-    obs[..., OBS_SLICES["cut_vertex"]] = g["cut"][..., None]
-    obs[..., OBS_SLICES["formation_velocity"]] = g["formation_velocity"] / VELOCITY_SCALE
+    obs[..., OBS_SLICES["in_target"]] = np.take_along_axis(g.target, slot, axis=1)[..., None]
+    obs[..., OBS_SLICES["trailing_rank"]] = rank_fraction[slot][..., None]
+    obs[..., OBS_SLICES["cut_vertex"]] = g.cut[..., None]
+    obs[..., OBS_SLICES["formation_velocity"]] = formation_velocity / VELOCITY_SCALE
     obs[..., OBS_SLICES["alive_fraction"]] = (alive.sum(axis=-1) / N)[:, None, None]
     return np.clip(obs, -obs_clip, obs_clip).astype(np.float32)
 
 
-def build_state(g: dict, offsets: np.ndarray, spacing: float, altitude: float,
-                horizon: float) -> np.ndarray:
+def build_state(g: Geometry, formation_velocity: np.ndarray, offsets: np.ndarray,
+                spacing: float, altitude: float, horizon: float) -> np.ndarray:
     """Global state (B, state_dim) float32 for centralised critics and planners.
 
     Layout: N blocks of ``STATE_UAV_LAYOUT``, then the target mask (S), the hole mask (S),
-    then ``STATE_GLOBAL_LAYOUT``. Unlike observations it is not clipped.
+    then ``STATE_GLOBAL_LAYOUT``. Unlike observations it is not clipped. ``horizon`` (s)
+    is the episode length that normalises the time entry.
     """
-    alive = g["alive"]
+    alive = g.alive
     B, N = alive.shape
     per = np.zeros((B, N, STATE_UAV_DIM))
-    rel = g["pos"].copy()
-    rel[..., :2] -= g["origin"][:, None, :]
+    rel = g.pos.copy()
+    rel[..., :2] -= g.origin[:, None, :]
     rel[..., 2] -= altitude
     per[..., STATE_UAV_SLICES["alive"]] = alive[..., None]
     per[..., STATE_UAV_SLICES["position"]] = rel / spacing
-    per[..., STATE_UAV_SLICES["velocity"]] = g["vel"] / VELOCITY_SCALE
-    per[..., STATE_UAV_SLICES["attitude"]] = g["att"]
-    per[..., STATE_UAV_SLICES["angular_rate"]] = g["rate"] / VELOCITY_SCALE
-    per[..., STATE_UAV_SLICES["slot_offset"]] = offsets[g["slot_of"]] / spacing
+    per[..., STATE_UAV_SLICES["velocity"]] = g.vel / VELOCITY_SCALE
+    per[..., STATE_UAV_SLICES["attitude"]] = g.att
+    per[..., STATE_UAV_SLICES["angular_rate"]] = g.rate / VELOCITY_SCALE
+    per[..., STATE_UAV_SLICES["slot_offset"]] = offsets[g.slot_of] / spacing
     glob = np.zeros((B, layout_size(STATE_GLOBAL_LAYOUT)))
-    glob[:, STATE_GLOBAL_SLICES["time"]] = (g["time"] / horizon)[:, None]
-    glob[:, STATE_GLOBAL_SLICES["origin"]] = g["origin"] / ORIGIN_SCALE
-    glob[:, STATE_GLOBAL_SLICES["formation_velocity"]] = g["formation_velocity"] / VELOCITY_SCALE
-    glob[:, STATE_GLOBAL_SLICES["coverage"]] = g["coverage"][:, None]
-    glob[:, STATE_GLOBAL_SLICES["connected"]] = g["connected"][:, None]
+    glob[:, STATE_GLOBAL_SLICES["time"]] = (g.time / horizon)[:, None]
+    glob[:, STATE_GLOBAL_SLICES["origin"]] = g.origin / ORIGIN_SCALE
+    glob[:, STATE_GLOBAL_SLICES["formation_velocity"]] = formation_velocity / VELOCITY_SCALE
+    glob[:, STATE_GLOBAL_SLICES["coverage"]] = g.coverage[:, None]
+    glob[:, STATE_GLOBAL_SLICES["connected"]] = g.connected[:, None]
     glob[:, STATE_GLOBAL_SLICES["alive_fraction"]] = (alive.sum(axis=-1) / N)[:, None]
     return np.concatenate(
-        [per.reshape(B, -1), g["target"], g["holes"], glob], axis=-1).astype(np.float32)
+        [per.reshape(B, -1), g.target, g.holes, glob], axis=-1).astype(np.float32)
 
 
 def decode_state(state: np.ndarray, rows: int, cols: int, spacing: float,

@@ -33,17 +33,6 @@ def numba_available() -> bool:
     return numba is not None
 
 
-def resolve_backend(name: str) -> str:
-    """Map ``auto`` to ``numba`` when importable, else ``numpy``; check explicit names."""
-    if name == "auto":
-        return "numba" if numba is not None else "numpy"
-    if name == "numba" and numba is None:
-        raise ValueError("backend='numba' requested but numba is not installed")
-    if name not in ("numba", "numpy"):
-        raise ValueError(f"unknown physics backend {name!r}: use 'auto', 'numba' or 'numpy'")
-    return name
-
-
 def _integrate_numpy(state, cmd, alive, t, pcos, psin, mode, substeps, dt, amp, omega, p,
                      energy):
     idx = np.flatnonzero(alive)

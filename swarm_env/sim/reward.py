@@ -7,16 +7,17 @@ import dataclasses
 import numpy as np
 
 from swarm_env.config import RewardWeights
+from swarm_env.sim.geometry import Geometry
 
 REWARD_TERMS = tuple(f.name for f in dataclasses.fields(RewardWeights))
 
 
-def assigned_distance(g: dict, assigned: np.ndarray) -> np.ndarray:
+def assigned_distance(g: Geometry, assigned: np.ndarray) -> np.ndarray:
     """Distance (m) of each UAV to the slot ``assigned`` (B, N) gives it; 0 where it is -1."""
     dist = np.zeros(assigned.shape)
     b, i = np.nonzero(assigned >= 0)  # few UAVs, and none at all between strikes
     if b.size:
-        gap = g["slot_world"][b, assigned[b, i]] - g["pos"][b, i]
+        gap = g.slot_world[b, assigned[b, i]] - g.pos[b, i]
         dist[b, i] = np.sqrt(np.einsum("kd,kd->k", gap, gap))
     return dist
 
@@ -30,7 +31,7 @@ def repair_potential(d: np.ndarray, spacing: float, fill_radius: float) -> np.nd
     return d / spacing + 0.5 * np.log1p(d / fill_radius)
 
 
-def repair_progress(before: np.ndarray, assigned: np.ndarray, g_after: dict,
+def repair_progress(before: np.ndarray, assigned: np.ndarray, g_after: Geometry,
                     spacing: float, fill_radius: float) -> np.ndarray:
     """Potential-based repair shaping (B, N): Phi(d_before) - Phi(d_after), 0 when unassigned.
 
@@ -49,7 +50,7 @@ def repair_progress(before: np.ndarray, assigned: np.ndarray, g_after: dict,
     return gain
 
 
-def reward_terms(g: dict, actions: np.ndarray, weights: RewardWeights, spacing: float,
+def reward_terms(g: Geometry, actions: np.ndarray, weights: RewardWeights, spacing: float,
                  receives: np.ndarray, progress: np.ndarray) -> dict[str, np.ndarray]:
     """Weighted reward terms, each (B, N), from the engine's geometry snapshot ``g``.
 
@@ -64,14 +65,14 @@ def reward_terms(g: dict, actions: np.ndarray, weights: RewardWeights, spacing: 
     others get 0.
     """
     shape = receives.shape
-    n_target = np.maximum(g["target"].sum(axis=-1), 1)
-    in_target = np.take_along_axis(g["target"], g["slot_of"], axis=1)
+    n_target = np.maximum(g.target.sum(axis=-1), 1)
+    in_target = np.take_along_axis(g.target, g.slot_of, axis=1)
     raw = {
-        "coverage": np.broadcast_to(g["coverage"][:, None], shape),
-        "holes": -np.broadcast_to((g["holes"].sum(axis=-1) / n_target)[:, None], shape),
-        "formation": -np.where(in_target, np.minimum(g["slot_distance"] / spacing, 1.0), 0.0),
-        "collision": -g["near_count"].astype(float),
-        "connectivity": -np.broadcast_to((~g["connected"]).astype(float)[:, None], shape),
+        "coverage": np.broadcast_to(g.coverage[:, None], shape),
+        "holes": -np.broadcast_to((g.holes.sum(axis=-1) / n_target)[:, None], shape),
+        "formation": -np.where(in_target, np.minimum(g.slot_distance / spacing, 1.0), 0.0),
+        "collision": -g.near_count.astype(float),
+        "connectivity": -np.broadcast_to((~g.connected).astype(float)[:, None], shape),
         "effort": -np.sum(actions * actions, axis=-1),
         "repair": progress,
     }

@@ -1,0 +1,234 @@
+"""The backend seam: one interface for the engine's per-step array work.
+
+:class:`swarm_env.sim.engine.SwarmEngine` orchestrates an episode (seeding, strikes, the
+strike log, episode metrics as Python numbers) and leaves every array operation to a
+:class:`Backend`, which owns the per-swarm arrays and does, per control step:
+
+1. :meth:`Backend.prepare`: validate, clip and mask the actions, turn them into physics
+   commands and note who is rewarded and which hole each repair UAV flies to; no state
+   changes, so a rejected step leaves everything as it was;
+2. :meth:`Backend.advance`: the physics substeps with the commands held, the clocks;
+3. (the engine fires due strikes: :meth:`Backend.kill`);
+4. :meth:`Backend.update`: formation frame, slot takeovers, geometry, rewards, episode
+   accumulators and the restoration flags;
+
+plus :meth:`Backend.reset` of some swarms, :meth:`Backend.observe` and
+:meth:`Backend.global_state`. Two implementations: :mod:`.numpy_backend` (the readable,
+vectorised reference) and :mod:`.numba_backend` (compiled kernels, one pass over memory
+per step). Both fill the same arrays with the same numbers to float rounding
+(``tests/test_kernels.py``). A new backend (a torch one, say) subclasses :class:`Backend`,
+allocates its arrays in :meth:`Backend.allocate` and implements the abstract methods; the
+engine does not change. :meth:`Backend.to_host` is the one place where arrays would leave
+a device.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from typing import ClassVar, NamedTuple
+
+import numpy as np
+
+from swarm_env.config import EnvConfig
+from swarm_env.sim import coverage, dynamics, physics, topology
+from swarm_env.sim.geometry import Geometry, allocate_geometry, read_only
+from swarm_env.sim.observation import OBS_DIM, build_state, state_dim
+from swarm_env.sim.reward import REWARD_TERMS
+
+
+class Grid(NamedTuple):
+    """Static layout of the formation grid of a config (S = N slots)."""
+
+    offsets: np.ndarray  # (S, 2) m, slot offsets E from slot 0
+    neighbours: np.ndarray  # (S, 4) int, grid neighbour per direction +x, -x, +y, -y (-1: none)
+    rank: np.ndarray  # (S,) int, position in the trailing order (0 = trailing corner)
+    rank_fraction: np.ndarray  # (S,) rank / (S - 1)
+    trailing_order: np.ndarray  # (S,) slots, trailing edge first
+    heading: np.ndarray  # (2,) unit heading of the formation velocity
+
+    @classmethod
+    def of(cls, config: EnvConfig) -> Grid:
+        """The grid of ``config``."""
+        offsets = topology.slot_offsets(config.rows, config.cols, config.spacing)
+        heading = coverage.heading_of(config.formation_velocity)
+        order = coverage.trailing_order(offsets, heading)
+        rank = np.empty(len(offsets), dtype=np.int64)
+        rank[order] = np.arange(len(offsets))
+        return cls(offsets, topology.grid_neighbours(config.rows, config.cols), rank,
+                   rank / max(len(offsets) - 1, 1), order, heading)
+
+
+class SwarmArrays(NamedTuple):
+    """The state of B swarms that persists between steps."""
+
+    state: np.ndarray  # (B, N, 12) see swarm_env.sim.dynamics
+    alive: np.ndarray  # (B, N) bool
+    slot_of: np.ndarray  # (B, N) int, owned slot (the last one when dead)
+    origin: np.ndarray  # (B, 2) m, formation frame origin
+    frame_locked: np.ndarray  # (B,) bool, see coverage.follow_origin
+    steps: np.ndarray  # (B,) int, control steps since the reset
+    time: np.ndarray  # (B,) s, steps * control_dt
+    phase_cos: np.ndarray  # (B, N, 6) cos of the disturbance phases
+    phase_sin: np.ndarray  # (B, N, 6)
+    energy: np.ndarray  # (B, N) integral of |U|^2
+    last_action: np.ndarray  # (B, N, act_dim) clipped actions of the last step
+
+
+class Accumulators(NamedTuple):
+    """Episode metrics accumulated step by step, per swarm (B,)."""
+
+    hole_seconds: np.ndarray  # slot-seconds of holes
+    disconnected_seconds: np.ndarray  # seconds with a split graph
+    min_distance: np.ndarray  # m, smallest pair distance so far
+    collision_events: np.ndarray  # int, onsets of pairs closer than safe_distance
+    coverage_sum: np.ndarray  # sum of per-step coverage
+    formation_error_sum: np.ndarray  # sum of per-step formation_error_pct
+    restored: np.ndarray  # bool, no hole and coverage >= restored_coverage at the last step
+    restored_since: np.ndarray  # s, start of the current restored stretch, inf when not
+
+
+class Caches(NamedTuple):
+    """What the next step compares with: the topology it was computed for, close pairs."""
+
+    prev_alive: np.ndarray  # (B, N) bool, alive set the topology cache is for
+    prev_near: np.ndarray  # (B, N, N) bool, close pairs of the last step (collision onsets)
+    connected: np.ndarray  # (B,) bool, cached connectivity of the communication graph
+    cut: np.ndarray  # (B, N) bool, cached cut vertices
+
+
+class StepOutput(NamedTuple):
+    """Rewards of one step (B swarms, N UAVs, T reward terms)."""
+
+    rewards: np.ndarray  # (B, N), zero for UAVs dead before the step
+    terms: np.ndarray  # (T, B, N) weighted terms in REWARD_TERMS order
+
+
+class Backend(ABC):
+    """Per-step array work of a :class:`~swarm_env.sim.engine.SwarmEngine` (module doc)."""
+
+    name: ClassVar[str] = ""
+
+    def __init__(self, config: EnvConfig, num_swarms: int, grid: Grid):
+        self.config = config
+        self.grid = grid
+        self.num_swarms = B = num_swarms
+        self.num_uavs = N = config.num_uavs
+        self.act_dim = 3 if config.action_mode == "acceleration" else 4
+        self.mode = (dynamics.MODE_ATTITUDE if config.action_mode == "acceleration"
+                     else dynamics.MODE_DIRECT)
+        self.params = dynamics.pack_params(config.quad, config.attitude)
+        self.horizon = config.max_cycles * config.control_dt
+        self.arrays, self.metrics, self.caches, self.geometry = self.allocate(B, N)
+        self.view = read_only(self.geometry)
+        # scratch of the step in progress: written by prepare(), read by advance()/update()
+        self.clipped = np.zeros((B, N, self.act_dim))
+        self.commands = np.zeros((B, N, 4))
+        self.receives = np.zeros((B, N), dtype=bool)  # alive at the start of the step
+        self.repair_slot = np.full((B, N), -1, dtype=np.int64)  # hole each UAV flies to
+        self.repair_before = np.zeros((B, N))  # its distance (m) at the start of the step
+
+    def allocate(self, B: int, N: int) -> tuple[SwarmArrays, Accumulators, Caches, Geometry]:
+        """Zeroed arrays of B swarms (override to put them elsewhere, e.g. on a device)."""
+        arrays = SwarmArrays(
+            state=np.zeros((B, N, 12)), alive=np.ones((B, N), dtype=bool),
+            slot_of=np.tile(np.arange(N), (B, 1)), origin=np.zeros((B, 2)),
+            frame_locked=np.zeros(B, dtype=bool), steps=np.zeros(B, dtype=np.int64),
+            time=np.zeros(B), phase_cos=np.ones((B, N, 6)), phase_sin=np.zeros((B, N, 6)),
+            energy=np.zeros((B, N)), last_action=np.zeros((B, N, self.act_dim)))
+        metrics = Accumulators(
+            hole_seconds=np.zeros(B), disconnected_seconds=np.zeros(B),
+            min_distance=np.full(B, np.inf), collision_events=np.zeros(B, dtype=np.int64),
+            coverage_sum=np.zeros(B), formation_error_sum=np.zeros(B),
+            restored=np.zeros(B, dtype=bool), restored_since=np.full(B, np.inf))
+        caches = Caches(prev_alive=np.zeros((B, N), dtype=bool),
+                        prev_near=np.zeros((B, N, N), dtype=bool),
+                        connected=np.ones(B, dtype=bool), cut=np.zeros((B, N), dtype=bool))
+        return arrays, metrics, caches, allocate_geometry(B, N)
+
+    # ------------------------------------------------------------------ the step
+    @abstractmethod
+    def prepare(self, actions: np.ndarray) -> int:
+        """Clip and mask ``actions`` (B, N, act_dim), make the physics commands, note the
+        rewarded UAVs and repair targets; return the flat index ``b * N + i`` of the first
+        alive UAV with a non-finite action, or -1. Changes no state."""
+
+    physics_backend: ClassVar[str] = "numpy"  # the integrator of swarm_env.sim.physics
+
+    def advance(self) -> None:
+        """Run the physics of one control step with the prepared commands (eq. 2 with the
+        eq. 19-21 attitude loop, ``substeps`` RK4 steps); advance the clocks."""
+        cfg, a = self.config, self.arrays
+        B, N = self.num_swarms, self.num_uavs
+        a.last_action[:] = self.clipped
+        physics.integrate(
+            a.state.reshape(B * N, 12), self.commands.reshape(B * N, 4), a.alive.reshape(-1),
+            np.repeat(a.time, N), a.phase_cos.reshape(B * N, 6), a.phase_sin.reshape(B * N, 6),
+            self.mode, cfg.substeps, cfg.sim_dt, cfg.quad.disturbance_amplitude,
+            cfg.quad.disturbance_frequency, self.params, a.energy.reshape(-1),
+            self.physics_backend)
+        a.steps[:] += 1
+        a.time[:] = a.steps * cfg.control_dt
+
+    @abstractmethod
+    def update(self) -> StepOutput:
+        """After the physics and the strikes: frame, takeovers, geometry, rewards, metrics."""
+
+    @abstractmethod
+    def refresh(self, indices: np.ndarray) -> None:
+        """Recompute the geometry of the swarms ``indices`` (after a reset)."""
+
+    @abstractmethod
+    def observe(self, indices: np.ndarray) -> np.ndarray:
+        """Observations (len(indices), N, OBS_DIM) float32 of the swarms ``indices``."""
+
+    # ------------------------------------------------------------ shared pieces
+    def reset(self, indices: np.ndarray, states: np.ndarray, phase_cos: np.ndarray,
+              phase_sin: np.ndarray) -> None:
+        """New episodes for the swarms ``indices``: initial 12-states (k, N, 12) and
+        disturbance phases (k, N, 6); clocks, accumulators and geometry start over."""
+        a, m, N = self.arrays, self.metrics, self.num_uavs
+        a.state[indices] = states
+        a.phase_cos[indices], a.phase_sin[indices] = phase_cos, phase_sin
+        a.alive[indices] = True
+        a.slot_of[indices] = np.arange(N)
+        a.steps[indices] = 0
+        a.time[indices] = 0.0
+        a.energy[indices] = 0.0
+        a.last_action[indices] = 0.0
+        a.origin[indices] = (states[..., :2] - self.grid.offsets).mean(axis=1)
+        a.frame_locked[indices] = False
+        for acc in (m.hole_seconds, m.disconnected_seconds, m.collision_events,
+                    m.coverage_sum, m.formation_error_sum):
+            acc[indices] = 0
+        m.restored[indices] = False
+        m.restored_since[indices] = np.inf
+        self.caches.prev_alive[indices] = False  # the refresh rebuilds the topology cache
+        self.refresh(indices)
+        self.caches.prev_near[indices] = self.geometry.near[indices]  # no onset at the start
+        m.min_distance[indices] = self.geometry.min_distance[indices]
+
+    def kill(self, b: int, uavs: np.ndarray) -> None:
+        """UAVs ``uavs`` of swarm ``b`` are destroyed; its restoration is checked anew."""
+        self.arrays.alive[b, uavs] = False
+        self.metrics.restored[b] = False
+
+    def global_state(self) -> np.ndarray:
+        """Global state (B, state_dim) float32 (layout in :mod:`swarm_env.sim.observation`)."""
+        cfg = self.config
+        return build_state(self.geometry, np.asarray(cfg.formation_velocity, dtype=float),
+                           self.grid.offsets, cfg.spacing, cfg.altitude, self.horizon)
+
+    def to_host(self, x) -> np.ndarray:
+        """``x`` as a numpy array in host memory (the identity for numpy arrays)."""
+        return np.asarray(x)
+
+    @property
+    def state_dim(self) -> int:
+        """Length of the global state vector."""
+        return state_dim(self.num_uavs, self.num_uavs)
+
+    obs_dim = OBS_DIM
+    reward_terms = REWARD_TERMS
+
+
+__all__ = ["Accumulators", "Backend", "Caches", "Grid", "StepOutput", "SwarmArrays"]
