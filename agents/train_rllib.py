@@ -3,7 +3,7 @@
     python agents/train_rllib.py --iterations 20 --output runs/rllib      # embedded local Ray
     python agents/train_rllib.py --address auto --num-env-runners 8 ...   # join a Ray cluster
     python agents/train_rllib.py --evaluate runs/rllib/checkpoints/iteration_000020 \\
-        --episodes 20 --seed 1000                                         # held-out seeds
+        --episodes 20                                                     # held-out seeds
 
 Training writes ``OUTPUT/config.json``, ``OUTPUT/progress.jsonl`` (RLlib's metrics and the
 env's ``swarm/*`` episode metrics per iteration), TensorBoard files in
@@ -22,14 +22,17 @@ import math
 import sys
 from pathlib import Path
 
+from swarm_env.scenarios import EVAL_SEEDS
+
 TRAINING_ENV_DEFAULTS = {
     "max_cycles": 300,
     "strikes": {"rate": 0.05, "uavs_per_strike": 1, "start_time": 5.0},
 }
 """Env arguments for training when no flag overrides them: 30 s episodes, ~1.25 strikes."""
 
-DEFAULT_EVAL_SEED = 1000
-"""First evaluation seed: training seeds its env runners from --seed (default 0) upwards."""
+DEFAULT_EVAL_SEED = EVAL_SEEDS[0]
+"""First evaluation seed, the project's held-out seeds (training seeds its env runners
+from --seed, default 0, upwards)."""
 
 TRAINING_GROUP = "training"
 EVALUATION_ONLY = ("episodes", "json")

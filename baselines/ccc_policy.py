@@ -28,10 +28,11 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from swarm_env.config import make_config
 from swarm_env.experiments.cli import positive_int
-from swarm_env.experiments.evaluation import run_episode, strike_summary, summarize
+from swarm_env.experiments.evaluation import strike_summary, summarize
 from swarm_env.experiments.reproduction import format_rows, paper_comparison
+from swarm_env.experiments.runner import evaluate
+from swarm_env.experiments.stats import format_estimate, format_number
 from swarm_env.policies import CCCPolicy, CCCSettings
 from swarm_env.scenarios import EVAL_SEEDS, SCENARIOS, get_scenario
 
@@ -42,14 +43,11 @@ def run(scenario: str = "paper", episodes: int = 1, seed: int = EVAL_SEEDS[0],
     """Evaluate CCC on ``episodes`` seeds of ``scenario``; return (and maybe save) the report."""
     get_scenario(scenario)
     seeds = [seed + k for k in range(episodes)]
-    results = []
-    bar = tqdm(seeds, desc=f"CCC on {scenario}", disable=not progress or episodes == 1,
-               file=sys.stderr)
-    for k, s in enumerate(bar):
-        kwargs = get_scenario(scenario).env_kwargs(s, control_dt=control_dt)
-        policy = CCCPolicy(make_config(**kwargs))
-        results.append(run_episode(policy, scenario, s, record=(k == 0),
-                                   control_dt=control_dt))
+    with tqdm(total=len(seeds), desc=f"CCC on {scenario}", file=sys.stderr,
+              disable=not progress or episodes == 1) as bar:
+        results = evaluate(lambda config, _: CCCPolicy(config), scenario, seeds,
+                           record_first=True, on_episode=lambda _: bar.update(),
+                           control_dt=control_dt)
     report = {
         "scenario": scenario,
         "seeds": seeds,
@@ -82,18 +80,20 @@ def _print_report(report: dict, results) -> None:
     print(f"CCC on scenario '{report['scenario']}' ({SCENARIOS[report['scenario']].description})")
     for ep in report["episodes"]:
         m = ep["metrics"]
-        rec = [s["reconfiguration_time"] for s in m["strikes"]]
+        rec = ", ".join(format_number(s["reconfiguration_time"], "{:.1f}")
+                        for s in m["strikes"])
         print(f"  seed {ep['seed']}: struck {[u for s in m['strikes'] for u in s['uavs']]}, "
-              f"reconfiguration {rec} s, hole-seconds {m['hole_seconds']:.1f}, "
-              f"min distance {m['min_distance']:.2f} m, collisions {m['collision_events']}, "
-              f"final coverage {m['coverage_final']:.4f}")
+              f"reconfiguration [{rec}] s, hole-seconds {m['hole_seconds']:.1f} "
+              f"({m['hole_seconds_after_strike']:.1f} after the strike), min distance "
+              f"{format_number(m['min_distance'], '{:.2f}')} m, collisions "
+              f"{m['collision_events']}, final coverage {m['coverage_final']:.4f}")
         for p in ep["plans"]:
             print(f"    plan {p['uav']} -> slot {p['slot']}: t_b = {p['t_b']:.2f} s, "
                   f"heading {p['heading_deg']:.1f} deg, leap {p['leap_height']:.0f} m; "
                   f"{p['polynomials']}")
-    print("summary (mean [95% interval]):")
+    print("summary (mean [95% interval]; no interval below 3 episodes):")
     for key, v in report["summary"].items():
-        print(f"  {key:<28}{v['mean']:>12.4g}  [{v['ci_low']:.4g}, {v['ci_high']:.4g}]")
+        print(f"  {key:<28}{format_estimate(v)}")
     if "paper_comparison" in report:
         print("the paper's figures next to ours:")
         print(format_rows(report["paper_comparison"]))

@@ -16,7 +16,7 @@ numbers). SB3 model files are pickles: load only models you trust.
 
 JSON report keys: ``settings`` (methods, scenarios, seeds, quick, model, PSO and RRT
 settings), ``episodes`` (one row per method, scenario and seed with every metric and the
-plans made), ``summary`` (method -> scenario -> metric -> mean / ci_low / ci_high).
+plans made), ``summary`` (method -> scenario -> metric -> mean / low / high / n).
 """
 
 from __future__ import annotations

@@ -10,7 +10,8 @@ import pytest
 
 import swarm_env
 from swarm_env.config import make_config
-from swarm_env.experiments.evaluation import fill_time_bound, run_episode, strike_summary
+from swarm_env.experiments.evaluation import fill_time_bound, strike_summary
+from swarm_env.experiments.runner import run_scenario
 from swarm_env.policies import CCCPolicy, NoRepairPolicy, RandomPolicy
 from swarm_env.scenarios import SCENARIOS, scenario_kwargs
 
@@ -19,7 +20,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def run(scenario, seed, **overrides):
     kwargs = scenario_kwargs(scenario, seed, **overrides)
-    return run_episode(CCCPolicy(make_config(**kwargs)), scenario, seed, record=True,
+    return run_scenario(CCCPolicy(make_config(**kwargs)), scenario, seed, record=True,
                        **overrides)
 
 
@@ -36,11 +37,11 @@ def test_consensus_from_formed_holds_velocity_and_formation():
     """
     env = swarm_env.parallel_env(max_cycles=300)
     policy = CCCPolicy.for_env(env)
-    env.reset(seed=3)
+    observations, _ = env.reset(seed=3)
     policy.reset()
     worst_v, worst_form = 0.0, 0.0
     while env.agents:
-        env.step(policy.act(env))
+        observations, *_ = env.step(policy.act(observations, env))
         v = env.engine.state[0, :, 3:5]
         worst_v = max(worst_v, np.abs(v - 4.0).max())
         worst_form = max(worst_form, env.engine.formation_error_pct()[0])
@@ -104,10 +105,10 @@ def test_a_repair_uav_that_would_split_the_graph_waits():
     """UAVs 3 and 8 struck: UAV 1 is then the only link of UAV 2, so UAV 2 goes first."""
     env = swarm_env.parallel_env(strikes=[(2.0, ["uav_3", "uav_8"])], max_cycles=250)
     policy = CCCPolicy.for_env(env)
-    env.reset(seed=1)
+    observations, _ = env.reset(seed=1)
     policy.reset()
     while env.agents:
-        env.step(policy.act(env))
+        observations, *_ = env.step(policy.act(observations, env))
     first, second = policy.history
     assert first.uav == 1 and first.t_start == pytest.approx(2.0)
     assert second.uav == 0 and second.t_start > first.t_start
@@ -171,7 +172,7 @@ def test_ccc_policy_bad_arguments(args, message):
 
 
 def test_no_repair_baseline_leaves_the_hole_open():
-    result = run_episode(NoRepairPolicy(make_config(**scenario_kwargs("single", 10_000))),
+    result = run_scenario(NoRepairPolicy(make_config(**scenario_kwargs("single", 10_000))),
                          "single", 10_000)
     assert result.metrics["unrestored_strikes"] == 1
     assert result.plans == []
@@ -182,5 +183,5 @@ def test_random_policy_is_seeded():
     env = swarm_env.parallel_env(max_cycles=5)
     env.reset(seed=0)
     a, b = RandomPolicy.for_env(env, seed=3), RandomPolicy.for_env(env, seed=3)
-    first, second = a.act(env), b.act(env)
+    first, second = a.act({}, env), b.act({}, env)
     assert all(np.array_equal(first[k], second[k]) for k in first)

@@ -68,7 +68,7 @@ def test_run_comparison_summarises_with_intervals():
     entry = report["summary"]["whole-formation"]["single"]
     assert entry["episodes"] == 2 and entry["unrestored_total"] == 0
     rec = entry["reconfiguration_time"]
-    assert rec["ci_low"] <= rec["mean"] <= rec["ci_high"]
+    assert rec["low"] <= rec["mean"] <= rec["high"]
     row = report["episodes"][0]
     assert row["path_length"] > report["episodes"][1]["path_length"]  # movers vs no repair
     assert "whole-formation" in format_table(report)
@@ -97,13 +97,13 @@ def test_sb3_policy_acts_for_the_live_agents(tmp_path):
 
     policy = SB3Policy(tiny_model(tmp_path / "ppo.zip"))
     env = swarm_env.parallel_env(**scenario_kwargs("single", 10_000, max_cycles=60))
-    env.reset(seed=10_000)
+    observations, _ = env.reset(seed=10_000)
     policy.reset()
     while env.agents:
-        actions = policy.act(env)
+        actions = policy.act({a: observations[a] for a in env.agents}, env)
         assert set(actions) == set(env.agents)
         assert all(a.shape == (3,) and np.all(np.abs(a) <= 1.0) for a in actions.values())
-        env.step(actions)
+        observations, *_ = env.step(actions)
     assert len(actions) == 35  # the struck UAV gets no action
     # deterministic, and the same as predicting on the stacked observations
     obs = np.zeros((4, OBS_DIM), np.float32)

@@ -147,3 +147,59 @@ def test_paper_initial_condition_is_eq_31():
     np.testing.assert_array_equal(pos[25], [7, 42, 7])
     np.testing.assert_array_equal(pos[35], [55, 53, 32])
     assert np.allclose(env.engine.state[0, :, 3:], 0.0)
+
+
+def test_pettingzoo_naming_and_the_versioned_module():
+    """PettingZoo's convention for parallel-native envs: raw_env is the unwrapped AEC env,
+    env() adds order enforcing, parallel_env is the ParallelEnv; swarm_v0 has all three."""
+    from pettingzoo import AECEnv, ParallelEnv
+    from pettingzoo.utils.wrappers import OrderEnforcingWrapper
+
+    from swarm_env import swarm_v0
+
+    raw, wrapped, par = swarm_v0.raw_env(), swarm_v0.env(), swarm_v0.parallel_env()
+    assert isinstance(raw, AECEnv) and not isinstance(raw, OrderEnforcingWrapper)
+    assert isinstance(wrapped, OrderEnforcingWrapper) and isinstance(wrapped.env, AECEnv)
+    assert isinstance(par, ParallelEnv) and par.metadata["name"] == "swarm_v0"
+    assert swarm_env.raw_env is swarm_v0.raw_env and swarm_env.env is swarm_v0.env
+
+
+def test_aec_rejects_a_bad_action_at_its_own_turn_and_keeps_going():
+    env = swarm_env.env(max_cycles=5)
+    env.reset(seed=0)
+    assert env.agent_selection == "uav_1"
+    with pytest.raises(ValueError, match="uav_1.*not finite"):
+        env.step(np.array([np.nan, 0.0, 0.0]))
+    with pytest.raises(ValueError, match="uav_1.*real numbers"):
+        env.step(np.array(["a", "b", "c"]))
+    assert env.agent_selection == "uav_1"  # nothing was stored
+    for _ in range(36 * 5):
+        env.step(np.zeros(3) if not (env.terminations[env.agent_selection]
+                                     or env.truncations[env.agent_selection]) else None)
+        if not env.agents:
+            break
+    assert env.unwrapped.engine.steps[0] == 5
+
+
+def test_setting_max_cycles_applies_everywhere():
+    """PettingZoo's parallel_api_test assigns env.max_cycles: the config, the truncation
+    step, the random strikes' horizon and the state's time entry all follow it."""
+    env = swarm_env.parallel_env(max_cycles=50, strikes={"rate": 0.5, "start_time": 1.0})
+    env.max_cycles = 120
+    assert env.config.max_cycles == 120 and env.max_cycles == 120
+    env.reset(seed=3)
+    steps = 0
+    while env.agents:
+        env.step({})
+        steps += 1
+        assert env.decode_state(env.state())["time_fraction"] <= 1.0 + 1e-9
+    assert steps == 120
+    assert env.unwrapped.engine.strikes[0].horizon == pytest.approx(12.0)
+    with pytest.raises(ValueError, match="max_cycles"):
+        env.max_cycles = 0
+    assert env.max_cycles == 120
+
+
+def test_state_before_reset_raises():
+    with pytest.raises(RuntimeError, match="reset"):
+        swarm_env.parallel_env().state()

@@ -5,7 +5,7 @@ import pytest
 
 import swarm_env
 from swarm_env.config import make_config
-from swarm_env.experiments.evaluation import run_episode
+from swarm_env.experiments.runner import run_scenario
 from swarm_env.planning import PSOSettings, RRTSettings, plan_straight
 from swarm_env.policies.reconfiguration import (
     CollocationPolicy,
@@ -30,7 +30,7 @@ def run(method, scenario, seed=10_000, **overrides):
     config = make_config(**scenario_kwargs(scenario, seed, **overrides))
     make = PLANNED[method]
     policy = make(config, seed) if method in ("pso", "rrt") else make(config)
-    return policy, run_episode(policy, scenario, seed, record=True, **overrides)
+    return policy, run_scenario(policy, scenario, seed, record=True, **overrides)
 
 
 @pytest.mark.parametrize("scenario", ["single", "several"])
@@ -87,7 +87,7 @@ def test_a_custom_planner_plugs_into_the_same_execution_layer():
 
     config = make_config(**scenario_kwargs("single", 10_000, max_cycles=120))
     policy = ReconfigurationPolicy(config, planner, method="mine")
-    result = run_episode(policy, "single", 10_000, max_cycles=120)
+    result = run_scenario(policy, "single", 10_000, max_cycles=120)
     assert calls == [5] and result.events[0]["method"] == "mine"
 
 

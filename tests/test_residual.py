@@ -63,7 +63,7 @@ def test_scripted_observation_only_policy_repairs_without_collision(scenario, se
     policy = ScriptedRepairPolicy.for_env(env)
     obs, _ = env.reset(seed=seed)
     while env.agents:
-        obs, *_ = env.step(policy.act(env, obs))
+        obs, *_ = env.step(policy.act(obs, env))
     m = env.unwrapped.episode_metrics()
     assert m["unrestored_strikes"] == 0 and m["collision_events"] == 0
     assert m["min_distance"] > 1.0

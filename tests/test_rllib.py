@@ -17,6 +17,7 @@ from ray.rllib.env.multi_agent_episode import MultiAgentEpisode
 
 import swarm_env
 from swarm_env import rllib
+from swarm_env.experiments import rllib_training
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL_ENV = ["--rows", "2", "--cols", "2", "--max-cycles", "40",
@@ -84,7 +85,8 @@ def test_loaded_policy_is_a_deterministic_obs_dict_to_action_dict_callable(train
     again = policy(observations)
     assert all(np.array_equal(actions[a], again[a]) for a in actions)
     batch = np.stack([observations[a] for a in env.agents])
-    np.testing.assert_array_equal(policy.act(batch[None])[0], np.stack(list(actions.values())))
+    np.testing.assert_array_equal(policy.actions(batch[None])[0],
+                                  np.stack(list(actions.values())))
     shifted = policy({"uav_1": observations["uav_1"] + 1.0})["uav_1"]
     assert not np.array_equal(shifted, actions["uav_1"])  # it looks at its input
     env.step(actions)  # the env accepts them
@@ -118,16 +120,23 @@ def test_cli_evaluates_a_checkpoint_on_held_out_seeds(trained, tmp_path, capsys)
     assert '"max_cycles": 10' in capsys.readouterr().out
 
 
-def test_evaluate_policy_is_the_plain_episode_loop():
-    def hover(observations):
-        return {a: np.zeros(3) for a in observations}
+class Hover:
+    """The zero action for every live agent (the policy protocol)."""
 
+    def reset(self, seed=None):
+        pass
+
+    def act(self, observations, env):
+        return {a: np.zeros(3) for a in env.agents}
+
+
+def test_evaluate_policy_is_the_plain_episode_loop():
     kwargs = {"rows": 2, "cols": 2, "max_cycles": 30, "strikes": [(1.0, ["uav_4"])]}
-    (episode,) = rllib.evaluate_policy(hover, kwargs, [5])
+    (episode,) = rllib.evaluate_policy(Hover(), kwargs, [5])
     env = swarm_env.parallel_env(**kwargs)
     env.reset(seed=5)
     while env.agents:
-        env.step(hover(env.agents))
+        env.step({a: np.zeros(3) for a in env.agents})
     expected = env.episode_metrics()
     assert episode["hole_seconds"] == expected["hole_seconds"] > 0
     assert episode["uavs_lost"] == 1 and episode["length"] == 30
@@ -181,7 +190,7 @@ def test_api_rejects_bad_values_before_starting_ray(tmp_path):
     with pytest.raises(ValueError, match="iterations or timesteps"):
         rllib.train(config, tmp_path)
     # The local Ray gets enough logical CPUs for every actor (else it would wait forever).
-    assert rllib._cpus_requested(rllib.build_ppo_config(num_env_runners=3,
+    assert rllib_training._cpus_requested(rllib.build_ppo_config(num_env_runners=3,
                                                         num_learners=1)) == 4
 
 
@@ -191,7 +200,7 @@ def play_wrapped_episode(env_config, seed=0):
     episode = MultiAgentEpisode(
         observation_space={a: env.get_observation_space(a) for a in env.possible_agents},
         action_space={a: env.get_action_space(a) for a in env.possible_agents},
-        agent_to_module_mapping_fn=rllib._to_shared_policy)
+        agent_to_module_mapping_fn=rllib_training._to_shared_policy)
     observations, infos = env.reset(seed=seed)
     episode.add_env_reset(observations=observations, infos=infos)
     while not episode.is_done:

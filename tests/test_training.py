@@ -10,7 +10,7 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from swarm_env.experiments.evaluation import run_episode  # noqa: E402
+from swarm_env.experiments.runner import run_scenario  # noqa: E402
 from swarm_env.experiments.training import PhaseConfig, TrainConfig, load_config, train  # noqa: E402
 from swarm_env.policies.sb3 import SB3Policy  # noqa: E402
 
@@ -43,7 +43,7 @@ def test_training_smoke_run_saves_reloads_and_evaluates(smoke_run):
     assert (out / "training_curve.png").read_bytes()[:4] == b"\x89PNG"
     policy = SB3Policy(path)
     assert policy.residual == config.residual_settings()  # read from model.json
-    result = run_episode(policy, "single", 10_000, max_cycles=50)
+    result = run_scenario(policy, "single", 10_000, max_cycles=50)
     assert np.isfinite(result.metrics["hole_seconds"])
 
 

@@ -7,7 +7,8 @@ Action space           ``Box(-1, 1, (3,))`` desired world acceleration (default)
                        ``Box(-1, 1, (4,))`` normalised thrust and torques
 Observation space      ``Box(-obs_clip, obs_clip, (55,))``, identical for every agent
 State space            ``Box(-inf, inf, (15 N + 2 N + 8,))`` (620 for N = 36)
-Parallel / AEC         ``parallel_env(**kwargs)`` / ``env(**kwargs)``
+Parallel / AEC         ``parallel_env(**kwargs)`` / ``env(**kwargs)`` (``raw_env``: the
+                       AEC env without the order-enforcing wrapper)
 Arguments              every field of :class:`swarm_env.config.EnvConfig`, plus
                        ``strikes``, ``reward_weights``, ``quadrotor``,
                        ``attitude_gains`` and ``render_mode``
@@ -15,8 +16,13 @@ Arguments              every field of :class:`swarm_env.config.EnvConfig`, plus
 
 A struck UAV gets ``terminations = True`` with its last observation on the step it dies,
 then leaves ``agents`` for good; its slot becomes a hole. The time limit ``max_cycles``
-sets ``truncations = True`` for every agent still alive. See the README for the
-observation, action and reward tables.
+sets ``truncations = True`` for every agent still alive. See the docs' env reference for
+the observation, action and reward tables.
+
+Names follow PettingZoo's convention for parallel-native envs (its ``parallel_rps``
+example): :class:`SwarmParallelEnv` is the ParallelEnv, :func:`raw_env` turns it into the
+AEC API, :func:`env` adds the order-enforcing wrapper; ``swarm_env.swarm_v0`` is the
+versioned module with the three of them.
 """
 
 from __future__ import annotations
@@ -27,16 +33,17 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import EzPickle
 from pettingzoo import ParallelEnv
-from pettingzoo.utils import conversions
+from pettingzoo.utils.conversions import parallel_to_aec_wrapper
+from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 
 from swarm_env.config import make_config
-from swarm_env.sim.engine import SwarmEngine
+from swarm_env.sim.engine import SwarmEngine, check_seed
 from swarm_env.sim.geometry import Geometry
 from swarm_env.sim.observation import decode_state
 from swarm_env.sim.reward import REWARD_TERMS
 
 
-class raw_env(ParallelEnv, EzPickle):  # noqa: N801 - PettingZoo's naming convention
+class SwarmParallelEnv(ParallelEnv, EzPickle):
     """The swarm ParallelEnv; ``parallel_env()`` returns one of these."""
 
     metadata = {
@@ -53,9 +60,8 @@ class raw_env(ParallelEnv, EzPickle):  # noqa: N801 - PettingZoo's naming conven
                              f"{self.metadata['render_modes']}, got {render_mode!r}")
         if not isinstance(render_size, int) or render_size < 64:
             raise ValueError(f"render_size must be an integer >= 64, got {render_size!r}")
-        self.config = make_config(**kwargs)
-        self.engine = SwarmEngine(self.config, num_swarms=1)
-        self._geometry = self.engine.geometry.swarm(0)  # views: they follow the engine
+        self._kwargs = dict(kwargs)
+        self._build(make_config(**kwargs))
         self.render_mode = render_mode
         self.render_size = render_size
         self.possible_agents = [f"uav_{k + 1}" for k in range(self.config.num_uavs)]
@@ -64,21 +70,34 @@ class raw_env(ParallelEnv, EzPickle):  # noqa: N801 - PettingZoo's naming conven
         self._observation_space = spaces.Box(-clip, clip, (self.engine.obs_dim,), np.float32)
         self._action_space = spaces.Box(-1.0, 1.0, (self.engine.act_dim,), np.float32)
         self.state_space = spaces.Box(-np.inf, np.inf, (self.engine.state_dim,), np.float32)
-        self.agents: list[str] = []
-        self._alive_set: set[str] = set()
         self._window = None
 
-    # PettingZoo's parallel_api_test assigns ``env.max_cycles``; keep it in the engine.
+    def _build(self, config) -> None:
+        """Make the engine for ``config``; no episode is running afterwards."""
+        self.engine = SwarmEngine(config, num_swarms=1)
+        self.config = config
+        self._geometry = self.engine.geometry.swarm(0)  # views: they follow the engine
+        self.agents: list[str] = []
+        self._alive_set: set[str] = set()
+        self._has_reset = False
+
     @property
     def max_cycles(self) -> int:
-        """Episode length in control steps (time limit -> truncation)."""
-        return self.engine.max_cycles
+        """Episode length in control steps (time limit -> truncation).
+
+        Assigning it (PettingZoo's ``parallel_api_test`` does) rebuilds the env's config
+        and engine with the new episode length, so the random strikes, the state's time
+        entry and ``config.max_cycles`` all follow it; the current episode ends: call
+        ``reset()`` next. A bad value raises and changes nothing.
+        """
+        return self.config.max_cycles
 
     @max_cycles.setter
     def max_cycles(self, value: int) -> None:
-        if not isinstance(value, (int, np.integer)) or value < 1:
-            raise ValueError(f"max_cycles must be an integer >= 1, got {value!r}")
-        self.engine.max_cycles = int(value)
+        kwargs = {**self._kwargs, "max_cycles": value}
+        self._build(make_config(**kwargs))  # validates before anything changes
+        self._kwargs = kwargs
+        self._ezpickle_kwargs["max_cycles"] = value
 
     @property
     def geometry(self) -> Geometry:
@@ -109,9 +128,8 @@ class raw_env(ParallelEnv, EzPickle):  # noqa: N801 - PettingZoo's naming conven
 
         ``options`` is accepted for API compatibility and not used.
         """
-        if seed is not None and not isinstance(seed, (int, np.integer)):
-            raise ValueError(f"seed must be an integer or None, got {seed!r}")
-        self.engine.reset(seeds=None if seed is None else int(seed))
+        self.engine.reset(seeds=check_seed(seed))
+        self._has_reset = True
         self.agents = list(self.possible_agents)
         self._alive_set = set(self.agents)
         obs = self.engine.observations()[0]
@@ -128,7 +146,8 @@ class raw_env(ParallelEnv, EzPickle):  # noqa: N801 - PettingZoo's naming conven
         """Step all live agents; missing live agents hover (zero action).
 
         Raises ValueError, leaving the env unchanged, for actions of unknown or dead agents
-        and for actions that are not finite arrays of the action space's shape.
+        and for actions that are not finite real arrays of the action space's shape
+        (:meth:`check_action`).
         """
         if not self.agents:
             raise RuntimeError("the episode is over (no live agents); call reset()")
@@ -180,15 +199,27 @@ class raw_env(ParallelEnv, EzPickle):  # noqa: N801 - PettingZoo's naming conven
             values = None  # ragged or non-numeric: find the culprit below
         if values is None or values.shape != (len(given), engine.act_dim) or \
                 not np.isfinite(values).all():
-            for agent, action in given:
-                arr = np.asarray(action, dtype=float)
-                if arr.shape != (engine.act_dim,):
-                    raise ValueError(f"action for {agent} must have shape "
-                                     f"({engine.act_dim},), got {arr.shape}")
-                if not np.isfinite(arr).all():
-                    raise ValueError(f"action for {agent} is not finite: {arr}")
+            values = np.stack([self.check_action(agent, action) for agent, action in given])
         batch[0, [self._index[a] for a, _ in given]] = values
         return batch
+
+    def check_action(self, agent: str, action) -> np.ndarray:
+        """``action`` of ``agent`` as a float array (act_dim,); ValueError naming the agent
+        when it is not an array of finite real numbers of that shape."""
+        dim = self.engine.act_dim
+        try:
+            arr = np.asarray(action)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"action for {agent} is not an array of numbers: {exc}") from None
+        if arr.dtype.kind not in "biuf":
+            raise ValueError(f"action for {agent} must be real numbers, got {action!r} "
+                             f"(dtype {arr.dtype})")
+        if arr.shape != (dim,):
+            raise ValueError(f"action for {agent} must have shape ({dim},), got {arr.shape}")
+        arr = arr.astype(float)
+        if not np.isfinite(arr).all():
+            raise ValueError(f"action for {agent} is not finite: {arr}")
+        return arr
 
     @staticmethod
     def _agent_info(slot: int, terms: list, metrics: dict, episode: dict | None) -> dict:
@@ -200,7 +231,9 @@ class raw_env(ParallelEnv, EzPickle):  # noqa: N801 - PettingZoo's naming conven
         return info
 
     def state(self) -> np.ndarray:
-        """Global state vector for centralised critics (layout: README, 'State')."""
+        """Global state vector for centralised critics (layout: the docs' state table)."""
+        if not self._has_reset:
+            raise RuntimeError("call reset() before state()")
         return self.engine.global_state()[0]
 
     def decode_state(self, state: np.ndarray) -> dict[str, np.ndarray]:
@@ -244,11 +277,46 @@ class raw_env(ParallelEnv, EzPickle):  # noqa: N801 - PettingZoo's naming conven
             self._window = None
 
 
-def parallel_env(**kwargs) -> raw_env:
+def agent_indices(env, agents) -> np.ndarray:
+    """UAV indices (0-based, int64) of the agent names ``agents`` in a swarm_env env."""
+    index = env.unwrapped._index
+    return np.array([index[a] for a in agents], dtype=np.int64)
+
+
+class SwarmAECEnv(parallel_to_aec_wrapper):
+    """The AEC form of :class:`SwarmParallelEnv` (what :func:`raw_env` returns).
+
+    PettingZoo's conversion collects the agents' actions and checks them only when the last
+    agent of the cycle steps, and then keeps the bad action, so every later step raises
+    too. This one checks each action at its agent's turn (``SwarmParallelEnv.check_action``)
+    and does not store a rejected one: fix it and step again.
+    """
+
+    def step(self, action):
+        """Check ``action`` of the current agent, then take PettingZoo's AEC step."""
+        agent = self.agent_selection
+        if action is not None and not (self.terminations.get(agent)
+                                       or self.truncations.get(agent)):
+            action = self.env.check_action(agent, action)
+        super().step(action)
+
+
+def parallel_env(**kwargs) -> SwarmParallelEnv:
     """The swarm environment as a PettingZoo ParallelEnv (keyword arguments: module doc)."""
-    return raw_env(**kwargs)
+    return SwarmParallelEnv(**kwargs)
 
 
-def env(**kwargs):
-    """The swarm environment as an AEC env (``parallel_to_aec`` adds order enforcing)."""
-    return conversions.parallel_to_aec(raw_env(**kwargs))
+def raw_env(**kwargs) -> SwarmAECEnv:
+    """The swarm environment in PettingZoo's AEC API, without wrappers (PettingZoo's
+    ``raw_env`` convention: the parallel env converted to AEC)."""
+    return SwarmAECEnv(SwarmParallelEnv(**kwargs))
+
+
+def env(**kwargs) -> OrderEnforcingWrapper:
+    """The swarm environment in PettingZoo's AEC API with the order-enforcing wrapper
+    (what ``pettingzoo.utils.parallel_to_aec`` gives, plus per-turn action checks)."""
+    return OrderEnforcingWrapper(raw_env(**kwargs))
+
+
+__all__ = ["SwarmAECEnv", "SwarmParallelEnv", "agent_indices", "env", "parallel_env",
+           "raw_env"]

@@ -36,6 +36,7 @@ from pettingzoo.utils.wrappers import BaseParallelWrapper
 
 from swarm_env.config import EnvConfig
 from swarm_env.control.consensus import ConsensusGains, consensus_acceleration
+from swarm_env.envs.pettingzoo import agent_indices, parallel_env
 from swarm_env.sim import topology
 from swarm_env.sim.geometry import Geometry
 
@@ -126,7 +127,6 @@ class ResidualConsensus:
         out[~geo.alive] = 0.0
         return np.clip(out, -1.0, 1.0)
 
-
     @classmethod
     def cached(cls, layer: ResidualConsensus | None, config: EnvConfig,
                settings: ResidualSettings | None) -> ResidualConsensus:
@@ -155,19 +155,6 @@ class ResidualConsensus:
         desired[..., 2] = st.detached_climb * u[..., 2]
         accel = (desired - geo.vel) / st.velocity_tau + self.drag * geo.vel
         return accel / self.limits
-
-
-def agent_indices(env, agents: list[str]) -> list[int]:
-    """UAV indices (0-based) of ``agents`` in a swarm_env env."""
-    index = {a: k for k, a in enumerate(env.unwrapped.possible_agents)}
-    return [index[a] for a in agents]
-
-
-def agent_observations(env, agents: list[str], observations: dict | None = None) -> np.ndarray:
-    """Observations (n, obs_dim) of ``agents``: from ``observations`` or the env's engine."""
-    if observations is not None:
-        return np.stack([observations[a] for a in agents])
-    return env.unwrapped.engine.observations()[0][agent_indices(env, agents)]
 
 
 class ResidualParallelEnv(BaseParallelWrapper):
@@ -203,6 +190,4 @@ class ResidualParallelEnv(BaseParallelWrapper):
 
 def residual_parallel_env(settings: ResidualSettings | None = None, **kwargs):
     """``swarm_env.parallel_env(**kwargs)`` with the residual consensus action layer."""
-    import swarm_env
-
-    return ResidualParallelEnv(swarm_env.parallel_env(**kwargs), settings)
+    return ResidualParallelEnv(parallel_env(**kwargs), settings)

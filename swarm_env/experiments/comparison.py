@@ -32,7 +32,8 @@ from collections.abc import Callable, Iterable
 import numpy as np
 
 from swarm_env.config import EnvConfig, make_config
-from swarm_env.experiments.evaluation import EpisodeResult, mean_ci, run_episode
+from swarm_env.experiments import stats
+from swarm_env.experiments.runner import EpisodeResult, run_scenario
 from swarm_env.planning.pso import PSOSettings
 from swarm_env.planning.rrt import RRTSettings
 from swarm_env.policies.ccc import CCCPolicy, NoRepairPolicy, RandomPolicy
@@ -91,17 +92,17 @@ class TimedPolicy:
         self.planning_time = 0.0
         self.planning_calls = 0
 
-    def reset(self) -> None:
+    def reset(self, seed: int | None = None) -> None:
         """Reset the wrapped policy and the timer."""
-        self.policy.reset()
+        self.policy.reset(seed)
         self.planning_time = 0.0
         self.planning_calls = 0
 
-    def act(self, env):
+    def act(self, observations, env):
         """The wrapped policy's actions; time the call if it planned."""
         before = len(getattr(self.policy, "history", ()))
         started = time.perf_counter()
-        actions = self.policy.act(env)
+        actions = self.policy.act(observations, env)
         elapsed = time.perf_counter() - started
         if len(getattr(self.policy, "history", ())) > before:
             self.planning_time += elapsed
@@ -124,17 +125,6 @@ def frame_path_length(result: EpisodeResult, formation_velocity) -> float:
     return float(np.sum(np.where(keep, step, 0.0)))
 
 
-def hole_seconds_after_first_strike(result: EpisodeResult) -> float:
-    """Slot-seconds of holes (s) from the first strike to the end of a recorded episode."""
-    tr = result.trace.arrays()
-    strikes = result.metrics["strikes"]
-    if not strikes:
-        return 0.0
-    dt = np.diff(tr["time"], prepend=tr["time"][0])
-    after = tr["time"] > strikes[0]["time"]
-    return float(np.sum(tr["holes"][after] * dt[after]))
-
-
 def episode_row(method: str, result: EpisodeResult, timed: TimedPolicy,
                 formation_velocity) -> dict:
     """The comparison metrics of one episode (module docstring) plus its plans."""
@@ -145,9 +135,9 @@ def episode_row(method: str, result: EpisodeResult, timed: TimedPolicy,
              for e in result.events if e.get("event") == "plan"]
     return {
         "method": method, "scenario": result.scenario, "seed": result.seed,
-        "reconfiguration_time": float(np.mean(restored)) if restored else float("nan"),
+        "reconfiguration_time": float(np.mean(restored)) if restored else None,
         "strike_reconfiguration_times": times,
-        "hole_seconds": hole_seconds_after_first_strike(result),
+        "hole_seconds": m["hole_seconds_after_strike"],
         "path_length": frame_path_length(result, formation_velocity),
         "energy": m["energy"],
         "min_distance": m["min_distance"],
@@ -199,7 +189,7 @@ def run_comparison(methods: Iterable[str] = METHODS, scenarios: Iterable[str] = 
                 else:
                     policy = make_policy(method, config, seed=s, quick=quick)
                 timed = TimedPolicy(policy)
-                result = run_episode(timed, scenario, s, record=True, **overrides)
+                result = run_scenario(timed, scenario, s, record=True, **overrides)
                 row = episode_row(method, result, timed, config.formation_velocity)
                 rows.append(row)
                 if on_episode is not None:
@@ -216,7 +206,8 @@ def run_comparison(methods: Iterable[str] = METHODS, scenarios: Iterable[str] = 
 
 def summarize_rows(rows: list[dict], methods: list[str],
                    scenarios: list[str]) -> dict[str, dict[str, dict]]:
-    """method -> scenario -> metric -> {mean, ci_low, ci_high} (and episode counts)."""
+    """method -> scenario -> metric -> :func:`~swarm_env.experiments.stats.estimate`
+    (``mean``, ``low``, ``high``, ``n``), plus episode, strike and restoration counts."""
     out: dict[str, dict[str, dict]] = {}
     for method in methods:
         out[method] = {}
@@ -224,9 +215,7 @@ def summarize_rows(rows: list[dict], methods: list[str],
             mine = [r for r in rows if r["method"] == method and r["scenario"] == scenario]
             entry: dict = {"episodes": len(mine),
                            "strikes": int(sum(r["strikes"] for r in mine))}
-            for key in METRICS:
-                m, lo, hi = mean_ci([r[key] for r in mine])
-                entry[key] = {"mean": m, "ci_low": lo, "ci_high": hi}
+            entry.update(stats.summarize(mine, METRICS))
             entry["unrestored_total"] = int(sum(r["unrestored"] for r in mine))
             entry["collisions_total"] = int(sum(r["collision_events"] for r in mine))
             out[method][scenario] = entry
@@ -253,7 +242,8 @@ def format_table(report: dict, columns=COLUMNS) -> str:
     """Plain-text table: mean [95% interval] per method and scenario, plus restorations.
 
     ``columns``: (metric, title, format) triples, :data:`COLUMNS` (the Fig. 13 comparison)
-    or :data:`EVALUATION_COLUMNS` (learned policies against the baselines).
+    or :data:`EVALUATION_COLUMNS` (learned policies against the baselines). Intervals as
+    :func:`~swarm_env.experiments.stats.format_estimate` prints them (none below 3 episodes).
     """
     lines = []
     header = f"{'scenario':<10}{'method':<17}" + "".join(f"{title:>22}" for _, title, _ in
@@ -266,16 +256,9 @@ def format_table(report: dict, columns=COLUMNS) -> str:
             entry = summary[method][scenario]
             cells = []
             for key, _, fmt in columns:
-                v = entry[key]
                 scale = 1e-3 if key == "energy" else 1.0
-                if not np.isfinite(v["mean"]):
-                    cells.append(f"{'-':>22}")
-                    continue
-                text = fmt.format(v["mean"] * scale)
-                if v["ci_high"] > v["ci_low"]:
-                    text += (f" [{fmt.format(v['ci_low'] * scale)}, "
-                             f"{fmt.format(v['ci_high'] * scale)}]")
-                cells.append(f" {text:>21}")
+                text = stats.format_estimate(entry[key], fmt, scale)
+                cells.append(f" {'-' if text == 'n/a' else text:>21}")
             restored = entry["strikes"] - entry["unrestored_total"]
             lines.append(f"{scenario:<10}{method:<17}" + "".join(cells)
                          + f"{restored:>6}/{entry['strikes']}")

@@ -1,88 +1,16 @@
-"""Running policies on scenarios and summarising episodes (used by the CLIs and tests).
+"""Analysis of recorded episodes: post-strike numbers, repair tracking, convergence times.
 
-A *policy* here is any object with ``reset()`` and ``act(env) -> {agent: action}`` that
-uses only the env's public interface; :class:`swarm_env.policies.CCCPolicy` is one.
+Episodes come from the one episode loop of :mod:`swarm_env.experiments.runner`; their
+summaries (mean and interval) from :mod:`swarm_env.experiments.stats`.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import numpy as np
 
-import swarm_env
 from swarm_env.control.repair import intercept_time
-from swarm_env.scenarios import get_scenario
-
-
-@dataclass
-class Trace:
-    """Per-step history of one episode (T steps, N UAVs), world frame, SI units."""
-
-    time: list = field(default_factory=list)
-    position: list = field(default_factory=list)  # (N, 3) per step
-    velocity: list = field(default_factory=list)
-    attitude: list = field(default_factory=list)
-    alive: list = field(default_factory=list)
-    slot: list = field(default_factory=list)
-    origin: list = field(default_factory=list)
-    coverage: list = field(default_factory=list)
-    holes: list = field(default_factory=list)
-    min_distance: list = field(default_factory=list)
-    formation_error_pct: list = field(default_factory=list)
-    connected: list = field(default_factory=list)
-
-    def record(self, env) -> None:
-        """Append the env's current step (from its public geometry view)."""
-        g = env.unwrapped.geometry
-        self.time.append(float(g.time))
-        self.position.append(g.pos.copy())
-        self.velocity.append(g.vel.copy())
-        self.attitude.append(g.att.copy())
-        self.alive.append(g.alive.copy())
-        self.slot.append(g.slot_of.copy())
-        self.origin.append(g.origin.copy())
-        self.coverage.append(float(g.coverage))
-        self.holes.append(int(g.holes.sum()))
-        self.min_distance.append(float(g.min_distance))
-        self.formation_error_pct.append(float(g.formation_error_pct))
-        self.connected.append(bool(g.connected))
-
-    def arrays(self) -> dict[str, np.ndarray]:
-        """Every field stacked into an array with a leading time axis."""
-        return {k: np.asarray(v) for k, v in vars(self).items()}
-
-
-@dataclass
-class EpisodeResult:
-    """Outcome of one episode: the env's episode metrics, the trace, the policy's plans."""
-
-    scenario: str
-    seed: int
-    metrics: dict
-    trace: Trace | None
-    plans: list = field(default_factory=list)  # RepairPlan objects, in planning order
-    events: list = field(default_factory=list)
-    env_kwargs: dict = field(default_factory=dict)
-
-
-def run_episode(policy, scenario: str, seed: int, record: bool = False,
-                **overrides) -> EpisodeResult:
-    """Run ``policy`` for one episode of ``scenario`` with ``seed`` and return the result."""
-    kwargs = get_scenario(scenario).env_kwargs(seed, **overrides)
-    env = swarm_env.parallel_env(**kwargs)
-    env.reset(seed=seed)
-    policy.reset()
-    trace = Trace() if record else None
-    if trace is not None:
-        trace.record(env)
-    while env.agents:
-        env.step(policy.act(env))
-        if trace is not None:
-            trace.record(env)
-    plans = list(getattr(policy, "history", []))
-    return EpisodeResult(scenario, seed, env.episode_metrics(), trace, plans,
-                         list(getattr(policy, "events", [])), kwargs)
+from swarm_env.experiments import stats
+from swarm_env.experiments.runner import EpisodeResult
 
 
 def first_time_staying_below(times: np.ndarray, values: np.ndarray, limit: float,
@@ -121,15 +49,16 @@ def fill_time_bound(r0: np.ndarray, v_f: np.ndarray, v_max: float, radius: float
 
 
 def strike_summary(result: EpisodeResult) -> dict:
-    """Post-strike numbers of an episode: hole-seconds after the first strike, repairs."""
+    """Post-strike numbers of an episode: hole-seconds after the first strike (the env's
+    episode metric) and, from a recorded trace, minimum distance, attitude and repair
+    tracking after it."""
     tr = result.trace.arrays() if result.trace is not None else None
     strikes = result.metrics["strikes"]
-    out = {"strikes": strikes, "hole_seconds": result.metrics["hole_seconds"]}
+    out = {"strikes": strikes, "hole_seconds": result.metrics["hole_seconds"],
+           "hole_seconds_after_strike": result.metrics["hole_seconds_after_strike"]}
     if tr is not None and strikes:
         t0 = strikes[0]["time"]
-        dt = np.diff(tr["time"], prepend=tr["time"][0])
         after = tr["time"] > t0
-        out["hole_seconds_after_strike"] = float(np.sum(tr["holes"][after] * dt[after]))
         out["min_distance_after_strike"] = float(np.min(tr["min_distance"][tr["time"] >= t0]))
         out["max_attitude_after_strike"] = float(np.max(np.abs(
             np.where(tr["alive"][after][..., None], tr["attitude"][after], 0.0))))
@@ -154,29 +83,11 @@ def tracking_errors(result: EpisodeResult) -> list[dict]:
     return out
 
 
-def mean_ci(values) -> tuple[float, float, float]:
-    """Mean and 95% Student-t interval (low, high) of finite values; nans when empty."""
-    from scipy import stats
-
-    x = np.asarray([v for v in values if v is not None and np.isfinite(v)], dtype=float)
-    if x.size == 0:
-        return float("nan"), float("nan"), float("nan")
-    m = float(x.mean())
-    if x.size == 1:
-        return m, m, m
-    half = float(stats.t.ppf(0.975, x.size - 1) * x.std(ddof=1) / np.sqrt(x.size))
-    return m, m - half, m + half
+SUMMARY_KEYS = ("hole_seconds", "hole_seconds_after_strike", "reconfiguration_time_mean",
+                "unrestored_strikes", "min_distance", "collision_events", "coverage_mean",
+                "coverage_final", "formation_error_pct", "energy")
 
 
-SUMMARY_KEYS = ("hole_seconds", "reconfiguration_time_mean", "unrestored_strikes",
-                "min_distance", "collision_events", "coverage_mean", "coverage_final",
-                "formation_error_pct", "energy")
-
-
-def summarize(results: list[EpisodeResult]) -> dict[str, dict[str, float]]:
-    """Mean and 95% interval of the main episode metrics over several episodes."""
-    out = {}
-    for key in SUMMARY_KEYS:
-        m, lo, hi = mean_ci([r.metrics[key] for r in results])
-        out[key] = {"mean": m, "ci_low": lo, "ci_high": hi}
-    return out
+def summarize(results: list[EpisodeResult]) -> dict[str, dict]:
+    """:func:`swarm_env.experiments.stats.estimate` of the main episode metrics."""
+    return stats.summarize([r.metrics for r in results], SUMMARY_KEYS)

@@ -144,6 +144,12 @@ def plot_episode(result: EpisodeResult, out_dir: str | Path, prefix: str = "") -
     return paths
 
 
+def _values(entries: list[dict], key: str, part: str) -> np.ndarray:
+    """``entry[key][part]`` of each summary entry as floats, NaN where it is None."""
+    return np.array([np.nan if e[key][part] is None else e[key][part] for e in entries],
+                    dtype=float)
+
+
 def plot_fig13(report: dict, path: str | Path,
                title: str = "Fig. 13: reconfiguration time (mean, 95% interval)") -> Path:
     """Fig. 13 style grouped bars of a comparison report (``experiments.comparison``) to a PNG.
@@ -164,9 +170,9 @@ def plot_fig13(report: dict, path: str | Path,
                            (axes[1], "hole_seconds", "hole-seconds (slot s)")):
         for k, method in enumerate(methods):
             entries = [summary[method][s] for s in scenarios]
-            mean = np.array([e[key]["mean"] for e in entries], dtype=float)
-            low = np.array([e[key]["ci_low"] for e in entries], dtype=float)
-            high = np.array([e[key]["ci_high"] for e in entries], dtype=float)
+            mean = _values(entries, key, "mean")
+            low = _values(entries, key, "low")
+            high = _values(entries, key, "high")
             err = np.nan_to_num(np.stack([mean - low, high - mean]), nan=0.0)
             pos = x - 0.4 + width * (k + 0.5)
             ax.bar(pos, np.nan_to_num(mean, nan=0.0), width, yerr=err, capsize=2,
@@ -179,8 +185,8 @@ def plot_fig13(report: dict, path: str | Path,
                                     va="bottom", fontsize=7, rotation=90)
         ax.set_xticks(x, scenarios)
         ax.set(ylabel=label, xlabel="scenario")
-    holes = np.array([summary[m][s]["hole_seconds"]["mean"] for m in methods
-                      for s in scenarios], dtype=float)
+    holes = np.concatenate([_values([summary[m][s] for s in scenarios], "hole_seconds",
+                                    "mean") for m in methods])
     holes = holes[np.isfinite(holes) & (holes > 0)]
     if holes.size and holes.max() > 50 * holes.min():  # e.g. a random policy's 1000 s
         axes[1].set_yscale("log")

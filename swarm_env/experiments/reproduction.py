@@ -92,10 +92,8 @@ def paper_comparison(result: EpisodeResult, velocity: tuple[float, float] = (4.0
             f"radius {bound:.2f} s)",
             "strike to 'no hole and coverage >= 0.99'", rec is not None and rec >= bound))
     hs = result.metrics["hole_seconds"]
-    dt = np.diff(t, prepend=t[0])
-    after = t > strike
     rows.append(_row("hole-seconds after the strike", "not reported",
-                     f"{float(np.sum(tr['holes'][after] * dt[after])):.1f} s "
+                     f"{result.metrics['hole_seconds_after_strike']:.1f} s "
                      f"({hs:.0f} s including the initial formation)",
                      "integral of the number of holes in the target shape", None))
     return rows

@@ -160,10 +160,10 @@ def save_config(path: Path, config: TrainConfig, extra: dict | None = None) -> N
     import stable_baselines3
     import torch
 
-    import swarm_env
+    from swarm_env._version import __version__
 
     payload = {"train": config.to_json(),
-               "versions": {"swarm_env": swarm_env.__version__,
+               "versions": {"swarm_env": __version__,
                             "stable_baselines3": stable_baselines3.__version__,
                             "torch": torch.__version__, "numpy": np.__version__,
                             "python": platform.python_version()},
@@ -229,7 +229,7 @@ class ValidationEvalCallback(BaseCallback):
 
     def evaluate(self) -> dict:
         """Run the validation evaluation now; return its row."""
-        from swarm_env.experiments.evaluation import run_episode
+        from swarm_env.experiments.runner import run_scenario
         from swarm_env.policies.sb3 import SB3Policy
 
         cfg = self.config
@@ -237,7 +237,7 @@ class ValidationEvalCallback(BaseCallback):
         row = {"timesteps": int(self.num_timesteps)}
         scores = []
         for scenario in cfg.eval_scenarios:
-            results = [run_episode(policy, scenario, s)
+            results = [run_scenario(policy, scenario, s)
                        for s in VALIDATION_SEEDS[:cfg.eval_episodes]]
             for key in ("hole_seconds", "unrestored_strikes", "collision_events"):
                 row[f"{scenario}/{key}"] = float(np.mean([r.metrics[key] for r in results]))

@@ -87,8 +87,8 @@ class CCCPolicy(TrackingPolicy):
 
     Build it from the env's config (``CCCPolicy(env.config)``, or ``CCCPolicy.for_env``),
     call :meth:`reset` at every episode start and :meth:`act` (or ``policy(env.state())``)
-    every step. ``plans`` holds the active repairs, ``history`` every plan made, ``events``
-    what the planner decided and why.
+    every step (the protocol of :mod:`swarm_env.policies.base`). ``plans`` holds the
+    active repairs, ``history`` every plan made, ``events`` what the planner decided and why.
     """
 
     def __init__(self, config: EnvConfig, settings: CCCSettings | None = None):
@@ -96,8 +96,9 @@ class CCCPolicy(TrackingPolicy):
         self._init_tracking(config, self.settings.consensus, self.settings.nftsm)
         self.reset()
 
-    def reset(self) -> None:
-        """Forget plans and history (call at every episode start)."""
+    def reset(self, seed: int | None = None) -> None:
+        """Forget plans and history (call at every episode start; CCC is deterministic, so
+        ``seed`` is not used)."""
         self.plans: dict[int, RepairPlan] = {}
         self.history: list[RepairPlan] = []
         self.events: list[dict] = []
@@ -289,10 +290,10 @@ class RandomPolicy:
         """A random policy for a swarm_env env."""
         return cls(env.unwrapped.config, seed)
 
-    def reset(self) -> None:
-        """Restart the generator from the seed."""
-        self.rng = np.random.default_rng(self.seed)
+    def reset(self, seed: int | None = None) -> None:
+        """Restart the generator from ``seed`` (the episode's), else from the policy's own."""
+        self.rng = np.random.default_rng(self.seed if seed is None else seed)
 
-    def act(self, env) -> dict[str, np.ndarray]:
+    def act(self, observations, env) -> dict[str, np.ndarray]:
         """Random actions for the env's live agents."""
         return {a: self.rng.uniform(-1.0, 1.0, self.act_dim) for a in env.agents}

@@ -162,8 +162,9 @@ class ReconfigurationPolicy(TrackingPolicy):
             config.comm_radius if config.comm_radius is not None else 2.0 * config.spacing)
         self.reset()
 
-    def reset(self) -> None:
-        """Forget plans and history (call at every episode start)."""
+    def reset(self, seed: int | None = None) -> None:
+        """Forget plans and history (call at every episode start; the planners draw from
+        the generators of their own settings, so ``seed`` is not used)."""
         self.history: list[PlannedMove] = []
         self.plans: list[PlanResult] = []
         self.events: list[dict] = []

@@ -17,7 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from swarm_env.envs.residual import ResidualConsensus, ResidualSettings, agent_observations
+from swarm_env.envs.residual import ResidualConsensus, ResidualSettings
+from swarm_env.policies.base import stack_observations
 
 ALGORITHMS = ("A2C", "DDPG", "PPO", "SAC", "TD3")
 
@@ -77,8 +78,8 @@ class SB3Policy:
         self.act_shape = tuple(self.model.action_space.shape)
         self._layer = None
 
-    def reset(self) -> None:
-        """Nothing to forget: the model is stateless (call at every episode start)."""
+    def reset(self, seed: int | None = None) -> None:
+        """Nothing to forget: the model is stateless and acts deterministically."""
 
     def __call__(self, observations: np.ndarray) -> np.ndarray:
         """Deterministic model actions (n, act_dim) for observations (n, obs_dim)."""
@@ -89,18 +90,18 @@ class SB3Policy:
         actions, _ = self.model.predict(obs, deterministic=True)
         return np.asarray(actions, dtype=float).reshape(len(obs), *self.act_shape)
 
-    def act(self, env, observations: dict | None = None) -> dict[str, np.ndarray]:
+    def act(self, observations, env) -> dict[str, np.ndarray]:
         """Env actions for the env's live agents (through the residual layer if trained so)."""
         base = env.unwrapped
         agents = list(env.agents)
         if not agents:
             return {}
-        learned = self(agent_observations(env, agents, observations))
+        learned = self(stack_observations(observations, agents))
         if self.residual is None:
-            if base.engine.act_dim != self.act_shape[0]:
+            if base.action_space(agents[0]).shape[0] != self.act_shape[0]:
                 raise ValueError(f"the model outputs {self.act_shape[0]} numbers per agent "
                                  f"but the env's action_mode={base.config.action_mode!r} "
-                                 f"takes {base.engine.act_dim}")
+                                 f"takes {base.action_space(agents[0]).shape[0]}")
             return dict(zip(agents, learned))
         self._layer = ResidualConsensus.cached(self._layer, base.config, self.residual)
         return self._layer.env_actions(env, agents, learned)

@@ -14,7 +14,8 @@ from __future__ import annotations
 import numpy as np
 
 from swarm_env.config import EnvConfig
-from swarm_env.envs.residual import ResidualConsensus, ResidualSettings, agent_observations
+from swarm_env.envs.residual import ResidualConsensus, ResidualSettings
+from swarm_env.policies.base import stack_observations
 from swarm_env.sim.observation import OBS_SLICES, VELOCITY_SCALE
 
 
@@ -41,7 +42,7 @@ class ScriptedRepairPolicy:
         settings = layer.settings if layer is not None else None
         return cls(env.unwrapped.config, settings, **kwargs)
 
-    def reset(self) -> None:
+    def reset(self, seed: int | None = None) -> None:
         """Stateless; nothing to reset."""
 
     def actions(self, obs: np.ndarray) -> np.ndarray:
@@ -62,7 +63,7 @@ class ScriptedRepairPolicy:
             command = (self.kp * to_hole - self.kd * rel_vel) / self.limits
         return np.where(surplus[..., None], np.clip(command, -1, 1), 0.0)
 
-    def act(self, env, observations: dict | None = None) -> dict[str, np.ndarray]:
+    def act(self, observations, env) -> dict[str, np.ndarray]:
         """Actions for the env's live agents from their observations.
 
         On a :class:`~swarm_env.envs.residual.ResidualParallelEnv` these are its learned actions;
@@ -71,7 +72,7 @@ class ScriptedRepairPolicy:
         agents = list(env.agents)
         if not agents:
             return {}
-        learned = self.actions(agent_observations(env, agents, observations))
+        learned = self.actions(stack_observations(observations, agents))
         if getattr(env, "layer", None) is not None:
             return dict(zip(agents, learned))
         self._layer = ResidualConsensus.cached(self._layer, env.unwrapped.config,

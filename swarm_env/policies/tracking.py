@@ -72,7 +72,8 @@ class TrackingPolicy:
     """Base of the policies that plan from ``env.state()`` and fly through a tracker.
 
     Subclasses set up ``self.tracker`` with :meth:`_init_tracking` and implement
-    ``__call__(state) -> (N, 3)`` actions; :meth:`act` and :meth:`for_env` come from here.
+    ``reset(seed=None)`` and ``__call__(state) -> (N, 3)`` actions; :meth:`act` (the
+    policy protocol of :mod:`swarm_env.policies.base`) and :meth:`for_env` come from here.
     """
 
     def _init_tracking(self, config: EnvConfig, consensus: ConsensusGains,
@@ -88,8 +89,10 @@ class TrackingPolicy:
         """A policy for a swarm_env Parallel or AEC env (reads ``env.unwrapped.config``)."""
         return cls(env.unwrapped.config, *args, **kwargs)
 
-    def act(self, env) -> dict[str, np.ndarray]:
-        """Actions for the env's live agents from ``env.state()``."""
+    def act(self, observations, env) -> dict[str, np.ndarray]:
+        """Actions for the env's live agents, planned from ``env.state()`` (the global
+        state holds everything these planners read; the per-agent observations are not
+        needed)."""
         return self.tracker.for_agents(self(env.state()), env.agents)
 
     def _decode(self, state: np.ndarray) -> tuple[dict, float]:

@@ -78,6 +78,8 @@ class Accumulators(NamedTuple):
     """Episode metrics accumulated step by step, per swarm (B,)."""
 
     hole_seconds: np.ndarray  # slot-seconds of holes
+    hole_seconds_after_strike: np.ndarray  # the same from the step after the first strike
+    first_strike_time: np.ndarray  # s, inf before any strike hit
     disconnected_seconds: np.ndarray  # seconds with a split graph
     min_distance: np.ndarray  # m, smallest pair distance so far
     collision_events: np.ndarray  # int, onsets of pairs closer than safe_distance
@@ -136,7 +138,8 @@ class Backend(ABC):
             time=np.zeros(B), phase_cos=np.ones((B, N, 6)), phase_sin=np.zeros((B, N, 6)),
             energy=np.zeros((B, N)), last_action=np.zeros((B, N, self.act_dim)))
         metrics = Accumulators(
-            hole_seconds=np.zeros(B), disconnected_seconds=np.zeros(B),
+            hole_seconds=np.zeros(B), hole_seconds_after_strike=np.zeros(B),
+            first_strike_time=np.full(B, np.inf), disconnected_seconds=np.zeros(B),
             min_distance=np.full(B, np.inf), collision_events=np.zeros(B, dtype=np.int64),
             coverage_sum=np.zeros(B), formation_error_sum=np.zeros(B),
             restored=np.zeros(B, dtype=bool), restored_since=np.full(B, np.inf))
@@ -197,9 +200,10 @@ class Backend(ABC):
         a.last_action[indices] = 0.0
         a.origin[indices] = (states[..., :2] - self.grid.offsets).mean(axis=1)
         a.frame_locked[indices] = False
-        for acc in (m.hole_seconds, m.disconnected_seconds, m.collision_events,
-                    m.coverage_sum, m.formation_error_sum):
+        for acc in (m.hole_seconds, m.hole_seconds_after_strike, m.disconnected_seconds,
+                    m.collision_events, m.coverage_sum, m.formation_error_sum):
             acc[indices] = 0
+        m.first_strike_time[indices] = np.inf
         m.restored[indices] = False
         m.restored_since[indices] = np.inf
         self.caches.prev_alive[indices] = False  # the refresh rebuilds the topology cache
@@ -211,6 +215,8 @@ class Backend(ABC):
         """UAVs ``uavs`` of swarm ``b`` are destroyed; its restoration is checked anew."""
         self.arrays.alive[b, uavs] = False
         self.metrics.restored[b] = False
+        self.metrics.first_strike_time[b] = min(self.metrics.first_strike_time[b],
+                                                self.arrays.time[b])
 
     def global_state(self) -> np.ndarray:
         """Global state (B, state_dim) float32 (layout in :mod:`swarm_env.sim.observation`)."""

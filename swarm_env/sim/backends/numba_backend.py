@@ -97,8 +97,9 @@ def _update_driver(a, m, caches, g, links, c, offsets, rank, neighbours, clipped
                           caches.cut)
         rewards(b, g, c, clipped, receives, repair_slot, repair_before, terms, out)
         accumulate(b, g, c, n_holes, a.time, caches.prev_near, m.min_distance,
-                   m.hole_seconds, m.disconnected_seconds, m.collision_events,
-                   m.coverage_sum, m.formation_error_sum, m.restored, m.restored_since)
+                   m.hole_seconds, m.hole_seconds_after_strike, m.first_strike_time,
+                   m.disconnected_seconds, m.collision_events, m.coverage_sum,
+                   m.formation_error_sum, m.restored, m.restored_since)
 
 
 def _refresh_driver(indices, a, caches, g, links, c, offsets, rank, neighbours):

@@ -105,12 +105,14 @@ def rewards(b, g, c, actions, receives, repair_slot, repair_before, terms, out):
 
 
 def accumulate(b, g, c, n_holes, time, prev_near, m_min_distance, m_hole_seconds,
-               m_disconnected, m_collisions, m_coverage_sum, m_formation_sum, m_restored,
-               m_restored_since):
+               m_hole_seconds_after, m_first_strike, m_disconnected, m_collisions,
+               m_coverage_sum, m_formation_sum, m_restored, m_restored_since):
     """Kernel form of ``NumpyBackend._accumulate`` for swarm b (a step, not a reset)."""
     dt = c[C_DT]
     m_min_distance[b] = min(m_min_distance[b], g.min_distance[b])
     m_hole_seconds[b] += n_holes * dt
+    if time[b] > m_first_strike[b]:
+        m_hole_seconds_after[b] += n_holes * dt
     m_disconnected[b] += (0.0 if g.connected[b] else 1.0) * dt
     n = g.alive.shape[1]
     onsets = 0

@@ -90,6 +90,8 @@ class NumpyBackend(Backend):
         np.minimum(m.min_distance, g.min_distance, out=m.min_distance)
         n_holes = g.holes.sum(axis=-1)
         m.hole_seconds[:] += n_holes * dt
+        m.hole_seconds_after_strike[:] += np.where(self.arrays.time > m.first_strike_time,
+                                                   n_holes * dt, 0.0)
         m.disconnected_seconds[:] += (~g.connected) * dt
         onsets = g.near & ~self.caches.prev_near
         m.collision_events[:] += onsets.sum(axis=(-1, -2)) // 2

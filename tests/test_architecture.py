@@ -1,0 +1,104 @@
+"""The package's layers: imports point down, no circles, no oversized modules.
+
+Layers, bottom to top (docs/design.md): config -> sim -> control, planning -> envs,
+scenarios -> policies -> experiments. A module may import its own layer and the layers
+below, never above, lazily inside a function or not. The package faces that gather names
+from several layers (``swarm_env/__init__.py``, ``swarm_env/rllib.py``,
+``swarm_env/swarm_v0.py``) are exempt, and nothing inside the package imports them.
+"""
+
+import ast
+from pathlib import Path
+
+import pytest
+
+PACKAGE = Path(__file__).resolve().parents[1] / "swarm_env"
+LAYERS = {
+    "swarm_env._version": 0, "swarm_env.config": 0, "swarm_env.validation": 0,
+    "swarm_env.sim": 1,
+    "swarm_env.control": 2, "swarm_env.planning": 2,
+    "swarm_env.envs": 3, "swarm_env.scenarios": 3,
+    "swarm_env.policies": 4,
+    "swarm_env.experiments": 5,
+}
+FACES = {"swarm_env", "swarm_env.rllib", "swarm_env.swarm_v0", "swarm_env.torchrl",
+         "swarm_env.benchmarl"}
+MAX_LINES = 450
+
+
+def _modules() -> dict[str, Path]:
+    out = {}
+    for path in PACKAGE.rglob("*.py"):
+        parts = path.relative_to(PACKAGE.parent).with_suffix("").parts
+        name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+        out[name] = path
+    return out
+
+
+MODULES = _modules()
+
+
+def _imports(path: Path, name: str) -> set[str]:
+    """swarm_env modules imported anywhere in the file (top level or inside functions)."""
+    found = set()
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            names = [alias.name for alias in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                base = ".".join(package.split(".")[:len(package.split(".")) - node.level + 1]
+                                + ([base] if base else []))
+            subs = [f"{base}.{alias.name}" for alias in node.names]
+            # ``from package import module`` depends on the module, not the package's init
+            names = [s for s in subs if s in MODULES] or [base]
+        else:
+            continue
+        found.update(n for n in names if n in MODULES)
+    ancestors = {".".join(name.split(".")[:k]) for k in range(1, name.count(".") + 1)}
+    return found - {name} - ancestors  # importing a module initialises its ancestors anyway
+
+
+def _layer(module: str) -> int | None:
+    for prefix, rank in sorted(LAYERS.items(), key=lambda kv: -len(kv[0])):
+        if module == prefix or module.startswith(prefix + "."):
+            return rank
+    return None
+
+
+GRAPH = {name: _imports(path, name) for name, path in MODULES.items()}
+
+
+def test_every_module_has_a_layer():
+    assert [m for m in MODULES if m not in FACES and _layer(m) is None] == []
+
+
+@pytest.mark.parametrize("module", sorted(m for m in MODULES if m not in FACES))
+def test_imports_point_down(module):
+    up = [dep for dep in GRAPH[module] if dep in FACES or _layer(dep) > _layer(module)]
+    assert up == [], f"{module} imports from a higher layer or a package face: {up}"
+
+
+def test_no_import_circle():
+    inner = {m: {d for d in deps if d not in FACES} for m, deps in GRAPH.items()
+             if m not in FACES}
+    state: dict[str, int] = {}
+
+    def visit(node, path):
+        state[node] = 1
+        for dep in inner.get(node, ()):
+            if state.get(dep) == 1:
+                pytest.fail(f"import circle: {' -> '.join(path + [node, dep])}")
+            if dep not in state:
+                visit(dep, path + [node])
+        state[node] = 2
+
+    for node in inner:
+        if node not in state:
+            visit(node, [])
+
+
+def test_no_module_is_oversized():
+    sizes = {m: len(p.read_text().splitlines()) for m, p in MODULES.items()}
+    assert {m: n for m, n in sizes.items() if n > MAX_LINES} == {}
