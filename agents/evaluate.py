@@ -23,7 +23,8 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from swarm_env.experiments.cli import positive_int
+from swarm_env.experiments.cli import check_output, positive_int, run_cli
+from swarm_env.experiments.cli import seed as seed_type
 from swarm_env.experiments.comparison import EVALUATION_COLUMNS, format_table, run_comparison
 from swarm_env.policies.sb3 import ALGORITHMS
 from swarm_env.scenarios import EVAL_SEEDS, SCENARIOS
@@ -74,7 +75,7 @@ def main(argv=None) -> dict:
                    default=["single", "several"], help="strike scenarios (single several)")
     p.add_argument("--episodes", type=positive_int, default=20,
                    help="held-out seeds per scenario (default 20)")
-    p.add_argument("--seed", type=int, default=EVAL_SEEDS[0], help="first seed (10000)")
+    p.add_argument("--seed", type=seed_type, default=EVAL_SEEDS[0], help="first seed (10000)")
     p.add_argument("--quick", action="store_true", help="25 s episodes, for smoke tests")
     p.add_argument("--json", metavar="PATH", help="write the report as JSON")
     p.add_argument("--plot", metavar="PATH", help="write a comparison PNG")
@@ -82,9 +83,11 @@ def main(argv=None) -> dict:
     args = p.parse_args(argv)
     if args.model and not Path(args.model).exists() and not Path(args.model + ".zip").exists():
         p.error(f"--model: no file at {args.model}")
+    check_output(p, "--json", args.json)
+    check_output(p, "--plot", args.plot, suffix=".png")
     return run(args.model, args.algo, args.methods, args.scenarios, args.episodes, args.seed,
                args.quick, args.json, args.plot, progress=not args.no_progress)
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(run_cli(main))

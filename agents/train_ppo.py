@@ -16,7 +16,7 @@ import argparse
 import dataclasses
 import sys
 
-from swarm_env.experiments.cli import positive_int
+from swarm_env.experiments.cli import positive_int, run_cli
 from swarm_env.experiments.training import (
     ACTION_LAYERS,
     DEFAULT_CURRICULUM,
@@ -111,4 +111,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(run_cli(main))

@@ -22,6 +22,7 @@ import math
 import sys
 from pathlib import Path
 
+from swarm_env.experiments.cli import run_cli
 from swarm_env.scenarios import EVAL_SEEDS
 
 TRAINING_ENV_DEFAULTS = {
@@ -255,4 +256,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(run_cli(main))

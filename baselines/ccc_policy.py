@@ -28,7 +28,8 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from swarm_env.experiments.cli import positive_int
+from swarm_env.experiments.cli import check_output, positive_int, run_cli
+from swarm_env.experiments.cli import seed as seed_type
 from swarm_env.experiments.evaluation import strike_summary, summarize
 from swarm_env.experiments.reproduction import format_rows, paper_comparison
 from swarm_env.experiments.runner import evaluate
@@ -108,7 +109,7 @@ def main(argv=None) -> dict | None:
                         help="strike scenario (default: paper)")
     parser.add_argument("--episodes", type=positive_int, default=1,
                         help="episodes, on seeds --seed, --seed + 1, ... (default 1)")
-    parser.add_argument("--seed", type=int, default=EVAL_SEEDS[0],
+    parser.add_argument("--seed", type=seed_type, default=EVAL_SEEDS[0],
                         help=f"first seed (default {EVAL_SEEDS[0]}, the first held-out seed)")
     parser.add_argument("--json", metavar="PATH", help="write the report as JSON")
     parser.add_argument("--plot", metavar="DIR", help="write Fig. 4-12 style PNGs of episode 1")
@@ -120,10 +121,12 @@ def main(argv=None) -> dict | None:
         parser.error("nothing to do: pass --eval")
     if not 0 < args.control_dt <= 1.0:
         parser.error("--control-dt must be in (0, 1] s")
+    check_output(parser, "--json", args.json)
+    check_output(parser, "--plot", args.plot, directory=True)
     return run(args.scenario, args.episodes, args.seed, args.json, args.plot,
                progress=not args.no_progress, control_dt=args.control_dt)
 
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(run_cli(main))

@@ -35,7 +35,8 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 from tqdm import tqdm  # noqa: E402
 
-from swarm_env.experiments.cli import positive_int
+from swarm_env.experiments.cli import check_output, positive_int, run_cli  # noqa: E402
+from swarm_env.experiments.cli import seed as seed_type  # noqa: E402
 from swarm_env.experiments.comparison import (  # noqa: E402
     FIG13_SCENARIOS,
     METHODS,
@@ -90,7 +91,7 @@ def main(argv=None) -> dict:
                              f"{' '.join(sorted(SCENARIOS))})")
     parser.add_argument("--episodes", type=positive_int, default=1,
                         help="seeds per scenario: --seed, --seed + 1, ... (default 1)")
-    parser.add_argument("--seed", type=int, default=EVAL_SEEDS[0],
+    parser.add_argument("--seed", type=seed_type, default=EVAL_SEEDS[0],
                         help=f"first seed (default {EVAL_SEEDS[0]}, the first held-out seed)")
     parser.add_argument("--model", metavar="PATH",
                         help="an SB3 model file to add as method 'sb3' (pickle: trusted only)")
@@ -105,12 +106,12 @@ def main(argv=None) -> dict:
     if args.model is not None and not Path(args.model).is_file() and \
             not Path(args.model + ".zip").is_file():
         parser.error(f"--model: no file at {args.model}")
-    if args.plot is not None and not args.plot.lower().endswith(".png"):
-        parser.error("--plot must name a .png file")
+    check_output(parser, "--json", args.json)
+    check_output(parser, "--plot", args.plot, suffix=".png")
     return run(args.methods, args.scenarios, args.episodes, args.seed, args.quick,
                args.model, args.algo, args.json, args.plot, progress=not args.no_progress)
 
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(run_cli(main))

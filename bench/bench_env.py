@@ -37,6 +37,7 @@ from pettingzoo.utils.wrappers import BaseParallelWrapper
 
 import swarm_env
 from swarm_env.config import make_config
+from swarm_env.experiments.cli import run_cli
 from swarm_env.sim import physics
 from swarm_env.sim.engine import SwarmEngine
 
@@ -463,4 +464,4 @@ def report(single, rows, ppo, args, argv, load_before, elapsed, thread_text) -> 
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(run_cli(main))

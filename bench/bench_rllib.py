@@ -15,12 +15,14 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 import time
 
 import numpy as np
 
 import swarm_env
 from swarm_env import rllib
+from swarm_env.experiments.cli import run_cli
 
 
 def best_rate(fn, steps: int, repeats: int) -> tuple[float, float]:
@@ -128,4 +130,4 @@ def main(argv=None) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(run_cli(main))

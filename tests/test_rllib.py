@@ -208,7 +208,7 @@ def play_wrapped_episode(env_config, seed=0):
         observations, rewards, terminateds, truncateds, infos = env.step(actions)
         episode.add_env_step(observations, actions, rewards, infos,
                              terminateds=terminateds, truncateds=truncateds)
-    assert env.agents == []
+    assert env.par_env.agents == []
     return env, episode, terminateds, truncateds
 
 
@@ -277,12 +277,21 @@ def test_wrapper_drops_struck_agents_after_reporting_them_once():
         observations, _, terminateds, truncateds, _ = env.step(
             {a: np.zeros(3, np.float32) for a in observations})
         assert not gone & set(observations)
+        # the agents of this step's dicts, struck ones included (RLlib's checker wants it)
+        assert env.agents == [a for a in env.possible_agents if a not in gone]
         died = [a for a, t in terminateds.items() if t and a != "__all__"]
         terminated_once += died
         gone |= set(died)
-        assert env.agents == [a for a in env.possible_agents if a not in gone] or \
-            truncateds["__all__"]
-        observations = {a: observations[a] for a in env.agents}
+        observations = {a: observations[a] for a in observations if a not in gone}
         if terminateds["__all__"] or truncateds["__all__"]:
             break
     assert len(terminated_once) == len(set(terminated_once)) >= 2
+
+
+@pytest.mark.parametrize("strikes", [[(0.1, ["uav_3"])], {"rate": 5.0, "start_time": 0.0}])
+def test_rllib_env_checker_accepts_strikes_on_the_first_steps(strikes):
+    """RLlib's own checker steps the env a few times: a UAV struck on step 1 must be in
+    the agent set that goes with its final observation."""
+    from ray.rllib.utils.pre_checks.env import check_multiagent_environments
+
+    check_multiagent_environments(rllib.SwarmRLlibEnv({"strikes": strikes}))

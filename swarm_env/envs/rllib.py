@@ -46,8 +46,10 @@ class SwarmRLlibEnv(ParallelPettingZooEnv):
     """RLlib's ``ParallelPettingZooEnv`` over ``swarm_env.parallel_env(**env_config)``.
 
     Fixes over the stock wrapper (Ray 2.60.1 and 2.61.0): agent lists keep the env's
-    order (the stock one goes through a ``set``, so the order differs between processes)
-    and ``agents`` shrinks as UAVs are struck; when the time limit ends the episode,
+    order (the stock one goes through a ``set``, so the order differs between processes);
+    ``agents`` is the set of agents in the dicts the last ``reset``/``step`` returned (a
+    UAV struck on a step is still in it, with its final observation, as RLlib's env
+    checker requires, and leaves it at the next step); when the time limit ends the episode,
     ``truncateds["__all__"]`` is True even if a UAV was struck on that last step (the
     stock wrapper then sets neither flag), and each agent's last info gets
     ``"terminated"``, the env's own flag, so that :func:`restore_time_limit_truncation`
@@ -69,8 +71,8 @@ class SwarmRLlibEnv(ParallelPettingZooEnv):
     def step(self, action_dict: dict):
         """Step the swarm env; ``__all__`` flags say how the episode ended, if it did."""
         obs, rewards, terminateds, truncateds, infos = self.par_env.step(action_dict)
-        self.agents = list(self.par_env.agents)
-        over = not self.agents
+        self.agents = list(obs)  # what RLlib sees in this step's dicts, in the env's order
+        over = not self.par_env.agents
         truncated = over and any(truncateds.values())
         if truncated:
             infos = {a: {**info, "terminated": bool(terminateds[a])}

@@ -56,7 +56,7 @@ except ImportError as exc:  # pragma: no cover - depends on the install
                       "pip install 'swarm-env[rl]'") from exc
 
 from swarm_env.config import make_config
-from swarm_env.sim.engine import SwarmEngine
+from swarm_env.sim.engine import MAX_SEED, SwarmEngine, check_seed, real_array
 from swarm_env.sim.geometry import Geometry
 
 
@@ -116,8 +116,7 @@ class SwarmVecEnv(VecEnv):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         if not isinstance(render_size, int) or render_size < 64:
             raise ValueError(f"render_size must be an integer >= 64, got {render_size!r}")
-        if seed is not None and not isinstance(seed, (int, np.integer)):
-            raise ValueError(f"seed must be an integer or None, got {seed!r}")
+        seed = check_seed(seed)
         self.config = make_config(**kwargs)
         self.engine = SwarmEngine(self.config, num_swarms)
         self.num_swarms = B = self.engine.num_swarms
@@ -154,9 +153,10 @@ class SwarmVecEnv(VecEnv):
         """
         if seed is None:
             seed = int(np.random.default_rng().integers(np.iinfo(np.uint32).max))
-        if not isinstance(seed, (int, np.integer)):
-            raise ValueError(f"seed must be an integer or None, got {seed!r}")
-        self._swarm_seeds = [int(seed) + b for b in range(self.num_swarms)]
+        seed = check_seed(seed)
+        if seed + self.num_swarms - 1 > MAX_SEED:
+            raise ValueError(f"seed {seed} + {self.num_swarms - 1} swarms exceeds {MAX_SEED}")
+        self._swarm_seeds = [seed + b for b in range(self.num_swarms)]
         return [self._swarm_seeds[b] for b in self.swarm_of_slot]
 
     def reset(self) -> np.ndarray:
@@ -179,7 +179,7 @@ class SwarmVecEnv(VecEnv):
         """Store the actions (B * N, act_dim) (or (B, N, act_dim)) for ``step_wait``."""
         if not self._started:
             raise RuntimeError("call reset() before step()")
-        a = np.asarray(actions, dtype=float)
+        a = real_array(actions)
         dim = self.engine.act_dim
         if a.shape not in ((self.num_envs, dim), (self.num_swarms, self.num_uavs, dim)):
             raise ValueError(f"actions must have shape ({self.num_envs}, {dim}) (one row per "
@@ -373,7 +373,7 @@ class ResidualVecEnv(VecEnvWrapper):
     def step_async(self, actions: np.ndarray) -> None:
         """Map learned actions (B * N, k) through the consensus layer and pass them on."""
         venv = self.venv
-        a = np.asarray(actions, dtype=float)
+        a = real_array(actions)
         k = self.layer.action_dim
         if a.shape not in ((venv.num_envs, k), (venv.num_swarms, venv.num_uavs, k)):
             raise ValueError(f"actions must have shape ({venv.num_envs}, {k}), got {a.shape}")

@@ -21,6 +21,26 @@ from swarm_env.envs.residual import ResidualConsensus, ResidualSettings
 from swarm_env.policies.base import stack_observations
 
 ALGORITHMS = ("A2C", "DDPG", "PPO", "SAC", "TD3")
+OFF_POLICY = ("DDPG", "SAC", "TD3")
+
+
+def saved_algorithm_family(path: Path) -> str | None:
+    """What an SB3 .zip holds, from the hyperparameters SB3 saves with it: ``"PPO"``
+    (``clip_range``), ``"A2C"`` (on-policy without it), ``"off-policy"``
+    (``buffer_size``: DDPG, SAC, TD3), or None when the file does not say."""
+    import json
+    import zipfile
+
+    try:
+        with zipfile.ZipFile(path) as archive:
+            data = json.loads(archive.read("data"))
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile):
+        return None  # SB3's own loader gives the error message
+    if "buffer_size" in data:
+        return "off-policy"
+    if "n_steps" in data:
+        return "PPO" if "clip_range" in data else "A2C"
+    return None
 
 
 def _resolve_model_path(path: str | Path) -> Path:
@@ -38,6 +58,10 @@ def load_model(path: str | Path, algo: str = "PPO", device: str = "cpu"):
     if algo not in ALGORITHMS:
         raise ValueError(f"unknown SB3 algorithm {algo!r}; choose from {', '.join(ALGORITHMS)}")
     path = _resolve_model_path(path)
+    family = saved_algorithm_family(path)
+    if family is not None and family != (algo if algo not in OFF_POLICY else "off-policy"):
+        raise ValueError(f"{path} holds a{'n' if family[0] in 'AO' else ''} {family} model, "
+                         f"not {algo}: pass the algorithm it was trained with")
     try:
         import stable_baselines3
     except ImportError as exc:

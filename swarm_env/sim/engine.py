@@ -56,6 +56,18 @@ def check_seed(seed, what: str = "seed") -> int | None:
     return int(seed)
 
 
+def real_array(values, what: str = "actions") -> np.ndarray:
+    """``values`` as a float64 array; ValueError naming ``what`` unless they are real
+    numbers (bool, int, float: not strings, complex numbers, objects or ragged lists)."""
+    try:
+        arr = np.asarray(values)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{what} must be an array of real numbers: {exc}") from None
+    if arr.dtype.kind not in "biuf":
+        raise ValueError(f"{what} must be real numbers, got an array of dtype {arr.dtype}")
+    return arr.astype(float, copy=False)
+
+
 class SwarmEngine:
     """B swarms of N quadrotors under strikes; see the module docstring."""
 
@@ -199,10 +211,7 @@ class SwarmEngine:
         """
         if not self._started:
             raise RuntimeError("call reset() before step()")
-        a = np.asarray(actions)
-        if a.dtype.kind not in "biuf":
-            raise ValueError(f"actions must be real numbers, got an array of dtype {a.dtype}")
-        a = a.astype(float, copy=False)
+        a = real_array(actions)
         expected = (self.num_swarms, self.num_uavs, self.act_dim)
         if a.shape != expected:
             raise ValueError(f"actions must have shape {expected}, got {a.shape}")
@@ -333,4 +342,4 @@ class SwarmEngine:
         }
 
 
-__all__ = ["REWARD_TERMS", "StepResult", "SwarmEngine", "check_seed"]
+__all__ = ["MAX_SEED", "REWARD_TERMS", "StepResult", "SwarmEngine", "check_seed", "real_array"]
