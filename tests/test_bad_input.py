@@ -1,4 +1,4 @@
-"""Bad input gets a clear exception and leaves the env unchanged (DESIGN.md section 6)."""
+"""Bad input gets a clear exception and leaves the env unchanged (docs/errors.md)."""
 
 import copy
 

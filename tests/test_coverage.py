@@ -1,4 +1,4 @@
-"""Target shape, holes, footprint coverage and the formation frame (DESIGN.md section 4)."""
+"""Target shape, holes, footprint coverage and the formation frame (docs/design.md, section 5)."""
 
 import numpy as np
 import pytest

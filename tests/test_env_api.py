@@ -1,4 +1,4 @@
-"""PettingZoo API compliance plus the checks the stock tests miss (DESIGN.md section 5)."""
+"""PettingZoo API compliance plus the checks the stock tests miss (docs/design.md, section 6)."""
 
 import pickle
 import warnings

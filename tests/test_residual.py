@@ -58,7 +58,7 @@ def test_detach_action_mode_adds_a_fourth_component():
 
 @pytest.mark.parametrize("scenario, seed", [("single", 10_000), ("several", 10_001)])
 def test_scripted_observation_only_policy_repairs_without_collision(scenario, seed):
-    """Learnability check: the observation suffices to repair (DESIGN.md 8)."""
+    """Learnability check: the observation suffices to repair."""
     env = residual_parallel_env(**scenario_kwargs(scenario, seed))
     policy = ScriptedRepairPolicy.for_env(env)
     obs, _ = env.reset(seed=seed)

@@ -1,4 +1,4 @@
-"""Ray RLlib integration (issue 7): a short PPO run on a small struck swarm through the CLI,
+"""Ray RLlib integration: a short PPO run on a small struck swarm through the CLI,
 its checkpoint and env metrics, the evaluation callable, and the wrapper's episode flags.
 
 The training fixture starts an embedded local Ray with one remote env runner (the

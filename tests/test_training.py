@@ -1,4 +1,4 @@
-"""SB3 training and the SB3 policy adapter (issue 5)."""
+"""SB3 training and the SB3 policy adapter."""
 
 import json
 import subprocess

@@ -7,7 +7,7 @@ Per channel, with tracking error ``e = x - x_d`` (m) and its rate::
         - (beta q / p) sig(e')^(2 - p/q) (1 + d / (alpha b) |e|^(d/b - 1))        (eq. 18)
 
 ``sig(x)^r = |x|^r sign(x)`` keeps the sign of every fractional power (plain ``x**r`` on a
-negative float is NaN). Reading notes (DESIGN.md section 3): eq. 17 prints ``1/p^h`` for the
+negative float is NaN). Reading notes (docs/design.md, section 4): eq. 17 prints ``1/p^h`` for the
 last coefficient, which contradicts eq. 18 and the proof, so it is ``1/beta`` (beta = 1
 anyway); eq. 18 prints the ``k H^(r/u)`` reaching term in the z channel only, but the paper
 states all channels use the same law, and without it x/y keep a metre-scale error, so every

@@ -1,7 +1,7 @@
 """Repair planner of eq. 14-16: who repairs which hole, the intercept, the leap trajectory.
 
 Eq. 14-16 are garbled in the text; what they compute is clear from the paper's own numbers
-(eq. 33), DESIGN.md section 3:
+(eq. 33), docs/design.md section 4:
 
 - The repair UAV comes from the **trailing edge** (opposite the direction of motion). In the
   env, the trailing slots are the ones that drop out of the target shape when UAVs are lost,

@@ -88,7 +88,7 @@ def restore_time_limit_truncation(episode) -> list[str]:
     Once every agent is done, RLlib's ``MultiAgentEpisode`` declares the episode
     terminated (Ray 2.60: always; 2.61: when any agent terminated), and the survivors
     inherit ``is_terminated=True``: in every struck episode that hits the time limit PPO
-    would not bootstrap their values (the time-limit bug DESIGN.md section 5 warns about).
+    would not bootstrap their values (a time-out is not a terminal state).
     Uses the ``"terminated"`` entry that :class:`SwarmRLlibEnv` puts into the last infos;
     returns the agents it changed.
     """

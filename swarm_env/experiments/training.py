@@ -1,4 +1,4 @@
-"""Parameter-shared PPO on :class:`swarm_env.SwarmVecEnv` for learned repair (issue 5).
+"""Parameter-shared PPO on :class:`swarm_env.SwarmVecEnv` for learned repair.
 
 Task design (README, "Learned repair"): every UAV is one slot of a shared policy; the
 policy acts through the residual consensus layer (:mod:`swarm_env.envs.residual`), so it learns

@@ -7,7 +7,7 @@ The paper's eq. 34::
                          g_i = d(x_i(t), x_j(t)) - D_safe >= 0          (safety distance)
                          l_i = d(x_i(t), x_j(t)) - D_comm >= 0          (communication distance)
 
-Our reading, shared by every planner (DESIGN.md: the formation frame moves at v_f):
+Our reading, shared by every planner (docs/design.md, section 5: the formation frame moves at v_f):
 
 - The movers' goals are fixed slots of the reconfigured formation (the env's target shape,
   assigned by :func:`swarm_env.planning.assignment.formation_assignment`), so ``h_i = 0``

@@ -1,6 +1,6 @@
 """Coverage geometry: formation frame, target shape, holes, footprint coverage, distances.
 
-Conventions (DESIGN.md section 4):
+Conventions (docs/design.md, section 5):
 
 - **Formation frame.** Slots move with the formation: slot ``s`` sits at
   ``origin + E_s`` horizontally and at the nominal altitude ``z0``. The ``origin`` is the

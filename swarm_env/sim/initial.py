@@ -2,7 +2,7 @@
 
 Eq. 31 as printed is a 6 x 6 matrix of (x, y, z) triples that the text extraction made
 from two 18-entry lists set side by side. We read the left three columns row by row as
-UAVs 1-18 and the right three columns row by row as UAVs 19-36 (DESIGN.md section 3):
+UAVs 1-18 and the right three columns row by row as UAVs 19-36 (docs/design.md, section 4):
 UAV 1 starts at (6, 1, 34), UAV 26 at (7, 42, 7). Note that in the printed data UAVs 28 and
 30 start 1.0 m apart and UAVs 31-36 start clustered near (40-55, 40-53), far from their
 slots on the y = 50 row.
