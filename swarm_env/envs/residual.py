@@ -9,8 +9,8 @@ repair. This layer (outside the env core) turns a learned action ``u`` into the 
 - a **detached** UAV leaves the consensus graph (as CCC's repair UAVs do) and flies on
   ``u`` alone. Without detaching, the Laplacian pull grows with the distance from the slot
   and soon exceeds any bounded residual (docs/design.md, section 7). With
-  ``detached_action="velocity"`` (default) ``u`` is a desired velocity relative to the formation, ``detached_speed`` m/s
-  per unit horizontally and ``detached_climb`` m/s vertically, realised by a first-order
+  ``detached_action="velocity"`` (default) ``u`` is a desired velocity relative to the
+  formation, ``detached_speed`` m/s per unit horizontally and ``detached_climb`` m/s vertically, realised by a first-order
   velocity loop (time constant ``velocity_tau``); with ``"acceleration"`` it is the env's
   acceleration action itself. A velocity command makes "fly to the hole and stop there" a
   near-linear function of the observed hole vector, which PPO learns far faster than the
