@@ -10,11 +10,11 @@ repair. This layer (outside the env core) turns a learned action ``u`` into the 
   ``u`` alone. Without detaching, the Laplacian pull grows with the distance from the slot
   and soon exceeds any bounded residual (docs/design.md, section 7). With
   ``detached_action="velocity"`` (default) ``u`` is a desired velocity relative to the
-  formation, ``detached_speed`` m/s per unit horizontally and ``detached_climb`` m/s vertically, realised by a first-order
-  velocity loop (time constant ``velocity_tau``); with ``"acceleration"`` it is the env's
-  acceleration action itself. A velocity command makes "fly to the hole and stop there" a
-  near-linear function of the observed hole vector, which PPO learns far faster than the
-  second-order acceleration problem.
+  formation, ``detached_speed`` m/s per unit horizontally and ``detached_climb`` m/s
+  vertically, realised by a first-order velocity loop (time constant ``velocity_tau``);
+  with ``"acceleration"`` it is the env's acceleration action itself. A velocity command
+  makes "fly to the hole and stop there" a near-linear function of the observed hole
+  vector, which PPO learns far faster than the second-order acceleration problem.
 
 Who is detached: ``detach="auto"`` detaches the surplus UAVs (whose slot left the target
 shape: the repair candidates) and, if ``detach_radius`` is set, any UAV farther than that
