@@ -9,7 +9,8 @@ Every policy meets the same seeded strikes (``swarm_env.scenarios``, held-out se
 10000 by default). Prints, per scenario and policy, the mean and 95% interval of coverage,
 hole-seconds (from the first strike on), reconfiguration time, minimum distance,
 collisions and energy, and how many strikes each policy restored. ``--json`` writes the
-report (keys as ``baselines/compare.py``'s), ``--plot`` a comparison figure.
+report (keys as ``baselines/compare.py``'s), ``--plot`` a comparison figure, ``--video`` one
+episode per method.
 
 SB3 model files are pickles: they can run code when loaded. Load only trusted models.
 """
@@ -17,15 +18,13 @@ SB3 model files are pickles: they can run code when loaded. Load only trusted mo
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
-from tqdm import tqdm
-
 from swarm_env.experiments.cli import check_output, positive_int, run_cli
 from swarm_env.experiments.cli import seed as seed_type
-from swarm_env.experiments.comparison import EVALUATION_COLUMNS, format_table, run_comparison
+from swarm_env.experiments.comparison import EVALUATION_COLUMNS, run_and_report
+from swarm_env.experiments.video import VIDEO_SUFFIXES
 from swarm_env.policies.sb3 import ALGORITHMS
 from swarm_env.scenarios import EVAL_SEEDS, SCENARIOS
 
@@ -36,33 +35,13 @@ DEFAULT_BASELINES = ("ccc", "no-repair", "random")
 def run(model: str | None = None, algo: str = "PPO", methods=DEFAULT_BASELINES,
         scenarios=("single", "several"), episodes: int = 20, seed: int = EVAL_SEEDS[0],
         quick: bool = False, json_path: str | None = None, plot_path: str | None = None,
-        progress: bool = True, quiet: bool = False) -> dict:
+        progress: bool = True, quiet: bool = False, video: str | None = None) -> dict:
     """Evaluate ``model`` (if given) and ``methods``; print the table; return the report."""
-    methods = (["sb3"] if model else []) + list(methods)
-    bar = tqdm(total=len(scenarios) * episodes * len(methods), desc="evaluate",
-               disable=not progress, file=sys.stderr)
-
-    def tick(row):
-        bar.set_postfix_str(f"{row['scenario']} {row['method']} seed {row['seed']}")
-        bar.update()
-
-    report = run_comparison(methods, scenarios, episodes, seed, quick, model, algo,
-                            on_episode=tick)
-    bar.close()
-    if not quiet:
-        print(f"evaluation over held-out seeds {report['settings']['seeds']}"
-              f"{' (quick mode)' if quick else ''}: mean [95% interval]")
-        print(format_table(report, EVALUATION_COLUMNS))
-    if json_path:
-        Path(json_path).parent.mkdir(parents=True, exist_ok=True)
-        Path(json_path).write_text(json.dumps(report, indent=2, default=float))
-        print(f"wrote {json_path}")
-    if plot_path:
-        from swarm_env.experiments.plots import plot_fig13
-        plot_fig13(report, plot_path, title="reconfiguration time (mean, 95% interval)")
-        print(f"wrote {plot_path}")
-    return report
-
+    return run_and_report((["sb3"] if model else []) + list(methods), list(scenarios),
+                          episodes, seed, quick=quick, model=model, algo=algo,
+                          columns=EVALUATION_COLUMNS, title="evaluation", json_path=json_path,
+                          plot_path=plot_path, video_path=video, progress=progress,
+                          quiet=quiet)
 
 
 def main(argv=None) -> dict:
@@ -79,14 +58,18 @@ def main(argv=None) -> dict:
     p.add_argument("--quick", action="store_true", help="25 s episodes, for smoke tests")
     p.add_argument("--json", metavar="PATH", help="write the report as JSON")
     p.add_argument("--plot", metavar="PATH", help="write a comparison PNG")
+    p.add_argument("--video", metavar="PATH", help="one episode per method (first scenario, "
+                   "first seed) as PATH_<method>.mp4 or .gif")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = p.parse_args(argv)
     if args.model and not Path(args.model).exists() and not Path(args.model + ".zip").exists():
         p.error(f"--model: no file at {args.model}")
     check_output(p, "--json", args.json)
     check_output(p, "--plot", args.plot, suffix=".png")
+    check_output(p, "--video", args.video, suffix=VIDEO_SUFFIXES)
     return run(args.model, args.algo, args.methods, args.scenarios, args.episodes, args.seed,
-               args.quick, args.json, args.plot, progress=not args.no_progress)
+               args.quick, args.json, args.plot, progress=not args.no_progress,
+               video=args.video)
 
 
 if __name__ == "__main__":

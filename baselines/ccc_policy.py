@@ -3,6 +3,7 @@
     python baselines/ccc_policy.py --eval                      # the paper's experiment
     python baselines/ccc_policy.py --eval --scenario several --episodes 20 --json out.json
     python baselines/ccc_policy.py --eval --plot figures/
+    python baselines/ccc_policy.py --eval --scenario single --video ccc.mp4   # or .gif
 
 ``--eval`` runs the scenario (default ``paper``: eq. 31 start, formation, UAV 26 struck at
 120 s once the formation has settled, repair by UAV 1), prints per-episode results, a
@@ -28,19 +29,21 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from swarm_env.config import make_config
 from swarm_env.experiments.cli import check_output, positive_int, run_cli
 from swarm_env.experiments.cli import seed as seed_type
 from swarm_env.experiments.evaluation import strike_summary, summarize
 from swarm_env.experiments.reproduction import format_rows, paper_comparison
 from swarm_env.experiments.runner import evaluate
 from swarm_env.experiments.stats import format_estimate, format_number
+from swarm_env.experiments.video import VIDEO_SUFFIXES
 from swarm_env.policies import CCCPolicy, CCCSettings
 from swarm_env.scenarios import EVAL_SEEDS, SCENARIOS, get_scenario
 
 
 def run(scenario: str = "paper", episodes: int = 1, seed: int = EVAL_SEEDS[0],
         json_path: str | None = None, plot_dir: str | None = None, progress: bool = True,
-        control_dt: float = 0.1, quiet: bool = False) -> dict:
+        control_dt: float = 0.1, quiet: bool = False, video: str | None = None) -> dict:
     """Evaluate CCC on ``episodes`` seeds of ``scenario``; return (and maybe save) the report."""
     get_scenario(scenario)
     seeds = [seed + k for k in range(episodes)]
@@ -70,6 +73,11 @@ def run(scenario: str = "paper", episodes: int = 1, seed: int = EVAL_SEEDS[0],
         Path(json_path).parent.mkdir(parents=True, exist_ok=True)
         Path(json_path).write_text(json.dumps(report, indent=2, default=float))
         print(f"wrote {json_path}")
+    if video:
+        from swarm_env.experiments.video import record_episode
+        first = results[0]
+        policy = CCCPolicy(make_config(**first.env_kwargs))
+        print(f"wrote {record_episode(policy, first.env_kwargs, first.seed, video)}")
     if plot_dir:
         from swarm_env.experiments.plots import plot_episode
         paths = plot_episode(results[0], plot_dir, prefix=f"{scenario}_")
@@ -115,6 +123,8 @@ def main(argv=None) -> dict | None:
     parser.add_argument("--plot", metavar="DIR", help="write Fig. 4-12 style PNGs of episode 1")
     parser.add_argument("--control-dt", type=float, default=0.1,
                         help="control period in s (default 0.1, the env's default)")
+    parser.add_argument("--video", metavar="PATH",
+                        help="write the first episode as a video (.mp4 or .gif)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
     if not args.eval:
@@ -123,10 +133,9 @@ def main(argv=None) -> dict | None:
         parser.error("--control-dt must be in (0, 1] s")
     check_output(parser, "--json", args.json)
     check_output(parser, "--plot", args.plot, directory=True)
+    check_output(parser, "--video", args.video, suffix=VIDEO_SUFFIXES)
     return run(args.scenario, args.episodes, args.seed, args.json, args.plot,
-               progress=not args.no_progress, control_dt=args.control_dt)
-
-
+               progress=not args.no_progress, control_dt=args.control_dt, video=args.video)
 
 if __name__ == "__main__":
     sys.exit(run_cli(main))

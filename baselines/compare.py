@@ -22,7 +22,6 @@ plans made), ``summary`` (method -> scenario -> metric -> mean / low / high / n)
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 from pathlib import Path
@@ -33,16 +32,14 @@ from pathlib import Path
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-from tqdm import tqdm  # noqa: E402
-
 from swarm_env.experiments.cli import check_output, positive_int, run_cli  # noqa: E402
 from swarm_env.experiments.cli import seed as seed_type  # noqa: E402
 from swarm_env.experiments.comparison import (  # noqa: E402
     FIG13_SCENARIOS,
     METHODS,
-    format_table,
-    run_comparison,
+    run_and_report,
 )
+from swarm_env.experiments.video import VIDEO_SUFFIXES  # noqa: E402
 from swarm_env.policies.sb3 import ALGORITHMS  # noqa: E402
 from swarm_env.scenarios import EVAL_SEEDS, SCENARIOS  # noqa: E402
 
@@ -50,33 +47,12 @@ from swarm_env.scenarios import EVAL_SEEDS, SCENARIOS  # noqa: E402
 def run(methods=METHODS, scenarios=FIG13_SCENARIOS, episodes: int = 1,
         seed: int = EVAL_SEEDS[0], quick: bool = False, model: str | None = None,
         algo: str = "PPO", json_path: str | None = None, plot_path: str | None = None,
-        progress: bool = True, quiet: bool = False) -> dict:
-    """Run the comparison, print the table, write JSON / plot; return the report."""
-    total = len(scenarios) * episodes * (len(methods) + (model is not None and
-                                                         "sb3" not in methods))
-    bar = tqdm(total=total, desc="compare", disable=not progress, file=sys.stderr)
-
-    def tick(row):
-        bar.set_postfix_str(f"{row['scenario']} {row['method']} seed {row['seed']}")
-        bar.update()
-
-    try:
-        report = run_comparison(methods, scenarios, episodes, seed, quick, model, algo,
-                                on_episode=tick)
-    finally:
-        bar.close()
-    if not quiet:
-        print(f"reconfiguration comparison over seeds {report['settings']['seeds']}"
-              f"{' (quick mode)' if quick else ''}: mean [95% interval]")
-        print(format_table(report), end="")
-    if json_path:
-        Path(json_path).parent.mkdir(parents=True, exist_ok=True)
-        Path(json_path).write_text(json.dumps(report, indent=2, default=float))
-        print(f"wrote {json_path}")
-    if plot_path:
-        from swarm_env.experiments.plots import plot_fig13
-        print(f"wrote {plot_fig13(report, plot_path)}")
-    return report
+        progress: bool = True, quiet: bool = False, video: str | None = None) -> dict:
+    """Run the comparison, print the table, write JSON / plot / videos; return the report."""
+    return run_and_report(methods, list(scenarios), episodes, seed, quick=quick, model=model,
+                          algo=algo, title="reconfiguration comparison", json_path=json_path,
+                          plot_path=plot_path, video_path=video, progress=progress,
+                          quiet=quiet)
 
 
 def main(argv=None) -> dict:
@@ -101,6 +77,8 @@ def main(argv=None) -> dict:
                         help="25 s episodes and a 20 x 20 PSO: a smoke test, not the paper")
     parser.add_argument("--json", metavar="PATH", help="write the report as JSON")
     parser.add_argument("--plot", metavar="PATH", help="write a Fig. 13 style PNG")
+    parser.add_argument("--video", metavar="PATH", help="one episode per method (first "
+                        "scenario, first seed) as PATH_<method>.mp4 or .gif")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
     if args.model is not None and not Path(args.model).is_file() and \
@@ -108,8 +86,10 @@ def main(argv=None) -> dict:
         parser.error(f"--model: no file at {args.model}")
     check_output(parser, "--json", args.json)
     check_output(parser, "--plot", args.plot, suffix=".png")
+    check_output(parser, "--video", args.video, suffix=VIDEO_SUFFIXES)
     return run(args.methods, args.scenarios, args.episodes, args.seed, args.quick,
-               args.model, args.algo, args.json, args.plot, progress=not args.no_progress)
+               args.model, args.algo, args.json, args.plot, progress=not args.no_progress,
+               video=args.video)
 
 
 

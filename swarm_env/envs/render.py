@@ -2,7 +2,9 @@
 
 The frame follows the formation: target slots (light squares), holes (red squares),
 communication links (grey lines), UAVs coloured by altitude (blue = 20 m below the nominal
-altitude, red = 20 m above) and recent strikes (black crosses at the struck positions).
+altitude, green at it, red = 20 m above) and recent strikes (black crosses on the slots
+the struck UAVs held, which move with the formation). A caption gives the time, holes,
+coverage and alive UAVs; a legend row explains the symbols.
 """
 
 from __future__ import annotations
@@ -11,11 +13,14 @@ import os
 
 import numpy as np
 
+from swarm_env.envs.glyphs import GLYPH_HEIGHT, draw_text, text_width
+
 WHITE = np.array([255, 255, 255], dtype=np.uint8)
 SLOT = np.array([225, 232, 240], dtype=np.uint8)
 HOLE = np.array([235, 80, 80], dtype=np.uint8)
 LINK = np.array([150, 150, 150], dtype=np.uint8)
 STRIKE = np.array([20, 20, 20], dtype=np.uint8)
+TEXT = np.array([30, 30, 30], dtype=np.uint8)
 STRIKE_MEMORY = 5.0  # seconds a strike stays drawn
 
 
@@ -72,28 +77,60 @@ class _Canvas:
 
 def render_swarm(engine, b: int = 0, size: int = 512) -> np.ndarray:
     """RGB top view (size, size, 3) uint8 of swarm ``b`` of a :class:`SwarmEngine`."""
-    cfg, g = engine.config, engine.geometry
+    cfg = engine.config
+    g = engine.geometry.swarm(b)
     extent = cfg.spacing * (max(cfg.rows, cfg.cols) + 2)
-    origin = g.origin[b]
-    centre = origin + engine.offsets.mean(axis=0)
-    canvas = _Canvas(size, centre, extent)
+    canvas = _Canvas(size, g.origin + engine.offsets.mean(axis=0), extent)
     half = 0.45 * cfg.spacing
-    for s in np.flatnonzero(g.target[b]):
-        canvas.rect(g.slot_world[b, s, :2], half, HOLE if g.holes[b, s] else SLOT)
-    pos, alive = g.pos[b], g.alive[b]
-    i, j = np.nonzero(np.triu(g.adjacency[b]))
+    for s in np.flatnonzero(g.target):
+        canvas.rect(g.slot_world[s, :2], half, HOLE if g.holes[s] else SLOT)
+    i, j = np.nonzero(np.triu(g.adjacency))
     for a, c in zip(i, j):
-        canvas.line(pos[a, :2], pos[c, :2], LINK)
-    colours = altitude_colour(pos[:, 2] - cfg.altitude)
+        canvas.line(g.pos[a, :2], g.pos[c, :2], LINK)
+    colours = altitude_colour(g.pos[:, 2] - cfg.altitude)
     radius = max(2.0, 0.12 * cfg.spacing * canvas.scale)
-    for k in np.flatnonzero(alive):
-        canvas.disc(pos[k, :2], radius, colours[k])
-    now = engine.time[b]
+    for k in np.flatnonzero(g.alive):
+        canvas.disc(g.pos[k, :2], radius, colours[k])
+    now = float(g.time)
     for rec in engine.strike_records(b):
         if now - rec["time"] <= STRIKE_MEMORY:
-            for p in rec["positions"]:
-                canvas.cross(np.asarray(p[:2]), 1.5 * radius, STRIKE)
+            for slot in rec["slots"]:  # on the slot, which moves with the formation
+                canvas.cross(g.slot_world[slot - 1, :2], 1.5 * radius, STRIKE)
+    scale = max(1, size // 320)
+    caption = (f"t = {now:5.1f} s   holes {int(g.holes.sum())}   coverage "
+               f"{float(g.coverage):.3f}   alive {int(g.alive.sum())}/{g.alive.size}")
+    draw_text(canvas.img, caption, 4 * scale, 4 * scale, TEXT, scale)
+    _legend(canvas, scale, radius)
     return canvas.img
+
+
+def _legend(canvas: _Canvas, scale: int, radius: float) -> None:
+    """One row along the bottom: slot, hole, UAV (altitude colours), strike."""
+    img, size = canvas.img, canvas.size
+    y = size - (GLYPH_HEIGHT + 4) * scale
+    box = GLYPH_HEIGHT * scale
+    x = 4 * scale
+    items = ((SLOT, "slot"), (HOLE, "hole"))
+    for colour, label in items:
+        img[y:y + box, x:x + box] = colour
+        x += box + 3 * scale
+        draw_text(img, label, x, y, TEXT, scale)
+        x += text_width(label, scale) + 6 * scale
+    for dz in (-20.0, 0.0, 20.0):
+        img[y:y + box, x:x + box] = altitude_colour(dz)
+        x += box + scale
+    x += 2 * scale
+    label = "UAV -20/0/+20 m"
+    draw_text(img, label, x, y, TEXT, scale)
+    x += text_width(label, scale) + 6 * scale
+    d = 0.5 * box
+    for s in (1, -1):  # a cross
+        n = box
+        rows = np.clip(np.rint(y + d + np.linspace(-d, d, n) * s).astype(int), 0, size - 1)
+        cols = np.clip(np.rint(x + d + np.linspace(-d, d, n)).astype(int), 0, size - 1)
+        img[rows, cols] = STRIKE
+    x += box + 3 * scale
+    draw_text(img, "strike", x, y, TEXT, scale)
 
 
 class HumanWindow:

@@ -45,14 +45,16 @@ def seed(text: str) -> int:
 
 
 def check_output(parser: argparse.ArgumentParser, flag: str, path: str | None,
-                 suffix: str | None = None, directory: bool = False) -> None:
+                 suffix: str | tuple[str, ...] | None = None, directory: bool = False) -> None:
     """``parser.error`` unless ``path`` (the value of ``flag``) can be written: its folder
-    exists or can be made and is writable, and it is not a folder (unless ``directory``)."""
+    exists or can be made and is writable, it is not a folder (unless ``directory``) and it
+    ends in ``suffix`` (one of them, when a tuple)."""
     if path is None:
         return
     target = Path(path)
-    if suffix is not None and not directory and target.suffix.lower() != suffix:
-        parser.error(f"{flag} must name a {suffix} file, got {path!r}")
+    suffixes = (suffix,) if isinstance(suffix, str) else suffix
+    if suffixes and not directory and target.suffix.lower() not in suffixes:
+        parser.error(f"{flag} must name a {' or '.join(suffixes)} file, got {path!r}")
     if target.exists() and target.is_dir() != directory:
         parser.error(f"{flag}: {path!r} is {'not ' if directory else ''}a folder")
     folder = target if directory else target.parent

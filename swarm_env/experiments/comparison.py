@@ -264,3 +264,46 @@ def format_table(report: dict, columns=COLUMNS) -> str:
                          + f"{restored:>6}/{entry['strikes']}")
         lines.append("")
     return "\n".join(lines).rstrip() + "\n"
+
+
+def run_and_report(methods, scenarios, episodes: int, seed: int, *, quick: bool = False,
+                   model: str | None = None, algo: str = "PPO", columns=COLUMNS,
+                   title: str = "comparison", json_path: str | None = None,
+                   plot_path: str | None = None, video_path: str | None = None,
+                   progress: bool = True, quiet: bool = False) -> dict:
+    """What ``baselines/compare.py`` and ``agents/evaluate.py`` do: :func:`run_comparison`
+    with a progress bar, the table on stdout, and optionally the report as JSON, a Fig. 13
+    style PNG and one video per method (first scenario, first seed); returns the report."""
+    import json
+    import sys
+    from pathlib import Path
+
+    from tqdm import tqdm
+
+    methods = list(methods)
+    total = len(scenarios) * episodes * (len(methods) + (model is not None
+                                                         and "sb3" not in methods))
+    with tqdm(total=total, desc=title, disable=not progress, file=sys.stderr) as bar:
+        def tick(row):
+            bar.set_postfix_str(f"{row['scenario']} {row['method']} seed {row['seed']}")
+            bar.update()
+
+        report = run_comparison(methods, scenarios, episodes, seed, quick, model, algo,
+                                on_episode=tick)
+    if not quiet:
+        print(f"{title} over seeds {report['settings']['seeds']}"
+              f"{' (quick mode)' if quick else ''}: mean [95% interval]")
+        print(format_table(report, columns), end="")
+    if json_path:
+        Path(json_path).parent.mkdir(parents=True, exist_ok=True)
+        Path(json_path).write_text(json.dumps(report, indent=2))
+        print(f"wrote {json_path}")
+    if plot_path:
+        from swarm_env.experiments.plots import plot_fig13
+        print(f"wrote {plot_fig13(report, plot_path)}")
+    if video_path:
+        from swarm_env.experiments.video import record_methods
+        for path in record_methods(report["settings"]["methods"], scenarios[0], seed,
+                                   video_path, model=model, algo=algo):
+            print(f"wrote {path}")
+    return report

@@ -11,7 +11,9 @@ from pathlib import Path
 
 import numpy as np
 
-from swarm_env.experiments.evaluation import EpisodeResult
+from swarm_env.config import make_config
+from swarm_env.experiments.runner import EpisodeResult
+from swarm_env.sim.topology import slot_offsets
 
 
 def _pyplot():
@@ -43,7 +45,8 @@ def plot_episode(result: EpisodeResult, out_dir: str | Path, prefix: str = "") -
 
     def save(fig, name):
         path = out / f"{prefix}{name}.png"
-        fig.tight_layout()
+        if fig.get_layout_engine() is None:
+            fig.tight_layout()
         fig.savefig(path, dpi=110)
         plt.close(fig)
         paths.append(path)
@@ -112,36 +115,75 @@ def plot_episode(result: EpisodeResult, out_dir: str | Path, prefix: str = "") -
         axes[3].legend()
         save(fig, "fig11_repair_tracking")
 
-        fig, axes = plt.subplots(1, 3, figsize=(12, 4.2))
-        moments = [plan.t_start - 0.1, plan.t_start + 0.5 * plan.duration,
-                   min(plan.t_start + plan.duration + 2.0, t[-1])]
-        for ax, moment in zip(axes, moments):
-            k = int(np.argmin(np.abs(t - moment)))
-            rel = pos[k, :, :2] - tr["origin"][k]
-            live = alive[k]
-            ax.scatter(rel[live, 0], rel[live, 1], c=pos[k, live, 2], cmap="coolwarm",
-                       vmin=80, vmax=125, s=30)
-            for p in plans:
-                if p.t_start <= t[k]:
-                    ax.scatter(*(rel[p.uav]), marker="*", s=160, c="k")
-            dead = ~live
-            if dead.any():
-                ax.scatter(rel[dead, 0], rel[dead, 1], marker="x", c="r", s=60)
-            ax.set(title=f"t = {t[k]:.1f} s", xlabel="x - origin (m)", aspect="equal")
-        axes[0].set_ylabel("y - origin (m)")
-        fig.suptitle("Fig. 12: reconfiguration in the formation frame (x = struck, "
-                     "* = repair UAV, colour = altitude)")
+        fig = _fig12(plt, result, tr, plans)
         save(fig, "fig12_reconfiguration")
 
     fig, ax = plt.subplots(figsize=(7, 4))
-    ax.plot(t, tr["coverage"], label="coverage")
+    lines = ax.plot(t, tr["coverage"], label="coverage (left axis)")
     ax2 = ax.twinx()
-    ax2.plot(t, tr["holes"], color="tab:red", lw=0.8, label="holes")
-    mark_strikes(ax)
-    ax.set(xlabel="t (s)", ylabel="coverage", title="Coverage and holes")
-    ax2.set_ylabel("holes")
+    lines += ax2.plot(t, tr["holes"], color="tab:red", lw=0.8, label="holes (right axis)")
+    for k, ts in enumerate(strike_times):
+        line = ax.axvline(ts, color="k", ls=":", lw=0.8, label="strike" if k == 0 else None)
+        if k == 0:
+            lines.append(line)
+    ax.set(xlabel="t (s)", ylabel="coverage of the target shape", title="Coverage and holes")
+    ax2.set_ylabel("holes (target slots without a UAV)")
+    ax2.yaxis.get_major_locator().set_params(integer=True)
+    ax.legend(lines, [line.get_label() for line in lines], loc="lower right")
     save(fig, "coverage_holes")
     return paths
+
+
+def _fig12(plt, result: EpisodeResult, tr: dict, plans: list):
+    """Fig. 12: the formation before the strike, mid-repair and after, in the formation
+    frame, on shared axes; colour = altitude, the struck slots and the repair flights."""
+    t, pos, alive = tr["time"], tr["position"], tr["alive"]
+    plan = plans[0]
+    first_strike = result.metrics["strikes"][0]
+    done = (first_strike["time"] + first_strike["reconfiguration_time"] + 1.0
+            if first_strike["reconfiguration_time"] is not None
+            else max(p.t_start + p.duration for p in plans) + 3.0)
+    moments = [plan.t_start - 0.1, plan.t_start + 0.5 * plan.duration, min(done, t[-1])]
+    labels = ("before the strike", "repair UAVs in flight", "after the repair")
+    steps = [int(np.argmin(np.abs(t - m))) for m in moments]
+    rel = pos[..., :2] - tr["origin"][:, None, :]  # (T, N, 2) in the formation frame
+    config = make_config(**result.env_kwargs)
+    grid = slot_offsets(config.rows, config.cols, config.spacing)  # slot offsets E (S, 2)
+    struck = [slot - 1 for s in result.metrics["strikes"] for slot in s["slots"]]
+    fig, axes = plt.subplots(1, 3, figsize=(13, 5.0), sharex=True, sharey=True,
+                             layout="constrained")
+    image = None
+    for ax, k, label in zip(axes, steps, labels):
+        target, holes = tr["target"][k], tr["hole_mask"][k]
+        ax.scatter(grid[target & ~holes, 0], grid[target & ~holes, 1], marker="s", s=260,
+                   c="#e1e8f0", zorder=0, label="target slot")
+        if holes.any():
+            ax.scatter(grid[holes, 0], grid[holes, 1], marker="s", s=260, c="#eb5050",
+                       alpha=0.5, zorder=0, label="hole")
+        for p in plans:
+            if p.t_start <= t[k]:
+                flown = (t >= p.t_start) & (t <= t[k]) & alive[:, p.uav]
+                ax.plot(rel[flown, p.uav, 0], rel[flown, p.uav, 1], "k--", lw=0.8)
+        live = alive[k]
+        image = ax.scatter(rel[k, live, 0], rel[k, live, 1], c=pos[k, live, 2] - config.altitude,
+                           cmap="coolwarm", vmin=-25, vmax=25, s=36, edgecolors="k",
+                           linewidths=0.3, zorder=2)
+        movers = [p.uav for p in plans if p.t_start <= t[k] and alive[k, p.uav]]
+        if movers:
+            ax.scatter(rel[k, movers, 0], rel[k, movers, 1], marker="*", s=220,
+                       facecolors="none", edgecolors="k", zorder=3, label="repair UAV")
+        if t[k] >= first_strike["time"] and struck:
+            ax.scatter(grid[struck, 0], grid[struck, 1], marker="x", s=80, c="k", zorder=3,
+                       label="struck slot")
+        ax.set(title=f"{label}, t = {t[k]:.1f} s", xlabel="x - origin (m)", aspect="equal")
+    axes[0].set_ylabel("y - origin (m)")
+    handles = {h.get_label(): h for ax in axes for h in ax.get_legend_handles_labels()[0]}
+    fig.get_layout_engine().set(rect=(0.0, 0.1, 1.0, 0.9))  # room for the legend below
+    fig.legend(handles.values(), handles.keys(), loc="lower center", ncols=4,
+               bbox_to_anchor=(0.45, 0.0))
+    fig.colorbar(image, ax=axes, shrink=0.85, label="altitude - nominal (m)")
+    fig.suptitle("Fig. 12: reconfiguration in the formation frame (dashed: repair flights)")
+    return fig
 
 
 def _values(entries: list[dict], key: str, part: str) -> np.ndarray:
@@ -201,6 +243,20 @@ def plot_fig13(report: dict, path: str | Path,
     return out
 
 
+def _mark_phases(ax, run: Path) -> None:
+    """Dotted lines where the curriculum of ``run/model.json`` switches phase."""
+    config_file = run / "model.json"
+    if not config_file.is_file():
+        return
+    train = json.loads(config_file.read_text()).get("train", {})
+    phases, total = train.get("curriculum", []), train.get("total_timesteps", 0)
+    edge = 0.0
+    for k, phase in enumerate(phases[:-1]):
+        edge += phase["fraction"] * total
+        ax.axvline(edge, color="k", ls=":", lw=0.8,
+                   label="curriculum phase switch" if k == 0 else None)
+
+
 def plot_training_curve(run_dir: str | Path, path: str | Path | None = None) -> Path:
     """Training curve of an ``agents/train_ppo.py`` run folder to a PNG.
 
@@ -218,7 +274,16 @@ def plot_training_curve(run_dir: str | Path, path: str | Path | None = None) -> 
         smooth = np.convolve(rows[:, 2], np.ones(k) / k, mode="valid")
         axes[0].plot(rows[:, 0], rows[:, 2], ".", ms=1, alpha=0.2, color="tab:gray")
         axes[0].plot(rows[k - 1:, 0], smooth, color="tab:blue", label=f"mean of {k}")
-        axes[0].legend()
+    else:
+        axes[0].text(0.5, 0.5, "no training episode has finished yet\n(a swarm episode "
+                     "lasts max_cycles control steps)", ha="center", va="center",
+                     transform=axes[0].transAxes, color="tab:gray")
+    for ax in axes:
+        _mark_phases(ax, run)
+        ax.set_xlim(left=0)
+    for ax in axes:
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=8)
     axes[0].set(xlabel="timesteps (agent-steps)", ylabel="hole-seconds per episode",
                 title="training episodes")
     history_file = run / "eval_history.json"
@@ -228,7 +293,7 @@ def plot_training_curve(run_dir: str | Path, path: str | Path | None = None) -> 
         for key in sorted({k for h in history for k in h if k.endswith("/hole_seconds")}):
             axes[1].plot(steps, [h.get(key, np.nan) for h in history], "o-", ms=3,
                          label=key.split("/")[0])
-        axes[1].legend()
+        axes[1].legend(fontsize=8)
     axes[1].set(xlabel="timesteps (agent-steps)", ylabel="hole-seconds per episode",
                 title="in-training evaluation (deterministic policy)")
     out = Path(path) if path is not None else run / "training_curve.png"

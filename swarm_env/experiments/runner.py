@@ -35,7 +35,9 @@ class Trace:
     slot: list = field(default_factory=list)
     origin: list = field(default_factory=list)
     coverage: list = field(default_factory=list)
-    holes: list = field(default_factory=list)
+    holes: list = field(default_factory=list)  # number of holes
+    hole_mask: list = field(default_factory=list)  # (S,) bool per step
+    target: list = field(default_factory=list)  # (S,) bool per step
     min_distance: list = field(default_factory=list)
     formation_error_pct: list = field(default_factory=list)
     connected: list = field(default_factory=list)
@@ -52,6 +54,8 @@ class Trace:
         self.origin.append(g.origin.copy())
         self.coverage.append(float(g.coverage))
         self.holes.append(int(g.holes.sum()))
+        self.hole_mask.append(g.holes.copy())
+        self.target.append(g.target.copy())
         self.min_distance.append(float(g.min_distance))
         self.formation_error_pct.append(float(g.formation_error_pct))
         self.connected.append(bool(g.connected))
@@ -76,11 +80,13 @@ class EpisodeResult:
 
 
 def run_episode(policy, env_kwargs: Mapping, seed: int, *, scenario: str | None = None,
-                record: bool = False, wrap: Callable | None = None) -> EpisodeResult:
+                record: bool = False, wrap: Callable | None = None,
+                on_step: Callable | None = None) -> EpisodeResult:
     """Play one episode of ``parallel_env(**env_kwargs)`` seeded with ``seed`` (module doc).
 
     ``wrap(env)`` puts a wrapper (an action layer) around the env before the episode;
-    ``record`` keeps a :class:`Trace` of every step.
+    ``record`` keeps a :class:`Trace` of every step; ``on_step(env)`` is called after the
+    reset and after every step (a video recorder, say).
     """
     started = time.perf_counter()
     env = parallel_env(**env_kwargs)
@@ -89,13 +95,14 @@ def run_episode(policy, env_kwargs: Mapping, seed: int, *, scenario: str | None 
     observations, _ = env.reset(seed=seed)
     policy.reset(seed=seed)
     trace = Trace() if record else None
-    if trace is not None:
-        trace.record(env)
+    hooks = [h for h in (trace.record if trace is not None else None, on_step) if h]
+    for hook in hooks:
+        hook(env)
     while env.agents:
         live = {agent: observations[agent] for agent in env.agents}
         observations, *_ = env.step(policy.act(live, env))
-        if trace is not None:
-            trace.record(env)
+        for hook in hooks:
+            hook(env)
     return EpisodeResult(scenario, seed, env.unwrapped.episode_metrics(), trace,
                          list(getattr(policy, "history", [])),
                          list(getattr(policy, "events", [])), dict(env_kwargs),

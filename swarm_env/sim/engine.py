@@ -262,13 +262,15 @@ class SwarmEngine:
                 self._open_strikes[b] = []
             self.backend.kill(b, hit)
             log.append({"time": t, "uavs": [f"uav_{i + 1}" for i in hit],
+                        "slots": (slot_of[k, hit] + 1).tolist(),
                         "positions": positions[k, hit].tolist(),
                         "reconfiguration_time": None})
             self._open_strikes[b].append(len(log) - 1)
         return died
 
     def strike_records(self, b: int) -> list[dict]:
-        """Strikes of swarm ``b`` so far: ``time`` (s), ``uavs``, ``positions`` (m) and
+        """Strikes of swarm ``b`` so far: ``time`` (s), ``uavs``, the ``slots`` they owned
+        (1-based), ``positions`` (m) and
         ``reconfiguration_time`` (s; None while the holes are not restored, or when a
         restoration was lost again). See the README's metric definitions."""
         since = float(self.backend.to_host(self.backend.metrics.restored_since[b]))
