@@ -103,3 +103,66 @@ def test_dead_agents_never_come_back_over_a_random_episode():
         assert not (set(env.agents) & dead), "a dead agent came back"
         dead |= {a for a, d in terms.items() if d}
     assert len(dead) > 10
+
+
+def _process(horizon=1e7, **strikes):
+    from swarm_env.config import StrikeConfig
+    from swarm_env.sim.strikes import StrikeProcess
+
+    config = StrikeConfig(**strikes).validate(36)
+    return StrikeProcess(config, 6, 6, np.arange(36.0), horizon)
+
+
+def test_random_strike_times_are_drawn_one_at_a_time():
+    """Reset draws only the next random strike, whatever the rate and the horizon."""
+    process = _process(rate=100.0, schedule=((5.0, (3,)),))
+    process.reset(np.random.default_rng(0))
+    pending = process.pending
+    assert [t for t, targets in pending if targets is None] == [process.next_time]
+    assert len(pending) == 2 and 0.0 < process.next_time < 5.0
+
+
+def test_several_random_strikes_can_fire_in_one_step_and_are_seeded():
+    def hits(seed):
+        process = _process(rate=50.0)
+        process.reset(np.random.default_rng(seed))
+        alive, slots, pos = np.ones(36, bool), np.arange(36), np.zeros((36, 3))
+        first = process.fire(0.4, alive, slots, pos)  # about 20 strikes of one UAV each
+        assert process.next_time > 0.4
+        return first
+
+    first = hits(1)
+    assert 8 <= len(first) <= 36 and len(set(first)) == len(first)
+    np.testing.assert_array_equal(first, hits(1))
+    assert not np.array_equal(first, hits(2))
+
+
+def test_max_strikes_and_the_horizon_end_the_lazy_process():
+    process = _process(rate=100.0, max_strikes=3, horizon=1e7)
+    process.reset(np.random.default_rng(0))
+    alive, slots, pos = np.ones(36, bool), np.arange(36), np.zeros((36, 3))
+    assert len(process.fire(10.0, alive, slots, pos)) == 3
+    assert process.next_time == np.inf
+    short = _process(rate=1e-3, horizon=1.0)
+    for seed in range(20):  # the first gap (mean 1000 s) nearly always passes the horizon
+        short.reset(np.random.default_rng(seed))
+        assert short.next_time <= 1.0 or short.next_time == np.inf
+
+
+@pytest.mark.parametrize("rate", [1e-3, 100.0])
+def test_reset_time_and_memory_do_not_depend_on_the_rate(rate):
+    import time
+    import tracemalloc
+
+    env = swarm_env.parallel_env(strikes={"rate": rate}, max_cycles=10**7, control_dt=1.0,
+                                 sim_dt=0.05)
+    tracemalloc.start()
+    start = time.perf_counter()
+    env.reset(seed=0)
+    elapsed = time.perf_counter() - start
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert peak < 20e6 and elapsed < 2.0  # a 1e7 s horizon: 1e9 strikes were it drawn ahead
+    env.step({a: np.zeros(3) for a in env.agents})
+    dead = 36 - len(env.agents)
+    assert (dead > 30) if rate == 100.0 else (dead == 0)  # 100 strikes in the first second

@@ -1,15 +1,23 @@
 """Enemy strike process of one swarm: scheduled events and a seeded Poisson process.
 
 Strike times are checked at control steps: an event at ``t`` fires at the first step whose
-time is >= ``t``. Random strike times are drawn at reset and targets when the strike fires,
-both from the swarm's own ``np.random.Generator``, so a seed fixes the whole episode.
+time is >= ``t`` (several events may fire in one step; a scheduled event fires before a
+random one at the same time). Random strike times are drawn one at a time: the first at
+reset, each next one when the one before fires (then its targets are drawn), all from the
+swarm's own ``np.random.Generator``. So a seed fixes the whole episode, and memory and reset
+time do not depend on the rate (``StrikeConfig.rate`` is bounded by
+``config.MAX_STRIKE_RATE`` so that the events of one step stay few).
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from swarm_env.config import StrikeConfig
+
+_DUE = 1e-9  # s, tolerance of "the step's time is >= the event's time"
 
 
 class StrikeProcess:
@@ -25,36 +33,49 @@ class StrikeProcess:
         self._region = np.zeros(rows * cols, dtype=bool)
         self._region[np.asarray(config.region, dtype=np.int64) - 1] = True
         self._along = np.asarray(slot_along, dtype=float)
-        self._events: list[tuple[float, tuple[int, ...] | None]] = []
+        self._schedule = sorted(((float(t), tuple(n - 1 for n in targets))
+                                 for t, targets in config.schedule), key=lambda e: e[0])
+        self._scheduled_next = len(self._schedule)  # index of the next scheduled event
+        self._random_time = math.inf  # time (s) of the next random strike, inf: none left
+        self._random_count = 0  # random strikes fired this episode
         self._rng = np.random.default_rng()
 
     def reset(self, rng: np.random.Generator) -> None:
-        """Start a new episode: draw the random strike times from ``rng``."""
+        """Start a new episode: rewind the schedule, draw the first random strike time."""
         self._rng = rng
+        self._scheduled_next = 0
+        self._random_count = 0
+        self._random_time = self.config.start_time
+        self._draw_random_time()
+
+    def _draw_random_time(self) -> None:
+        """The next random strike time after the last one (inf past the horizon or cap)."""
         cfg = self.config
-        events: list[tuple[float, tuple[int, ...] | None]] = [
-            (t, tuple(n - 1 for n in targets)) for t, targets in cfg.schedule]
-        if cfg.rate > 0:
-            limit = np.inf if cfg.max_strikes is None else cfg.max_strikes
-            t, count = cfg.start_time, 0
-            while count < limit:
-                t += rng.exponential(1.0 / cfg.rate)
-                if t > self.horizon:
-                    break
-                events.append((t, None))
-                count += 1
-        events.sort(key=lambda e: e[0])
-        self._events = events
+        if cfg.rate <= 0 or (cfg.max_strikes is not None
+                             and self._random_count >= cfg.max_strikes):
+            self._random_time = math.inf
+            return
+        t = self._random_time + float(self._rng.exponential(1.0 / cfg.rate))
+        self._random_time = t if t <= self.horizon else math.inf
+
+    def _scheduled_time(self) -> float:
+        if self._scheduled_next < len(self._schedule):
+            return self._schedule[self._scheduled_next][0]
+        return math.inf
 
     @property
     def next_time(self) -> float:
         """Time of the next pending event (s), inf when none is left."""
-        return self._events[0][0] if self._events else np.inf
+        return min(self._scheduled_time(), self._random_time)
 
     @property
     def pending(self) -> list[tuple[float, tuple[int, ...] | None]]:
-        """Pending events ``(t, 0-based UAV indices or None for a random draw)``."""
-        return list(self._events)
+        """Pending scheduled events and the next random one, ``(t, 0-based UAV indices or
+        None for a random draw)``, by time (later random strikes are not drawn yet)."""
+        events = list(self._schedule[self._scheduled_next:])
+        if math.isfinite(self._random_time):
+            events.append((self._random_time, None))
+        return sorted(events, key=lambda e: e[0])
 
     def fire(self, t: float, alive: np.ndarray, slot_of: np.ndarray,
              positions: np.ndarray) -> np.ndarray:
@@ -64,12 +85,17 @@ class StrikeProcess:
         are already dead are ignored; a random strike with too few candidates hits them all.
         """
         hit = np.zeros(alive.shape[0], dtype=bool)
-        while self._events and self._events[0][0] <= t + 1e-9:
-            _, targets = self._events.pop(0)
-            if targets is None:
-                chosen = self._draw_targets(alive & ~hit, slot_of, positions)
+        while True:
+            scheduled = self._scheduled_time()
+            if min(scheduled, self._random_time) > t + _DUE:
+                break
+            if scheduled <= self._random_time:
+                chosen = np.asarray(self._schedule[self._scheduled_next][1], dtype=np.int64)
+                self._scheduled_next += 1
             else:
-                chosen = np.asarray(targets, dtype=np.int64)
+                chosen = self._draw_targets(alive & ~hit, slot_of, positions)
+                self._random_count += 1
+                self._draw_random_time()
             hit[chosen] = True
         return np.flatnonzero(hit & alive)
 
