@@ -22,6 +22,13 @@ import math
 import sys
 from pathlib import Path
 
+from swarm_env.experiments.cli import (
+    non_negative_float,
+    non_negative_int,
+    positive_float,
+    positive_int,
+)
+
 TRAINING_ENV_DEFAULTS = {
     "max_cycles": 300,
     "strikes": {"rate": 0.05, "uavs_per_strike": 1, "start_time": 5.0},
@@ -38,25 +45,6 @@ STRIKE_FLAGS = {"strike_rate": "rate", "uavs_per_strike": "uavs_per_strike",
                 "strike_start": "start_time", "strike_targeting": "targeting"}
 ENV_FLAGS = {"rows": "rows", "cols": "cols", "max_cycles": "max_cycles",
              "action_mode": "action_mode"}
-
-
-def _number(kind, minimum, strict):
-    def parse(text):
-        try:
-            value = kind(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a {kind.__name__}, got {text!r}") from None
-        if value < minimum or (strict and value == minimum):
-            rule = ">" if strict else ">="
-            raise argparse.ArgumentTypeError(f"must be {rule} {minimum}, got {text}")
-        return value
-    return parse
-
-
-positive_int = _number(int, 1, strict=False)
-non_negative_int = _number(int, 0, strict=False)
-positive_float = _number(float, 0.0, strict=True)
-non_negative_float = _number(float, 0.0, strict=False)
 
 
 def json_object(text):

@@ -36,13 +36,13 @@ import numpy as np
 from pettingzoo.utils.wrappers import BaseParallelWrapper
 
 import swarm_env
-from swarm_env.config import make_config
+from swarm_env.config import MAX_CYCLES, make_config
 from swarm_env.sim import physics
 from swarm_env.sim.engine import SwarmEngine
 
 N = 36
 RESULTS = Path(__file__).with_name("RESULTS.md")
-ENDLESS = 10**9  # max_cycles: no episode ends while timing
+ENDLESS = MAX_CYCLES  # the longest accepted episode: none ends while timing
 
 
 def interleaved(entries: dict, repeats: int, seconds: float) -> dict[str, float]:

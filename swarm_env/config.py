@@ -2,7 +2,19 @@
 
 Defaults are the paper's Tables 1 and 2 (quadrotor and controller parameters) and its
 Section IV scenario (6 x 6 grid, 10 m spacing, 100 m altitude, formation velocity (4, 4) m/s).
-Every dataclass has ``validate()``, which raises ``ValueError`` naming the field and the rule.
+Every dataclass has ``validate()``, which applies the rules of :mod:`swarm_env.validation`:
+a bad value raises ``ValueError`` naming ``Owner.field``, the rule and the value (a value of
+the wrong type raises ``FieldTypeError``, which is a ``TypeError`` and a ``ValueError``).
+Numpy numbers are accepted wherever Python numbers are, and stored as Python numbers.
+
+Every physical field has a sane range, :data:`RANGES`, chosen so that every accepted config
+steps with finite states, observations and rewards (``tests/test_bad_input.py`` draws
+configs at the ranges' extremes). Cross-field rules on top: ``rows * cols`` UAVs in
+``[2, MAX_UAVS]`` (``MAX_UAVS_NUMPY`` on the numpy backend), ``control_dt`` a whole multiple
+of ``sim_dt``, ``accel_limit_z < gravity``, ``fill_radius < spacing / 2``, ``footprint`` in
+``[0.01, 100] x spacing``, ``comm_radius >= spacing`` and the RK4 rule: ``sim_dt`` times the
+fastest rate of the model is at most ``RK4_STABILITY`` (see :meth:`EnvConfig.fastest_rate`).
+
 :func:`make_config` builds an :class:`EnvConfig` from the flat keyword arguments accepted by
 ``swarm_env.parallel_env(...)`` and rejects unknown names with ``TypeError``.
 """
@@ -11,10 +23,28 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import importlib.util
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
+
+from swarm_env.validation import (
+    FieldTypeError,
+    PlainFields,
+    Range,
+    article,
+    check_bool,
+    check_choice,
+    check_instance,
+    check_int,
+    check_real,
+    check_sequence,
+    check_vector,
+    fail,
+    is_integer,
+    is_number,
+)
 
 INITIAL_CONDITIONS = ("formed", "paper", "scatter")
 ACTION_MODES = ("acceleration", "thrust_torque")
@@ -22,26 +52,81 @@ TARGETING_MODES = ("random", "interior", "region", "cluster", "leading")
 BACKENDS = ("auto", "numba", "numpy")
 DISTURBANCE_PHASES = ("random", "zero")
 
+MAX_UAVS = 4096
+"""Most UAVs (rows * cols) of one swarm: the compiled backend keeps N x N link tables
+(about 230 MB at reset for 4096 UAVs)."""
+MAX_UAVS_NUMPY = 256
+"""Most UAVs on the numpy backend, whose cut-vertex search holds N^3 booleans (about 180 MB
+at 256 UAVs, 5 GB at 1024)."""
+MAX_STRIKE_RATE = 100.0
+"""Highest random strike rate (strikes/s). At 100/s the mean gap (10 ms) is one default
+physics step and a 36-UAV swarm is gone within half a second, so a higher rate changes
+nothing an episode can show, while its cost (drawing and firing every event, rate x
+control_dt of them per control step) keeps growing."""
+MAX_FORMATION_SPEED = 50.0
+"""Largest formation speed |formation_velocity| (m/s), six times the paper's v_max."""
+RK4_STABILITY = 2.5
+"""Largest ``sim_dt`` x rate of the model: classic RK4 is stable on a decay rate ``lambda``
+while ``lambda dt <= 2.78``; 2.5 keeps a margin. The paper's k = 50 1/s at the largest
+sim_dt (0.05 s) sits exactly on it."""
 
-def _fail(owner: str, name: str, rule: str, value: Any) -> None:
-    raise ValueError(f"{owner}.{name} {rule} (got {value!r})")
+RANGES: dict[str, Range] = {
+    # the grid and the flight (EnvConfig)
+    "EnvConfig.spacing": Range(0.5, 1000.0, "m"),
+    "EnvConfig.altitude": Range(1.0, 10_000.0, "m"),
+    "EnvConfig.sim_dt": Range(1e-4, 0.05, "s"),  # the attitude loop is unstable beyond 0.05 s
+    "EnvConfig.control_dt": Range(0.0, 1.0, "s", low_open=True),
+    "EnvConfig.scatter_xy": Range(0.0, 10_000.0, "m"),
+    "EnvConfig.scatter_z": Range(-10_000.0, 20_000.0, "m"),
+    "EnvConfig.accel_limit_xy": Range(0.0, 100.0, "m/s^2", low_open=True),
+    "EnvConfig.accel_limit_z": Range(0.0, 100.0, "m/s^2", low_open=True),  # and < gravity
+    "EnvConfig.torque_limit": Range(0.0, 1000.0, "rad/s^2", low_open=True),
+    "EnvConfig.max_speed": Range(0.0, 1000.0, "m/s", low_open=True),
+    "EnvConfig.fill_altitude_tolerance": Range(1e-3, 10_000.0, "m"),
+    "EnvConfig.safe_distance": Range(1e-3, 1000.0, "m"),
+    "EnvConfig.restored_coverage": Range(0.0, 1.0, low_open=True),
+    "EnvConfig.obs_clip": Range(0.0, 1e6, low_open=True),  # float32 observations stay finite
+    # relative to the spacing (EnvConfig)
+    "EnvConfig.footprint/spacing": Range(0.01, 100.0),
+    "EnvConfig.fill_radius": Range(1e-3, None, "m"),  # and < spacing / 2
+    "EnvConfig.comm_radius": Range(None, 1e6, "m"),  # and >= spacing
+    # the quadrotor (QuadrotorParams)
+    "QuadrotorParams.mass": Range(0.01, 1000.0, "kg"),
+    "QuadrotorParams.gravity": Range(0.1, 100.0, "m/s^2"),
+    "QuadrotorParams.arm_length": Range(0.01, 10.0, "m"),
+    "QuadrotorParams.inertia": Range(1e-5, 1e4, "kg m^2"),
+    "QuadrotorParams.drag": Range(0.0, 100.0, "kg/s (1-3), kg m/s (4-6)"),
+    "QuadrotorParams.disturbance_amplitude": Range(0.0, 100.0, "m/s^2, rad/s^2"),
+    "QuadrotorParams.disturbance_frequency": Range(0.0, 1000.0, "rad/s"),
+    # the attitude loop (AttitudeGains)
+    "AttitudeGains.h": Range(0.0, 1e4, "1/s", low_open=True),
+    "AttitudeGains.k": Range(0.0, 1e4, "1/s", low_open=True),
+    "AttitudeGains.robust": Range(0.0, 1000.0, "rad/s^2"),
+    "AttitudeGains.sat_width": Range(1e-6, 100.0),
+    # rewards and strikes
+    "RewardWeights.*": Range(-1e6, 1e6),
+    "StrikeConfig.rate": Range(0.0, MAX_STRIKE_RATE, "strikes/s"),
+    "StrikeConfig.start_time": Range(0.0, None, "s"),
+    "StrikeConfig.schedule.time": Range(0.0, None, "s"),
+}
+"""Accepted range of every physical field, ``"Owner.field"`` -> :class:`Range` (with unit).
+
+Integers: ``EnvConfig.rows``, ``cols`` >= 1 (see ``MAX_UAVS``), ``EnvConfig.max_cycles`` in
+``[1, MAX_CYCLES]``, ``StrikeConfig.uavs_per_strike`` >= 1, ``max_strikes`` None or >= 0.
+"""
+MAX_CYCLES = 10**7  # control steps of one episode
 
 
-def _positive(owner: str, **values: float) -> None:
-    for name, value in values.items():
-        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-            _fail(owner, name, "must be a finite number > 0", value)
-
-
-def _non_negative(owner: str, **values: float) -> None:
-    for name, value in values.items():
-        if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
-            _fail(owner, name, "must be a finite number >= 0", value)
+def _real(owner: str, name: str, value: Any, key: str | None = None,
+          optional: bool = False) -> float | None:
+    """``check_real`` with the range of ``RANGES[key or 'Owner.name']``."""
+    return check_real(owner, name, value, optional=optional,
+                      **RANGES[key or f"{owner}.{name}"].bounds)
 
 
 @dataclass(frozen=True)
-class QuadrotorParams:
-    """Quadrotor model of eq. 2 with the values of Table 1 (SI units)."""
+class QuadrotorParams(PlainFields):
+    """Quadrotor model of eq. 2 with the values of Table 1 (SI units; ranges: RANGES)."""
 
     mass: float = 2.0  # kg
     gravity: float = 9.8  # m/s^2
@@ -56,28 +141,27 @@ class QuadrotorParams:
         """Translational drag per unit mass, Gamma_1..3 / m (1/s), of eq. 2."""
         return tuple(gamma / self.mass for gamma in self.drag[:3])
 
+    @property
+    def angular_drag(self) -> tuple[float, float, float]:
+        """Rotational drag rates d Gamma_4..6 / I (1/s) of eq. 2."""
+        return tuple(self.arm_length * gamma / inertia
+                     for gamma, inertia in zip(self.drag[3:], self.inertia))
+
     def validate(self) -> QuadrotorParams:
-        """Check every field; return self so calls can be chained."""
+        """Check every field against RANGES; return self so calls can be chained."""
         owner = "QuadrotorParams"
-        _positive(owner, mass=self.mass, gravity=self.gravity, arm_length=self.arm_length)
-        _non_negative(
-            owner,
-            disturbance_amplitude=self.disturbance_amplitude,
-            disturbance_frequency=self.disturbance_frequency,
-        )
-        if len(self.inertia) != 3:
-            _fail(owner, "inertia", "must have 3 entries (roll, pitch, yaw)", self.inertia)
-        for value in self.inertia:
-            _positive(owner, inertia=value)
-        if len(self.drag) != 6:
-            _fail(owner, "drag", "must have 6 entries (Gamma_1..Gamma_6)", self.drag)
-        for value in self.drag:
-            _non_negative(owner, drag=value)
+        for name in ("mass", "gravity", "arm_length", "disturbance_amplitude",
+                     "disturbance_frequency"):
+            _real(owner, name, getattr(self, name))
+        check_vector(owner, "inertia", self.inertia, 3, labels="roll, pitch, yaw",
+                     **RANGES["QuadrotorParams.inertia"].bounds)
+        check_vector(owner, "drag", self.drag, 6, labels="Gamma_1..Gamma_6",
+                     **RANGES["QuadrotorParams.drag"].bounds)
         return self
 
 
 @dataclass(frozen=True)
-class AttitudeGains:
+class AttitudeGains(PlainFields):
     """Sliding-mode attitude law of eq. 20-21 with Table 2 values and the eq. 32 boundary layer."""
 
     h: float = 30.0  # 1/s, sliding-surface slope
@@ -86,26 +170,57 @@ class AttitudeGains:
     sat_width: float = 0.3  # boundary-layer thickness Delta of eq. 32
 
     def validate(self) -> AttitudeGains:
-        """Check every field; return self."""
-        _positive("AttitudeGains", h=self.h, k=self.k, sat_width=self.sat_width)
-        _non_negative("AttitudeGains", robust=self.robust)
+        """Check every field against RANGES; return self."""
+        for name in ("h", "k", "robust", "sat_width"):
+            _real("AttitudeGains", name, getattr(self, name))
         return self
 
 
+def _uav_number(value: Any) -> Any:
+    """1-based number of ``'uav_<k>'``; numbers and anything else as given."""
+    if isinstance(value, str) and value.startswith("uav_") and value[4:].isdigit():
+        return int(value[4:])
+    return value
+
+
+def _normal_targets(value: Any) -> Any:
+    """A target list with names as numbers; one name or number becomes a 1-tuple."""
+    if isinstance(value, str) or is_integer(value):
+        return (_uav_number(value),)
+    if isinstance(value, tuple):
+        return tuple(_uav_number(v) for v in value)
+    return value
+
+
+def _normal_schedule(value: Any) -> Any:
+    """Schedule events as ``(t, (numbers...))``, sorted by time when every time is a number."""
+    if not isinstance(value, tuple):
+        return value
+    events = tuple((e[0], _normal_targets(e[1])) if isinstance(e, tuple) and len(e) == 2
+                   else e for e in value)
+    if all(isinstance(e, tuple) and len(e) == 2 and is_number(e[0]) for e in events):
+        events = tuple(sorted(events, key=lambda e: e[0]))
+    return events
+
+
 @dataclass(frozen=True)
-class StrikeConfig:
+class StrikeConfig(PlainFields):
     """Enemy strikes: an explicit schedule, a random Poisson process, or both.
 
     ``schedule`` is a sequence of ``(t_seconds, [agent names or 1-based UAV numbers])``; each
     event fires at the first control step whose time is >= ``t_seconds``. The random process
-    fires at ``rate`` strikes per second after ``start_time`` (at most ``max_strikes``), each
-    destroying ``uavs_per_strike`` alive UAVs chosen by ``targeting``:
+    fires at ``rate`` strikes per second (at most ``MAX_STRIKE_RATE``) after ``start_time``
+    (at most ``max_strikes``), each destroying ``uavs_per_strike`` alive UAVs chosen by
+    ``targeting``:
 
     - ``random``: uniformly among alive UAVs;
     - ``interior``: among alive UAVs whose slot is not on the grid border;
-    - ``region``: among alive UAVs whose slot is in ``region`` (1-based slot numbers);
+    - ``region``: among alive UAVs whose slot is in ``region`` (slot names or 1-based
+      numbers; given only with this targeting);
     - ``cluster``: one random alive UAV plus its nearest alive UAVs (adjacent slots);
     - ``leading``: among alive UAVs on the leading edge (slots farthest along the heading).
+
+    Names (``"uav_26"``) are stored as numbers and the schedule sorted by time.
     """
 
     schedule: tuple[tuple[float, tuple[int, ...]], ...] = ()
@@ -116,34 +231,57 @@ class StrikeConfig:
     start_time: float = 0.0
     max_strikes: int | None = None
 
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        object.__setattr__(self, "schedule", _normal_schedule(self.schedule))
+        if isinstance(self.region, tuple):
+            object.__setattr__(self, "region", _normal_targets(self.region))
+
     def validate(self, num_uavs: int | None = None) -> StrikeConfig:
         """Check every field (UAV numbers against ``num_uavs`` when given); return self."""
         owner = "StrikeConfig"
-        _non_negative(owner, rate=self.rate, start_time=self.start_time)
-        if not isinstance(self.uavs_per_strike, int) or self.uavs_per_strike < 1:
-            _fail(owner, "uavs_per_strike", "must be an integer >= 1", self.uavs_per_strike)
-        if self.targeting not in TARGETING_MODES:
-            _fail(owner, "targeting", f"must be one of {TARGETING_MODES}", self.targeting)
-        if self.targeting == "region" and not self.region:
-            _fail(owner, "region", "must list slot numbers when targeting='region'", self.region)
-        if self.max_strikes is not None and (
-            not isinstance(self.max_strikes, int) or self.max_strikes < 0
-        ):
-            _fail(owner, "max_strikes", "must be None or an integer >= 0", self.max_strikes)
-        numbers = [n for _, targets in self.schedule for n in targets] + list(self.region)
-        for t, targets in self.schedule:
-            _non_negative(owner, schedule_time=t)
-            if not targets:
-                _fail(owner, "schedule", "events must name at least one UAV", self.schedule)
-        if num_uavs is not None:
-            for n in numbers:
-                if not 1 <= n <= num_uavs:
-                    _fail(owner, "schedule/region", f"UAV numbers must be in 1..{num_uavs}", n)
+        _real(owner, "rate", self.rate)
+        _real(owner, "start_time", self.start_time)
+        check_int(owner, "uavs_per_strike", self.uavs_per_strike, low=1)
+        check_int(owner, "max_strikes", self.max_strikes, low=0, optional=True)
+        check_choice(owner, "targeting", self.targeting, TARGETING_MODES)
+        events = check_sequence(owner, "schedule", self.schedule,
+                                "a list of (t_seconds, [UAV names or numbers]) events")
+        for i, event in enumerate(events):
+            if not (isinstance(event, tuple) and len(event) == 2):
+                fail(owner, f"schedule[{i}]", "a pair (t_seconds, [UAV names or numbers])",
+                     event, FieldTypeError)
+            _real(owner, f"schedule[{i}].time", event[0], "StrikeConfig.schedule.time")
+            _check_uavs(owner, f"schedule[{i}].uavs", event[1], num_uavs, min_length=1)
+        region = _check_uavs(owner, "region", self.region, num_uavs)
+        if self.targeting == "region" and not region:
+            fail(owner, "region", "a list of slot numbers when targeting='region'", self.region)
+        if self.targeting != "region" and region:
+            fail(owner, "region", f"empty unless targeting='region' (targeting is "
+                 f"{self.targeting!r})", self.region)
         return self
 
 
+def _check_uavs(owner: str, name: str, value: Any, num_uavs: int | None,
+                min_length: int = 0) -> tuple[int, ...]:
+    """A list of 1-based UAV numbers (names already converted), each in 1..num_uavs."""
+    span = f"uav_1..uav_{num_uavs}" if num_uavs else "'uav_<k>' or k >= 1"
+    rule = f"a list of UAV names or numbers ({span})"
+    if min_length:
+        rule = "a non-empty " + rule[2:]
+    items = check_sequence(owner, name, value, rule, min_length=min_length)
+    for n in items:
+        if isinstance(n, str):
+            fail(owner, name, rule, n)
+        if not is_integer(n):
+            fail(owner, name, rule, n, FieldTypeError)
+        if n < 1 or (num_uavs is not None and n > num_uavs):
+            fail(owner, name, rule, f"uav_{n}")
+    return items
+
+
 @dataclass(frozen=True)
-class RewardWeights:
+class RewardWeights(PlainFields):
     """Weights of the named per-agent reward terms (see the README's reward table)."""
 
     coverage: float = 1.0  # + coverage fraction of the target shape (shared)
@@ -155,20 +293,19 @@ class RewardWeights:
     repair: float = 1.0  # + a surplus UAV's progress towards its hole (reward.repair_potential)
 
     def validate(self) -> RewardWeights:
-        """Check every weight is finite; return self."""
+        """Check every weight is a finite number in RANGES['RewardWeights.*']; return self."""
         for f in dataclasses.fields(self):
-            value = getattr(self, f.name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value)):
-                _fail("RewardWeights", f.name, "must be a finite number", value)
+            _real("RewardWeights", f.name, getattr(self, f.name), "RewardWeights.*")
         return self
 
 
 @dataclass(frozen=True)
-class EnvConfig:
+class EnvConfig(PlainFields):
     """Everything that defines an episode of the swarm environment.
 
-    Lengths in metres, times in seconds, angles in radians. The grid has ``cols`` slots
-    along x and ``rows`` along y; UAV ``k`` (1-based) owns slot ``k`` at
+    Lengths in metres, times in seconds, angles in radians; accepted ranges in
+    :data:`RANGES` and the module docstring. The grid has ``cols`` slots along x and
+    ``rows`` along y; UAV ``k`` (1-based) owns slot ``k`` at
     ``x = spacing * ((k - 1) % cols)``, ``y = spacing * ((k - 1) // cols)``.
     """
 
@@ -223,129 +360,139 @@ class EnvConfig:
         """Side of a UAV's square sensor footprint at the nominal altitude (m)."""
         return self.spacing if self.footprint is None else float(self.footprint)
 
+    def fastest_rate(self) -> tuple[float, str]:
+        """Fastest decay rate (1/s) the RK4 step integrates, and the field it comes from.
+
+        Translational drag Gamma_1..3 / m always; in 'acceleration' mode the attitude loop
+        (eigenvalues -h and -k of eq. 21, which cancels the rotational drag); in
+        'thrust_torque' mode the rotational drag d Gamma_4..6 / I.
+        """
+        rates = {f"QuadrotorParams.drag[{i}] / mass": r
+                 for i, r in enumerate(self.quad.linear_drag)}
+        if self.action_mode == "acceleration":
+            rates.update({"AttitudeGains.h": self.attitude.h, "AttitudeGains.k": self.attitude.k})
+        else:
+            rates.update({f"arm_length * QuadrotorParams.drag[{i + 3}] / inertia[{i}]": r
+                          for i, r in enumerate(self.quad.angular_drag)})
+        name = max(rates, key=rates.get)
+        return rates[name], name
+
+    def max_uavs(self) -> int:
+        """Most UAVs this config's backend accepts (MAX_UAVS or MAX_UAVS_NUMPY)."""
+        numpy_backend = self.backend == "numpy" or (
+            self.backend == "auto" and importlib.util.find_spec("numba") is None)
+        return MAX_UAVS_NUMPY if numpy_backend else MAX_UAVS
+
     def validate(self) -> EnvConfig:
-        """Check every field and the nested configs; return self."""
+        """Check every field and the nested configs; return self (rules: module docstring)."""
         owner = "EnvConfig"
-        for name in ("rows", "cols", "max_cycles"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-                _fail(owner, name, "must be an integer >= 1", value)
-        if self.rows * self.cols < 2:
-            _fail(owner, "rows*cols", "must be at least 2 UAVs", self.rows * self.cols)
-        _positive(
-            owner,
-            spacing=self.spacing,
-            altitude=self.altitude,
-            sim_dt=self.sim_dt,
-            control_dt=self.control_dt,
-            accel_limit_xy=self.accel_limit_xy,
-            accel_limit_z=self.accel_limit_z,
-            torque_limit=self.torque_limit,
-            fill_radius=self.fill_radius,
-            fill_altitude_tolerance=self.fill_altitude_tolerance,
-            safe_distance=self.safe_distance,
-            obs_clip=self.obs_clip,
-        )
-        _non_negative(owner, scatter_xy=self.scatter_xy)
-        if not 0.0 < self.restored_coverage <= 1.0:
-            _fail(owner, "restored_coverage", "must be in (0, 1]", self.restored_coverage)
-        if self.fill_radius >= 0.5 * self.spacing:
-            _fail(owner, "fill_radius", "must be below half the spacing", self.fill_radius)
-        if len(self.formation_velocity) != 2 or not all(
-            isinstance(v, (int, float)) and math.isfinite(v) for v in self.formation_velocity
-        ):
-            _fail(owner, "formation_velocity", "must be two finite numbers (vx, vy)",
-                  self.formation_velocity)
-        ratio = self.control_dt / self.sim_dt
-        if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
-            _fail(owner, "control_dt", "must be a whole multiple of sim_dt", self.control_dt)
-        if self.sim_dt > 0.05:
-            _fail(owner, "sim_dt", "must be <= 0.05 s (the attitude loop is unstable beyond)",
-                  self.sim_dt)
-        if self.accel_limit_z >= self.quad.gravity:
-            _fail(owner, "accel_limit_z", "must be below gravity (thrust must stay positive)",
-                  self.accel_limit_z)
-        if self.initial not in INITIAL_CONDITIONS:
-            _fail(owner, "initial", f"must be one of {INITIAL_CONDITIONS}", self.initial)
-        if self.initial == "paper" and (self.rows, self.cols) != (6, 6):
-            _fail(owner, "initial", "'paper' (eq. 31) needs the 6 x 6 grid", self.initial)
-        if self.action_mode not in ACTION_MODES:
-            _fail(owner, "action_mode", f"must be one of {ACTION_MODES}", self.action_mode)
-        if self.backend not in BACKENDS:
-            _fail(owner, "backend", f"must be one of {BACKENDS}", self.backend)
-        if self.disturbance_phase not in DISTURBANCE_PHASES:
-            _fail(owner, "disturbance_phase", f"must be one of {DISTURBANCE_PHASES}",
-                  self.disturbance_phase)
-        if len(self.scatter_z) != 2 or not self.scatter_z[0] <= self.scatter_z[1]:
-            _fail(owner, "scatter_z", "must be (low, high) with low <= high", self.scatter_z)
-        if self.footprint is not None:
-            _positive(owner, footprint=self.footprint)
-        if self.max_speed is not None:
-            _positive(owner, max_speed=self.max_speed)
-        if self.comm_radius is not None:
-            _positive(owner, comm_radius=self.comm_radius)
-            if self.comm_radius < self.spacing:
-                _fail(owner, "comm_radius", "must be >= spacing or grid neighbours never link",
-                      self.comm_radius)
-        self.strikes.validate(self.num_uavs)
-        self.reward.validate()
+        check_instance(owner, "strikes", self.strikes, StrikeConfig)
+        check_instance(owner, "reward", self.reward, RewardWeights)
+        check_instance(owner, "quad", self.quad, QuadrotorParams)
+        check_instance(owner, "attitude", self.attitude, AttitudeGains)
         self.quad.validate()
         self.attitude.validate()
+        self.reward.validate()
+        check_choice(owner, "backend", self.backend, BACKENDS)
+        check_int(owner, "rows", self.rows, low=1)
+        check_int(owner, "cols", self.cols, low=1)
+        check_int(owner, "max_cycles", self.max_cycles, low=1, high=MAX_CYCLES)
+        most = self.max_uavs()
+        if not 2 <= self.num_uavs <= most:
+            fail(owner, "rows*cols", f"between 2 and {most} UAVs on the "
+                 f"{'numpy' if most == MAX_UAVS_NUMPY else 'numba'} backend", self.num_uavs)
+        for name in ("spacing", "altitude", "sim_dt", "control_dt", "scatter_xy",
+                     "accel_limit_xy", "accel_limit_z", "torque_limit",
+                     "fill_altitude_tolerance", "safe_distance", "restored_coverage",
+                     "obs_clip"):
+            _real(owner, name, getattr(self, name))
+        _real(owner, "max_speed", self.max_speed, optional=True)
+        check_bool(owner, "footprint_scales_with_altitude", self.footprint_scales_with_altitude)
+        for name, choices in (("initial", INITIAL_CONDITIONS), ("action_mode", ACTION_MODES),
+                              ("disturbance_phase", DISTURBANCE_PHASES)):
+            check_choice(owner, name, getattr(self, name), choices)
+        self._validate_relations(owner)
+        self.strikes.validate(self.num_uavs)
         return self
+
+    def _validate_relations(self, owner: str) -> None:
+        """The rules between fields (module docstring); the fields themselves are checked."""
+        vx, vy = check_vector(owner, "formation_velocity", self.formation_velocity, 2,
+                              labels="vx, vy")
+        if math.hypot(vx, vy) > MAX_FORMATION_SPEED:
+            fail(owner, "formation_velocity", f"a speed |v| <= {MAX_FORMATION_SPEED:g} m/s",
+                 self.formation_velocity)
+        low, high = check_vector(owner, "scatter_z", self.scatter_z, 2, labels="low, high",
+                                 **RANGES["EnvConfig.scatter_z"].bounds)
+        if low > high:
+            fail(owner, "scatter_z", "(low, high) with low <= high", self.scatter_z)
+        ratio = self.control_dt / self.sim_dt
+        if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
+            fail(owner, "control_dt", "a whole multiple of sim_dt", self.control_dt)
+        if self.accel_limit_z >= self.quad.gravity:
+            fail(owner, "accel_limit_z", f"below gravity ({self.quad.gravity:g} m/s^2: thrust "
+                 "must stay positive)", self.accel_limit_z)
+        _real(owner, "fill_radius", self.fill_radius)
+        if self.fill_radius >= 0.5 * self.spacing:
+            fail(owner, "fill_radius", f"below half the spacing ({0.5 * self.spacing:g} m)",
+                 self.fill_radius)
+        if self.footprint is not None:
+            scale = RANGES["EnvConfig.footprint/spacing"]
+            low, high = scale.low * self.spacing, scale.high * self.spacing
+            rule = f"in [{scale.low:g}, {scale.high:g}] x spacing = [{low:g}, {high:g}] m"
+            if check_real(owner, "footprint", self.footprint) < low or self.footprint > high:
+                fail(owner, "footprint", rule, self.footprint)
+        if self.comm_radius is not None:
+            high = RANGES["EnvConfig.comm_radius"].high
+            if check_real(owner, "comm_radius", self.comm_radius, high=high) < self.spacing:
+                fail(owner, "comm_radius", f"in [spacing, {high:g}] m: below the spacing "
+                     f"({self.spacing:g} m) grid neighbours never link", self.comm_radius)
+        if self.initial == "paper" and (self.rows, self.cols) != (6, 6):
+            fail(owner, "initial", "'paper' (eq. 31) only with the 6 x 6 grid", self.initial)
+        rate, source = self.fastest_rate()
+        if self.sim_dt * rate > RK4_STABILITY * (1 + 1e-9):
+            fail(owner, "sim_dt", f"<= {RK4_STABILITY / rate:.3g} s, {RK4_STABILITY:g} / the "
+                 f"fastest rate of the model ({source} = {rate:g} 1/s), for a stable RK4 "
+                 "step", self.sim_dt)
 
 
 def agent_number(name: str | int, num_uavs: int) -> int:
     """1-based UAV number of an agent name (``"uav_26"``) or number; ValueError if unknown."""
-    if isinstance(name, (int,)) and not isinstance(name, bool):
-        number = int(name)
-    elif isinstance(name, str) and name.startswith("uav_") and name[4:].isdigit():
-        number = int(name[4:])
-    else:
+    number = _uav_number(name)
+    if not is_integer(number):
         raise ValueError(f"unknown agent {name!r}: expected 'uav_<k>' or an integer k")
     if not 1 <= number <= num_uavs:
         raise ValueError(f"unknown agent {name!r}: UAV numbers run from 1 to {num_uavs}")
-    return number
+    return int(number)
 
 
-def _strike_config(value: Any, num_uavs: int) -> StrikeConfig:
-    """Build a StrikeConfig from None, a StrikeConfig, a mapping, or a schedule list."""
+def _strike_config(value: Any) -> StrikeConfig:
+    """A StrikeConfig from None, a StrikeConfig, a mapping of its fields, or a schedule."""
     if value is None:
         return StrikeConfig()
     if isinstance(value, StrikeConfig):
         return value
     if isinstance(value, Mapping):
-        kwargs = dict(value)
-        if "schedule" in kwargs:
-            kwargs["schedule"] = _schedule(kwargs["schedule"], num_uavs)
-        if "region" in kwargs:
-            kwargs["region"] = tuple(agent_number(n, num_uavs) for n in kwargs["region"])
-        return _construct(StrikeConfig, kwargs, "strikes")
-    if isinstance(value, Sequence) and not isinstance(value, str):
-        return StrikeConfig(schedule=_schedule(value, num_uavs))
-    raise TypeError(
-        "strikes must be None, a StrikeConfig, a dict of StrikeConfig fields, or a schedule "
-        f"[(t_seconds, ['uav_26', ...]), ...]; got {type(value).__name__}"
-    )
+        return _construct(StrikeConfig, value, "strikes")
+    if isinstance(value, (list, tuple)):
+        return StrikeConfig(schedule=value)
+    fail("EnvConfig", "strikes", "None, a StrikeConfig, a dict of StrikeConfig fields, or a "
+         "schedule [(t_seconds, ['uav_26', ...]), ...]", value, FieldTypeError)
 
 
-def _schedule(value: Any, num_uavs: int) -> tuple[tuple[float, tuple[int, ...]], ...]:
-    events = []
-    for event in value:
-        try:
-            t, targets = event
-        except (TypeError, ValueError):
-            raise ValueError(
-                f"strike schedule entries must be (t_seconds, [uav names]); got {event!r}"
-            ) from None
-        if isinstance(targets, (str, int)):
-            targets = [targets]
-        events.append((float(t), tuple(agent_number(n, num_uavs) for n in targets)))
-    return tuple(sorted(events, key=lambda e: e[0]))
+def _nested(cls: type, value: Any, argument: str, target: str) -> Any:
+    """``value`` if it is a ``cls``, else a ``cls`` built from a mapping of its fields."""
+    if isinstance(value, cls):
+        return value
+    if isinstance(value, Mapping):
+        return _construct(cls, value, argument)
+    fail("EnvConfig", f"{target} (the {argument} argument)",
+         f"{article(cls.__name__)} or a dict of its fields", value, FieldTypeError)
 
 
 def _construct(cls: type, kwargs: Mapping[str, Any], what: str) -> Any:
     names = {f.name for f in dataclasses.fields(cls)}
-    unknown = sorted(set(kwargs) - names)
+    unknown = sorted(str(k) for k in set(kwargs) - names)
     if unknown:
         raise TypeError(_unknown_message(unknown, names, what))
     return cls(**kwargs)
@@ -359,12 +506,6 @@ def _unknown_message(unknown: Sequence[str], valid: set[str], what: str) -> str:
     return f"unknown {what} argument(s): {', '.join(hints)}; valid: {', '.join(sorted(valid))}"
 
 
-def _as_tuple(value: Any) -> Any:
-    if isinstance(value, (list, tuple)) or hasattr(value, "tolist"):
-        return tuple(value.tolist() if hasattr(value, "tolist") else value)
-    return value
-
-
 _NESTED = {
     "reward_weights": ("reward", RewardWeights),
     "quadrotor": ("quad", QuadrotorParams),
@@ -375,9 +516,10 @@ _NESTED = {
 def make_config(**kwargs: Any) -> EnvConfig:
     """Build and validate an EnvConfig from ``parallel_env`` keyword arguments.
 
-    Accepts every EnvConfig field plus ``strikes`` (see :func:`_strike_config`),
-    ``reward_weights``, ``quadrotor`` and ``attitude_gains`` (dataclass or dict).
-    Raises TypeError for unknown names and ValueError for bad values.
+    Accepts every EnvConfig field plus ``strikes`` (None, a StrikeConfig, a dict of its
+    fields or a schedule list), ``reward_weights``, ``quadrotor`` and ``attitude_gains``
+    (dataclass or dict). Raises TypeError for unknown names and ValueError (FieldTypeError
+    for a wrong type) for bad values.
     """
     fields = {f.name for f in dataclasses.fields(EnvConfig)} - {"reward", "quad", "attitude"}
     valid = fields | set(_NESTED)
@@ -388,11 +530,9 @@ def make_config(**kwargs: Any) -> EnvConfig:
     for name, value in kwargs.items():
         if name in _NESTED:
             target, cls = _NESTED[name]
-            values[target] = value if isinstance(value, cls) else _construct(
-                cls, dict(value), name)
-        elif name != "strikes":
-            values[name] = _as_tuple(value)
-    rows, cols = values.get("rows", 6), values.get("cols", 6)
-    num_uavs = rows * cols if isinstance(rows, int) and isinstance(cols, int) else 1
-    values["strikes"] = _strike_config(kwargs.get("strikes"), max(num_uavs, 1))
+            values[target] = _nested(cls, value, name, target)
+        elif name == "strikes":
+            values[name] = _strike_config(value)
+        else:
+            values[name] = value
     return EnvConfig(**values).validate()

@@ -107,7 +107,7 @@ def test_engine_rejects_bad_batches():
     ({"accel_limit_z": 12.0}, "gravity"),
     ({"formation_velocity": (4.0,)}, "formation_velocity"),
     ({"strikes": [(1.0, ["uav_40"])]}, "uav_40"),
-    ({"strikes": [(-1.0, ["uav_4"])]}, "schedule_time"),
+    ({"strikes": [(-1.0, ["uav_4"])]}, r"StrikeConfig.schedule\[0\].time"),
     ({"strikes": {"rate": -1}}, "rate"),
     ({"strikes": {"targeting": "leaders"}}, "targeting"),
     ({"strikes": {"targeting": "region"}}, "region"),

@@ -126,8 +126,11 @@ def test_sig_keeps_the_sign_where_plain_powers_give_nan():
 
 
 @pytest.mark.parametrize("kwargs, message", [
-    ({"p": 4}, "odd"), ({"q": -3}, "odd"), ({"p": 7, "q": 3}, "1 < p/q < 2"),
-    ({"d": 3}, "d/b >= p/q"), ({"r": 3}, "r/u >= 1"), ({"alpha": 0.0}, "alpha"),
+    ({"p": 4}, "NFTSMGains.p must be a positive odd integer"),
+    ({"q": -3}, "NFTSMGains.q must be a positive odd integer"),
+    ({"p": 7, "q": 3}, r"NFTSMGains.p/q must be in \(1, 2\) \(got '7/3'\)"),
+    ({"d": 3}, r"NFTSMGains.d/b must be >= p/q"), ({"r": 3}, "NFTSMGains.r/u must be >= 1"),
+    ({"alpha": 0.0}, "NFTSMGains.alpha"), ({"p": 5.0}, "NFTSMGains.p must be an integer"),
 ])
 def test_nftsm_gains_are_validated(kwargs, message):
     with pytest.raises(ValueError, match=message):

@@ -153,7 +153,7 @@ def test_unreadable_checkpoints_give_clear_errors(trained, tmp_path):
 
 @pytest.mark.parametrize("argv, message", [
     (["--iterations", "0"], "must be >= 1"),
-    (["--rows", "two"], "expected a int"),
+    (["--rows", "two"], "expected an integer"),
     (["--env-kwargs", "[1]"], "expected a JSON object"),
     (["--env-kwargs", "{\"bogus\": 1}"], "bogus"),
     (["--rows", "1", "--cols", "1", "--strike-targeting", "nowhere"], "invalid choice"),

@@ -15,13 +15,16 @@ as eq. 18 does) so the realised acceleration is the law's. Batch-first: ``(..., 
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 
+from swarm_env.validation import PlainFields, check_real
+
 
 @dataclass(frozen=True)
-class ConsensusGains:
+class ConsensusGains(PlainFields):
     """Table 2 gains of eq. 13 and the Table 1 vertical time constant."""
 
     a1: float = 1.0  # x velocity consensus gain alpha_1
@@ -34,10 +37,8 @@ class ConsensusGains:
 
     def validate(self) -> ConsensusGains:
         """Every gain must be a finite number > 0 (eq. 13 needs positive gains)."""
-        for name, value in vars(self).items():
-            if not (np.isfinite(value) and value > 0):
-                raise ValueError(f"ConsensusGains.{name} must be a finite number > 0 "
-                                 f"(got {value!r})")
+        for f in dataclasses.fields(self):
+            check_real("ConsensusGains", f.name, getattr(self, f.name), low=0, low_open=True)
         return self
 
 

@@ -25,9 +25,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from swarm_env.validation import PlainFields, check_int, check_real, fail
+
 
 @dataclass(frozen=True)
-class NFTSMGains:
+class NFTSMGains(PlainFields):
     """Table 2 gains of eq. 17-18 (the same for x, y and z)."""
 
     alpha: float = 5.0
@@ -45,25 +47,20 @@ class NFTSMGains:
     def validate(self) -> NFTSMGains:
         """Check the paper's conditions: positive odd p, q, d, b, r, u; 1 < p/q < 2;
         d/b >= p/q; r/u >= 1; alpha, beta, k, sat_width > 0; robust >= 0."""
+        owner = "NFTSMGains"
         for name in ("p", "q", "d", "b", "r", "u"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or value <= 0 or value % 2 == 0:
-                raise ValueError(f"NFTSMGains.{name} must be a positive odd integer "
-                                 f"(got {value!r})")
+            value = check_int(owner, name, getattr(self, name))
+            if value < 1 or value % 2 == 0:
+                fail(owner, name, "a positive odd integer", value)
         if not 1 < self.p / self.q < 2:
-            raise ValueError(f"NFTSMGains needs 1 < p/q < 2 (got p/q = {self.p}/{self.q})")
+            fail(owner, "p/q", "in (1, 2)", f"{self.p}/{self.q}")
         if self.d / self.b < self.p / self.q:
-            raise ValueError(f"NFTSMGains needs d/b >= p/q (got {self.d}/{self.b} < "
-                             f"{self.p}/{self.q})")
+            fail(owner, "d/b", f">= p/q ({self.p}/{self.q})", f"{self.d}/{self.b}")
         if self.r / self.u < 1:
-            raise ValueError(f"NFTSMGains needs r/u >= 1 (got {self.r}/{self.u})")
+            fail(owner, "r/u", ">= 1", f"{self.r}/{self.u}")
         for name in ("alpha", "beta", "k", "sat_width"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value > 0):
-                raise ValueError(f"NFTSMGains.{name} must be a finite number > 0 "
-                                 f"(got {value!r})")
-        if not (np.isfinite(self.robust) and self.robust >= 0):
-            raise ValueError(f"NFTSMGains.robust must be >= 0 (got {self.robust!r})")
+            check_real(owner, name, getattr(self, name), low=0, low_open=True)
+        check_real(owner, "robust", self.robust, low=0)
         return self
 
 

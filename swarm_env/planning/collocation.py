@@ -43,12 +43,13 @@ from swarm_env.planning.problem import (
 )
 from swarm_env.planning.straight import straight_line_duration
 from swarm_env.planning.trajectory import FrameTrajectories
+from swarm_env.validation import PlainFields, check_choice, check_int, check_real
 
 METHODS = ("SLSQP", "trust-constr")
 
 
 @dataclass(frozen=True)
-class CollocationSettings:
+class CollocationSettings(PlainFields):
     """Collocation grid, solver and budget."""
 
     nodes: int = 10
@@ -62,22 +63,13 @@ class CollocationSettings:
 
     def validate(self) -> CollocationSettings:
         """Check every field; return self."""
-        if not isinstance(self.nodes, (int, np.integer)) or self.nodes < 3:
-            raise ValueError(f"CollocationSettings.nodes must be an integer >= 3 "
-                             f"(got {self.nodes!r})")
-        if self.method not in METHODS:
-            raise ValueError(f"CollocationSettings.method must be one of {METHODS} "
-                             f"(got {self.method!r})")
+        owner = "CollocationSettings"
+        check_int(owner, "nodes", self.nodes, low=3)
+        check_choice(owner, "method", self.method, METHODS)
         for name in ("max_iterations", "max_variables", "rounds"):
-            value = getattr(self, name)
-            if not isinstance(value, (int, np.integer)) or value < 1:
-                raise ValueError(f"CollocationSettings.{name} must be an integer >= 1 "
-                                 f"(got {value!r})")
+            check_int(owner, name, getattr(self, name), low=1)
         for name in ("tolerance", "time_limit", "neighbourhood"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value > 0):
-                raise ValueError(f"CollocationSettings.{name} must be a finite number > 0 "
-                                 f"(got {value!r})")
+            check_real(owner, name, getattr(self, name), low=0, low_open=True)
         return self
 
 

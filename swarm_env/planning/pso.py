@@ -38,10 +38,11 @@ from swarm_env.planning.problem import (
 )
 from swarm_env.planning.straight import straight_line_duration
 from swarm_env.planning.trajectory import FrameTrajectories
+from swarm_env.validation import PlainFields, check_int, check_real, check_vector, fail
 
 
 @dataclass(frozen=True)
-class PSOSettings:
+class PSOSettings(PlainFields):
     """PSO hyper-parameters (paper values first) and our parametrisation's knobs."""
 
     particles: int = 100
@@ -59,24 +60,18 @@ class PSOSettings:
 
     def validate(self) -> PSOSettings:
         """Check every field; return self."""
+        owner = "PSOSettings"
         for name in ("particles", "iterations", "samples", "knots"):
-            value = getattr(self, name)
-            if not isinstance(value, (int, np.integer)) or value < 2:
-                raise ValueError(f"PSOSettings.{name} must be an integer >= 2 (got {value!r})")
-        if not 0.0 <= self.tightening < 0.5:
-            raise ValueError(f"PSOSettings.tightening must be in [0, 0.5) "
-                             f"(got {self.tightening!r})")
+            check_int(owner, name, getattr(self, name), low=2)
+        check_real(owner, "tightening", self.tightening, low=0.0, high=0.5, high_open=True)
         for name in ("inertia", "learning", "velocity_clamp", "detour", "penalty"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value > 0):
-                raise ValueError(f"PSOSettings.{name} must be a finite number > 0 "
-                                 f"(got {value!r})")
-        lo, hi = self.duration_range
-        if not 0 < lo < hi:
-            raise ValueError(f"PSOSettings.duration_range must satisfy 0 < low < high "
-                             f"(got {self.duration_range!r})")
-        if not isinstance(self.seed, (int, np.integer)):
-            raise ValueError(f"PSOSettings.seed must be an integer (got {self.seed!r})")
+            check_real(owner, name, getattr(self, name), low=0, low_open=True)
+        lo, hi = check_vector(owner, "duration_range", self.duration_range, 2,
+                              labels="low, high", low=0, low_open=True)
+        if not lo < hi:
+            fail(owner, "duration_range", "(low, high) with 0 < low < high",
+                 self.duration_range)
+        check_int(owner, "seed", self.seed, low=0)
         return self
 
 

@@ -35,12 +35,13 @@ from swarm_env.planning.trajectory import (
     smoothstep_duration,
     smoothstep_knots,
 )
+from swarm_env.validation import PlainFields, check_int, check_real
 
 HOLD_CHECK_DT = 0.1  # s, sampling of the wait at the goal
 
 
 @dataclass(frozen=True)
-class RRTSettings:
+class RRTSettings(PlainFields):
     """RRT settings: the paper's goal bias and our step, budget and shortcut knobs."""
 
     goal_bias: float = 0.5
@@ -53,19 +54,12 @@ class RRTSettings:
 
     def validate(self) -> RRTSettings:
         """Check every field; return self."""
-        if not 0.0 <= self.goal_bias <= 1.0:
-            raise ValueError(f"RRTSettings.goal_bias must be in [0, 1] (got {self.goal_bias!r})")
+        owner = "RRTSettings"
+        check_real(owner, "goal_bias", self.goal_bias, low=0.0, high=1.0)
         for name in ("step", "margin", "check_step"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value > 0):
-                raise ValueError(f"RRTSettings.{name} must be a finite number > 0 "
-                                 f"(got {value!r})")
-        for name in ("max_nodes", "shortcut_attempts"):
-            value = getattr(self, name)
-            if not isinstance(value, (int, np.integer)) or value < 0:
-                raise ValueError(f"RRTSettings.{name} must be an integer >= 0 (got {value!r})")
-        if not isinstance(self.seed, (int, np.integer)):
-            raise ValueError(f"RRTSettings.seed must be an integer (got {self.seed!r})")
+            check_real(owner, name, getattr(self, name), low=0, low_open=True)
+        for name in ("max_nodes", "shortcut_attempts", "seed"):
+            check_int(owner, name, getattr(self, name), low=0)
         return self
 
 

@@ -47,10 +47,11 @@ from swarm_env.control.repair import (
 )
 from swarm_env.policies.tracking import TrackingPolicy
 from swarm_env.sim import topology
+from swarm_env.validation import PlainFields, check_bool, check_instance, check_int, check_real
 
 
 @dataclass(frozen=True)
-class CCCSettings:
+class CCCSettings(PlainFields):
     """Planner settings of the CCC policy (paper Section IV values)."""
 
     v_max: float = 8.0  # m/s, the repair UAVs' maximum speed
@@ -63,18 +64,14 @@ class CCCSettings:
 
     def validate(self) -> CCCSettings:
         """Check the settings and the nested gains; return self."""
+        owner = "CCCSettings"
         for name in ("v_max", "leap_height"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value > 0):
-                raise ValueError(f"CCCSettings.{name} must be a finite number > 0 "
-                                 f"(got {value!r})")
-        if not (np.isfinite(self.leap_step) and self.leap_step >= 0):
-            raise ValueError(f"CCCSettings.leap_step must be >= 0 (got {self.leap_step!r})")
-        if not isinstance(self.max_local_repairs, int) or self.max_local_repairs < 1:
-            raise ValueError("CCCSettings.max_local_repairs must be an integer >= 1 "
-                             f"(got {self.max_local_repairs!r})")
-        self.consensus.validate()
-        self.nftsm.validate()
+            check_real(owner, name, getattr(self, name), low=0, low_open=True)
+        check_real(owner, "leap_step", self.leap_step, low=0)
+        check_int(owner, "max_local_repairs", self.max_local_repairs, low=1)
+        check_bool(owner, "repair", self.repair)
+        check_instance(owner, "consensus", self.consensus, ConsensusGains).validate()
+        check_instance(owner, "nftsm", self.nftsm, NFTSMGains).validate()
         return self
 
 

@@ -47,12 +47,13 @@ from swarm_env.planning.straight import plan_straight
 from swarm_env.planning.trajectory import FrameTrajectories
 from swarm_env.policies.ccc import SETTLED_POSITION, SETTLED_SPEED
 from swarm_env.policies.tracking import TrackingPolicy
+from swarm_env.validation import PlainFields, check_instance, check_real
 
 Planner = Callable[[ReconfigurationProblem], PlanResult]
 
 
 @dataclass(frozen=True)
-class ReconfigurationSettings:
+class ReconfigurationSettings(PlainFields):
     """Eq. 34 bounds and tracking gains shared by every comparison policy.
 
     ``v_max`` the paper's 8 m/s; ``a_max`` per-axis planning bound (m/s^2), half the env's
@@ -71,17 +72,13 @@ class ReconfigurationSettings:
 
     def validate(self) -> ReconfigurationSettings:
         """Check the bounds and the nested gains; return self."""
+        owner = "ReconfigurationSettings"
         for name in ("v_max", "a_max", "safe_distance"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value > 0):
-                raise ValueError(f"ReconfigurationSettings.{name} must be a finite number > 0 "
-                                 f"(got {value!r})")
-        if self.comm_distance is not None and not (np.isfinite(self.comm_distance)
-                                                   and self.comm_distance > 0):
-            raise ValueError("ReconfigurationSettings.comm_distance must be None or > 0 "
-                             f"(got {self.comm_distance!r})")
-        self.consensus.validate()
-        self.nftsm.validate()
+            check_real(owner, name, getattr(self, name), low=0, low_open=True)
+        check_real(owner, "comm_distance", self.comm_distance, low=0, low_open=True,
+                   optional=True)
+        check_instance(owner, "consensus", self.consensus, ConsensusGains).validate()
+        check_instance(owner, "nftsm", self.nftsm, NFTSMGains).validate()
         return self
 
 
