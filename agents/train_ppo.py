@@ -17,7 +17,7 @@ import dataclasses
 import sys
 
 from swarm_env.experiments.cli import positive_int
-from swarm_env.experiments.training import (
+from swarm_env.experiments.train_config import (
     ACTION_LAYERS,
     DEFAULT_CURRICULUM,
     PhaseConfig,

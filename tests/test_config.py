@@ -155,6 +155,7 @@ BOOL_INTS = [
 
 def _settings_cases():
     from swarm_env.control.nftsm import NFTSMGains
+    from swarm_env.experiments.train_config import PhaseConfig, TrainConfig
     from swarm_env.planning.collocation import CollocationSettings
     from swarm_env.planning.pso import PSOSettings
     from swarm_env.planning.rrt import RRTSettings
@@ -167,10 +168,13 @@ def _settings_cases():
         (lambda v: CollocationSettings(rounds=v).validate(), "CollocationSettings.rounds"),
         (lambda v: CCCSettings(max_local_repairs=v).validate(),
          "CCCSettings.max_local_repairs"),
+        (lambda v: TrainConfig(n_steps=v).validate(), "TrainConfig.n_steps"),
+        (lambda v: TrainConfig(curriculum=(PhaseConfig(1.0, uavs_per_strike=v),)).validate(),
+         "PhaseConfig.uavs_per_strike"),
     ]
 
 
-@pytest.mark.parametrize("case", range(len(BOOL_INTS) + 6))
+@pytest.mark.parametrize("case", range(len(BOOL_INTS) + 8))
 @pytest.mark.parametrize("value", [True, False, np.bool_(True)])
 def test_bools_are_never_integers(case, value):
     build, name = (BOOL_INTS + _settings_cases())[case]
@@ -178,7 +182,7 @@ def test_bools_are_never_integers(case, value):
         build(value)
 
 
-@pytest.mark.parametrize("case", range(len(BOOL_INTS) + 6))
+@pytest.mark.parametrize("case", range(len(BOOL_INTS) + 8))
 def test_numpy_integers_are_integers_everywhere(case):
     build, _ = (BOOL_INTS + _settings_cases())[case]
     build(np.int64(3))  # accepted

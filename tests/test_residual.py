@@ -1,5 +1,7 @@
 """The residual consensus action layer and the observation-only scripted repair policy."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -115,3 +117,55 @@ def test_passive_slots_only_where_actions_cannot_matter(detach):
         assert np.all(rew[alive & ~surplus] == 0.0)
     else:
         assert not quiet[alive].any()
+
+
+SHIPPED_JSON = Path(__file__).resolve().parents[1] / "agents" / "models" / "ppo_repair.json"
+
+
+def test_the_action_layer_is_read_from_the_json_beside_a_model(tmp_path):
+    """What SB3Policy applies: the layer named in the training JSON, no trainer needed."""
+    import json
+
+    from swarm_env.envs.residual import action_layer_from_json
+
+    shipped = action_layer_from_json(SHIPPED_JSON)
+    assert shipped == ResidualSettings(residual_scale=0.0, detach="auto")
+    for layer, scale, expected in [
+            ("raw", 0.3, None),
+            ("residual-detach", 0.25, ResidualSettings(residual_scale=0.25, detach="action")),
+            ("residual", 1, ResidualSettings(residual_scale=1.0, detach="auto"))]:
+        path = tmp_path / f"{layer}.json"
+        path.write_text(json.dumps({"train": {"action_layer": layer, "residual_scale": scale,
+                                              "a_newer_field": 1}}))
+        assert action_layer_from_json(path) == expected
+    bare = tmp_path / "bare.json"
+    bare.write_text("{}")  # the training defaults: residual, attached UAVs on the law alone
+    assert action_layer_from_json(bare) == ResidualSettings(residual_scale=0.0)
+
+
+@pytest.mark.parametrize("text, message", [
+    ("not json", "cannot read the training config"),
+    ("[1, 2]", "not a JSON object"),
+    ('{"train": {"action_layer": "magic"}}', "TrainConfig.action_layer must be one of"),
+    ('{"train": {"residual_scale": 2}}', r"TrainConfig.residual_scale must be .*\[0, 1\]"),
+])
+def test_a_bad_training_json_names_the_problem(tmp_path, text, message):
+    from swarm_env.envs.residual import action_layer_from_json
+
+    path = tmp_path / "model.json"
+    path.write_text(text)
+    with pytest.raises(ValueError, match=message):
+        action_layer_from_json(path)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"residual_scale": 1.5}, "ResidualSettings.residual_scale"),
+    ({"residual_scale": True}, "ResidualSettings.residual_scale"),
+    ({"detach": "sometimes"}, "ResidualSettings.detach must be one of"),
+    ({"detach_radius": 0.0}, "ResidualSettings.detach_radius must be None or"),
+    ({"velocity_tau": float("nan")}, "ResidualSettings.velocity_tau"),
+    ({"consensus": {"a1": 1.0}}, "ResidualSettings.consensus must be a ConsensusGains"),
+])
+def test_bad_residual_settings_name_the_field(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        ResidualSettings(**kwargs).validate()

@@ -11,7 +11,8 @@ import pytest
 pytest.importorskip("stable_baselines3")
 
 from swarm_env.experiments.evaluation import run_episode  # noqa: E402
-from swarm_env.experiments.training import PhaseConfig, TrainConfig, load_config, train  # noqa: E402
+from swarm_env.experiments.train_config import PhaseConfig, TrainConfig, load_config  # noqa: E402
+from swarm_env.experiments.training import train  # noqa: E402
 from swarm_env.policies.sb3 import SB3Policy  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]

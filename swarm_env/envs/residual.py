@@ -28,7 +28,9 @@ wraps a PettingZoo env for evaluation with the same layer.
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 from gymnasium import spaces
@@ -38,13 +40,18 @@ from swarm_env.config import EnvConfig
 from swarm_env.control.consensus import ConsensusGains, consensus_acceleration
 from swarm_env.sim import topology
 from swarm_env.sim.geometry import Geometry
+from swarm_env.validation import PlainFields, check_choice, check_instance, check_real
 
 DETACH_MODES = ("auto", "action")
 DETACHED_ACTIONS = ("velocity", "acceleration")
+ACTION_LAYERS = ("residual", "residual-detach", "raw")
+"""Action layers a policy can be trained through (:func:`settings_for_action_layer`)."""
+DEFAULT_ACTION_LAYER = "residual"
+DEFAULT_TRAINED_RESIDUAL_SCALE = 0.0  # training default: attached UAVs fly the law alone
 
 
 @dataclass(frozen=True)
-class ResidualSettings:
+class ResidualSettings(PlainFields):
     """How learned actions combine with the consensus law."""
 
     residual_scale: float = 0.25  # residual range of an attached UAV, fraction of the limits
@@ -58,25 +65,50 @@ class ResidualSettings:
 
     def validate(self) -> ResidualSettings:
         """Check the settings; return self."""
-        if not (np.isfinite(self.residual_scale) and 0 <= self.residual_scale <= 1):
-            raise ValueError(f"ResidualSettings.residual_scale must be in [0, 1] "
-                             f"(got {self.residual_scale!r})")
-        if self.detach not in DETACH_MODES:
-            raise ValueError(f"ResidualSettings.detach must be one of {DETACH_MODES} "
-                             f"(got {self.detach!r})")
-        if self.detach_radius is not None and not (np.isfinite(self.detach_radius)
-                                                   and self.detach_radius > 0):
-            raise ValueError(f"ResidualSettings.detach_radius must be None or > 0 "
-                             f"(got {self.detach_radius!r})")
+        owner = "ResidualSettings"
+        check_real(owner, "residual_scale", self.residual_scale, low=0.0, high=1.0)
+        check_choice(owner, "detach", self.detach, DETACH_MODES)
+        check_real(owner, "detach_radius", self.detach_radius, low=0, low_open=True,
+                   optional=True)
         for name in ("detached_speed", "detached_climb", "velocity_tau"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value > 0):
-                raise ValueError(f"ResidualSettings.{name} must be > 0 (got {value!r})")
-        if self.detached_action not in DETACHED_ACTIONS:
-            raise ValueError(f"ResidualSettings.detached_action must be one of "
-                             f"{DETACHED_ACTIONS} (got {self.detached_action!r})")
-        self.consensus.validate()
+            check_real(owner, name, getattr(self, name), low=0, low_open=True)
+        check_choice(owner, "detached_action", self.detached_action, DETACHED_ACTIONS)
+        check_instance(owner, "consensus", self.consensus, ConsensusGains).validate()
         return self
+
+
+def settings_for_action_layer(name: str, residual_scale: float) -> ResidualSettings | None:
+    """The layer's settings for action layer ``name`` (ACTION_LAYERS), None for ``raw``.
+
+    ``residual``: surplus UAVs detach automatically; ``residual-detach``: a fourth action
+    component detaches; ``residual_scale`` is the attached UAVs' residual range (fraction
+    of the acceleration limits).
+    """
+    check_choice("TrainConfig", "action_layer", name, ACTION_LAYERS)
+    if name == "raw":
+        return None
+    scale = check_real("TrainConfig", "residual_scale", residual_scale, low=0.0, high=1.0)
+    detach = "action" if name == "residual-detach" else "auto"
+    return ResidualSettings(residual_scale=scale, detach=detach).validate()
+
+
+def action_layer_from_json(path: str | Path) -> ResidualSettings | None:
+    """The action layer a model was trained with, from the training config JSON beside it.
+
+    Reads ``action_layer`` and ``residual_scale`` of the file's ``train`` block (or of the
+    whole file without one; the training defaults where absent). ValueError if unreadable.
+    """
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"cannot read the training config {path}: {exc}") from exc
+    train = data.get("train", data) if isinstance(data, dict) else data
+    if not isinstance(train, dict):
+        raise ValueError(f"the training config {path} is not a JSON object with a 'train' "
+                         f"block")
+    return settings_for_action_layer(train.get("action_layer", DEFAULT_ACTION_LAYER),
+                                     train.get("residual_scale", DEFAULT_TRAINED_RESIDUAL_SCALE))
 
 
 class ResidualConsensus:
@@ -203,6 +235,6 @@ class ResidualParallelEnv(BaseParallelWrapper):
 
 def residual_parallel_env(settings: ResidualSettings | None = None, **kwargs):
     """``swarm_env.parallel_env(**kwargs)`` with the residual consensus action layer."""
-    import swarm_env
+    from swarm_env.envs.pettingzoo import parallel_env
 
-    return ResidualParallelEnv(swarm_env.parallel_env(**kwargs), settings)
+    return ResidualParallelEnv(parallel_env(**kwargs), settings)

@@ -13,11 +13,8 @@ exact config beside the model.
 
 from __future__ import annotations
 
-import dataclasses
 import json
-import platform
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -29,121 +26,18 @@ except ImportError as exc:  # pragma: no cover - depends on the install
     raise ImportError("swarm_env.experiments.training needs stable-baselines3: "
                       "pip install 'swarm-env[rl]'") from exc
 
-from swarm_env.envs.residual import ResidualSettings
+from swarm_env.experiments.train_config import (
+    ACTION_LAYERS,
+    DEFAULT_CURRICULUM,
+    PhaseConfig,
+    TrainConfig,
+    load_config,
+    save_config,
+)
 from swarm_env.scenarios import VALIDATION_SEEDS
 
-ACTION_LAYERS = ("residual", "residual-detach", "raw")
-
-
-@dataclass(frozen=True)
-class PhaseConfig:
-    """One curriculum phase: its share of the timesteps and its strike process."""
-
-    fraction: float
-    uavs_per_strike: int = 1
-    max_strikes: int = 1
-    strike_rate: float = 0.5  # strikes/s after start_time
-    start_time: float = 2.0  # s
-    targeting: str = "interior"
-
-    def strikes(self) -> dict:
-        """The ``strikes`` argument of the env for this phase."""
-        return {"rate": self.strike_rate, "uavs_per_strike": self.uavs_per_strike,
-                "max_strikes": self.max_strikes, "start_time": self.start_time,
-                "targeting": self.targeting}
-
-
-DEFAULT_CURRICULUM = (PhaseConfig(0.4, uavs_per_strike=2, max_strikes=1),
-                      PhaseConfig(0.6, uavs_per_strike=4, max_strikes=1))
-
-
-@dataclass(frozen=True)
-class TrainConfig:
-    """Everything that defines a training run (saved as JSON beside the model)."""
-
-    total_timesteps: int = 20_000_000
-    num_swarms: int = 16
-    seed: int = 0
-    action_layer: str = "residual"
-    residual_scale: float = 0.0
-    max_cycles: int = 300  # 30 s episodes
-    curriculum: tuple[PhaseConfig, ...] = DEFAULT_CURRICULUM
-    # every term <= 0, so that a repair UAV that arrives (and turns passive, reward 0) is
-    # better off arriving sooner: the shared +coverage term would reward staying surplus
-    reward_weights: dict = field(default_factory=lambda: {"coverage": 0.0})
-    n_steps: int = 64
-    batch_size: int = 4608
-    n_epochs: int = 5
-    learning_rate: float = 5e-4
-    gamma: float = 0.99
-    gae_lambda: float = 0.95
-    clip_range: float = 0.2
-    ent_coef: float = 0.0
-    log_std_init: float = -1.0
-    net_arch: tuple[int, ...] = (128, 128)
-    eval_freq: int = 500_000  # timesteps between validation evaluations (0: never)
-    eval_scenarios: tuple[str, ...] = ("single", "several")
-    eval_episodes: int = 4  # validation seeds per scenario during training
-    checkpoint_freq: int = 1_000_000  # timesteps between checkpoints (0: never)
-    torch_threads: int = 1
-
-    def validate(self) -> TrainConfig:
-        """Check the fields; ValueError naming the bad one."""
-        for name in ("total_timesteps", "num_swarms", "max_cycles", "n_steps", "batch_size",
-                     "n_epochs", "eval_episodes", "torch_threads"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or value < 1:
-                raise ValueError(f"TrainConfig.{name} must be an integer >= 1 (got {value!r})")
-        if self.action_layer not in ACTION_LAYERS:
-            raise ValueError(f"TrainConfig.action_layer must be one of {ACTION_LAYERS} "
-                             f"(got {self.action_layer!r})")
-        if not self.curriculum or abs(sum(p.fraction for p in self.curriculum) - 1) > 1e-6:
-            raise ValueError("TrainConfig.curriculum phase fractions must sum to 1")
-        for name in ("learning_rate", "gamma", "gae_lambda", "clip_range"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value > 0):
-                raise ValueError(f"TrainConfig.{name} must be > 0 (got {value!r})")
-        if self.eval_freq < 0 or self.checkpoint_freq < 0:
-            raise ValueError("TrainConfig.eval_freq and checkpoint_freq must be >= 0")
-        self.residual_settings()  # validates residual_scale
-        self.env_kwargs(self.curriculum[0])  # validates reward weights and strikes
-        return self
-
-    def residual_settings(self) -> ResidualSettings | None:
-        """The action layer's settings, None for raw acceleration actions."""
-        if self.action_layer == "raw":
-            return None
-        detach = "action" if self.action_layer == "residual-detach" else "auto"
-        return ResidualSettings(residual_scale=self.residual_scale, detach=detach).validate()
-
-    def env_kwargs(self, phase: PhaseConfig) -> dict:
-        """``parallel_env``/``SwarmVecEnv`` keyword arguments for a curriculum phase."""
-        from swarm_env.config import make_config
-
-        kwargs = {"max_cycles": self.max_cycles, "strikes": phase.strikes()}
-        if self.reward_weights:
-            kwargs["reward_weights"] = dict(self.reward_weights)
-        make_config(**kwargs)  # raises on bad values before any training starts
-        return kwargs
-
-    def to_json(self) -> dict:
-        """JSON-friendly dict of the config."""
-        return dataclasses.asdict(self)
-
-    @classmethod
-    def from_json(cls, data: dict) -> TrainConfig:
-        """Rebuild a config from :meth:`to_json` output; unknown keys raise."""
-        data = dict(data)
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = set(data) - names
-        if unknown:
-            raise ValueError(f"unknown TrainConfig fields: {sorted(unknown)}")
-        if "curriculum" in data:
-            data["curriculum"] = tuple(PhaseConfig(**p) for p in data["curriculum"])
-        for name in ("net_arch", "eval_scenarios"):
-            if name in data:
-                data[name] = tuple(data[name])
-        return cls(**data).validate()
+__all__ = ["ACTION_LAYERS", "DEFAULT_CURRICULUM", "PhaseConfig", "TrainConfig", "load_config",
+           "make_vec_env", "save_config", "train"]
 
 
 def make_vec_env(config: TrainConfig, phase: PhaseConfig, seed: int):
@@ -153,32 +47,6 @@ def make_vec_env(config: TrainConfig, phase: PhaseConfig, seed: int):
     venv = SwarmVecEnv(num_swarms=config.num_swarms, seed=seed, **config.env_kwargs(phase))
     settings = config.residual_settings()
     return venv if settings is None else ResidualVecEnv(venv, settings)
-
-
-def save_config(path: Path, config: TrainConfig, extra: dict | None = None) -> None:
-    """Write the exact config (plus versions and ``extra``) as JSON at ``path``."""
-    import stable_baselines3
-    import torch
-
-    import swarm_env
-
-    payload = {"train": config.to_json(),
-               "versions": {"swarm_env": swarm_env.__version__,
-                            "stable_baselines3": stable_baselines3.__version__,
-                            "torch": torch.__version__, "numpy": np.__version__,
-                            "python": platform.python_version()},
-               **(extra or {})}
-    path.write_text(json.dumps(payload, indent=2))
-
-
-def load_config(path: str | Path) -> TrainConfig:
-    """The TrainConfig saved beside a model (``model.json`` next to ``model.zip``)."""
-    path = Path(path)
-    try:
-        data = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise ValueError(f"cannot read the training config {path}: {exc}") from exc
-    return TrainConfig.from_json(data["train"] if "train" in data else data)
 
 
 class EnvMetricsCallback(BaseCallback):

@@ -17,7 +17,12 @@ from pathlib import Path
 
 import numpy as np
 
-from swarm_env.envs.residual import ResidualConsensus, ResidualSettings, agent_observations
+from swarm_env.envs.residual import (
+    ResidualConsensus,
+    ResidualSettings,
+    action_layer_from_json,
+    agent_observations,
+)
 
 ALGORITHMS = ("A2C", "DDPG", "PPO", "SAC", "TD3")
 
@@ -32,8 +37,11 @@ def _resolve_model_path(path: str | Path) -> Path:
     raise FileNotFoundError(f"no SB3 model file at {path}")
 
 
-def load_model(path: str | Path, algo: str = "PPO", device: str = "cpu"):
-    """Load an SB3 model; FileNotFoundError if missing, ValueError if unreadable."""
+def load_model(path: str | Path, algo: str = "PPO", device: str = "cpu", env=None):
+    """Load an SB3 model (bound to ``env`` if given); return it and its file's path.
+
+    FileNotFoundError if missing, ValueError if unreadable or if it does not fit ``env``.
+    """
     if algo not in ALGORITHMS:
         raise ValueError(f"unknown SB3 algorithm {algo!r}; choose from {', '.join(ALGORITHMS)}")
     path = _resolve_model_path(path)
@@ -43,7 +51,7 @@ def load_model(path: str | Path, algo: str = "PPO", device: str = "cpu"):
         raise ImportError("SB3Policy needs stable-baselines3: pip install 'swarm-env[rl]'"
                           ) from exc
     try:
-        return getattr(stable_baselines3, algo).load(str(path), device=device), path
+        return getattr(stable_baselines3, algo).load(str(path), env=env, device=device), path
     except Exception as exc:  # SB3 raises zip, pickle, key and value errors alike
         raise ValueError(f"cannot load a {algo} model from {path}: {type(exc).__name__}: "
                          f"{exc} (is it an SB3 {algo} .zip file?)") from exc
@@ -67,8 +75,7 @@ class SB3Policy:
             residual = None
             config_path = self.path.with_suffix(".json") if self.path is not None else None
             if config_path is not None and config_path.is_file():
-                from swarm_env.experiments.training import load_config
-                residual = load_config(config_path).residual_settings()
+                residual = action_layer_from_json(config_path)
         elif residual is not None and not isinstance(residual, ResidualSettings):
             raise ValueError(f"residual must be ResidualSettings, None or 'from_config', got "
                              f"{residual!r}")

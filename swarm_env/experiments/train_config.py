@@ -1,0 +1,238 @@
+"""What defines a training run, apart from the trainer: imports without SB3 or torch.
+
+:class:`TrainConfig` (with its curriculum of :class:`PhaseConfig`) is what
+:func:`swarm_env.experiments.training.train` runs and what :func:`save_config` writes beside
+every model as JSON; :func:`load_config` reads it back. The action layer a model acts
+through is read from that JSON by :func:`swarm_env.envs.residual.action_layer_from_json`
+(what ``SB3Policy`` uses), so loading a policy needs nothing from this module.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.metadata
+import json
+import platform
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from swarm_env.config import RANGES, TARGETING_MODES, make_config
+from swarm_env.envs.residual import (
+    ACTION_LAYERS,
+    DEFAULT_ACTION_LAYER,
+    DEFAULT_TRAINED_RESIDUAL_SCALE,
+    ResidualSettings,
+    settings_for_action_layer,
+)
+from swarm_env.scenarios import SCENARIOS
+from swarm_env.validation import (
+    PlainFields,
+    check_choice,
+    check_instance,
+    check_int,
+    check_real,
+    check_sequence,
+    fail,
+)
+
+__all__ = ["ACTION_LAYERS", "DEFAULT_CURRICULUM", "PhaseConfig", "TrainConfig",
+           "library_versions", "load_config", "save_config"]
+
+
+@dataclass(frozen=True)
+class PhaseConfig(PlainFields):
+    """One curriculum phase: its share of the timesteps and its strike process."""
+
+    fraction: float
+    uavs_per_strike: int = 1
+    max_strikes: int = 1
+    strike_rate: float = 0.5  # strikes/s after start_time
+    start_time: float = 2.0  # s
+    targeting: str = "interior"
+
+    def strikes(self) -> dict:
+        """The ``strikes`` argument of the env for this phase."""
+        return {"rate": self.strike_rate, "uavs_per_strike": self.uavs_per_strike,
+                "max_strikes": self.max_strikes, "start_time": self.start_time,
+                "targeting": self.targeting}
+
+    def validate(self) -> PhaseConfig:
+        """Check the fields (the strike rules of StrikeConfig); return self."""
+        owner = "PhaseConfig"
+        check_real(owner, "fraction", self.fraction, low=0.0, high=1.0, low_open=True)
+        check_int(owner, "uavs_per_strike", self.uavs_per_strike, low=1)
+        check_int(owner, "max_strikes", self.max_strikes, low=0, optional=True)
+        check_real(owner, "strike_rate", self.strike_rate, **RANGES["StrikeConfig.rate"].bounds)
+        check_real(owner, "start_time", self.start_time,
+                   **RANGES["StrikeConfig.start_time"].bounds)
+        check_choice(owner, "targeting", self.targeting, TARGETING_MODES)
+        return self
+
+
+DEFAULT_CURRICULUM = (PhaseConfig(0.4, uavs_per_strike=2, max_strikes=1),
+                      PhaseConfig(0.6, uavs_per_strike=4, max_strikes=1))
+
+
+@dataclass(frozen=True)
+class TrainConfig(PlainFields):
+    """Everything that defines a training run (saved as JSON beside the model)."""
+
+    total_timesteps: int = 20_000_000
+    num_swarms: int = 16
+    seed: int = 0
+    action_layer: str = DEFAULT_ACTION_LAYER
+    residual_scale: float = DEFAULT_TRAINED_RESIDUAL_SCALE
+    max_cycles: int = 300  # 30 s episodes
+    curriculum: tuple[PhaseConfig, ...] = DEFAULT_CURRICULUM
+    # every term <= 0, so that a repair UAV that arrives (and turns passive, reward 0) is
+    # better off arriving sooner: the shared +coverage term would reward staying surplus
+    reward_weights: dict = field(default_factory=lambda: {"coverage": 0.0})
+    n_steps: int = 64
+    batch_size: int = 4608
+    n_epochs: int = 5
+    learning_rate: float = 5e-4
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip_range: float = 0.2
+    ent_coef: float = 0.0
+    log_std_init: float = -1.0
+    net_arch: tuple[int, ...] = (128, 128)
+    eval_freq: int = 500_000  # timesteps between validation evaluations (0: never)
+    eval_scenarios: tuple[str, ...] = ("single", "several")
+    eval_episodes: int = 4  # validation seeds per scenario during training
+    checkpoint_freq: int = 1_000_000  # timesteps between checkpoints (0: never)
+    torch_threads: int = 1
+
+    def validate(self) -> TrainConfig:
+        """Check the fields and every phase's env arguments; ValueError naming the bad one."""
+        owner = "TrainConfig"
+        for name in ("total_timesteps", "num_swarms", "max_cycles", "n_steps", "batch_size",
+                     "n_epochs", "eval_episodes", "torch_threads"):
+            check_int(owner, name, getattr(self, name), low=1)
+        for name in ("seed", "eval_freq", "checkpoint_freq"):
+            check_int(owner, name, getattr(self, name), low=0)
+        check_choice(owner, "action_layer", self.action_layer, ACTION_LAYERS)
+        check_real(owner, "residual_scale", self.residual_scale, low=0.0, high=1.0)
+        for name in ("learning_rate", "clip_range"):
+            check_real(owner, name, getattr(self, name), low=0.0, low_open=True)
+        for name in ("gamma", "gae_lambda"):
+            check_real(owner, name, getattr(self, name), low=0.0, high=1.0, low_open=True)
+        check_real(owner, "ent_coef", self.ent_coef, low=0.0)
+        check_real(owner, "log_std_init", self.log_std_init)
+        for width in check_sequence(owner, "net_arch", self.net_arch,
+                                    "a list of layer widths (integers >= 1)"):
+            check_int(owner, "net_arch", width, low=1)
+        for name in check_sequence(owner, "eval_scenarios", self.eval_scenarios,
+                                   f"a list of scenario names {tuple(SCENARIOS)}"):
+            check_choice(owner, "eval_scenarios", name, tuple(SCENARIOS))
+        check_instance(owner, "reward_weights", self.reward_weights, dict)
+        phases = check_sequence(owner, "curriculum", self.curriculum,
+                                "a non-empty list of PhaseConfig", min_length=1)
+        for phase in phases:
+            check_instance(owner, "curriculum", phase, PhaseConfig).validate()
+        total = sum(p.fraction for p in phases)
+        if abs(total - 1) > 1e-6:
+            fail(owner, "curriculum", "phases whose fractions sum to 1", total)
+        for phase in phases:
+            self.env_kwargs(phase)  # validates reward weights and strikes
+        return self
+
+    def residual_settings(self) -> ResidualSettings | None:
+        """The action layer's settings, None for raw acceleration actions."""
+        return settings_for_action_layer(self.action_layer, self.residual_scale)
+
+    def phase_boundaries(self) -> tuple[int, ...]:
+        """Timesteps at which each phase starts, then ``total_timesteps`` (len phases + 1)."""
+        cumulative = np.cumsum([p.fraction for p in self.curriculum])
+        inner = [int(round(c * self.total_timesteps)) for c in cumulative[:-1]]
+        return (0, *inner, self.total_timesteps)
+
+    def phase_at(self, timesteps: int) -> int:
+        """Index of the phase a run that has done ``timesteps`` steps is in (the last one
+        once the run is complete)."""
+        bounds = self.phase_boundaries()
+        for k in range(len(self.curriculum)):
+            if timesteps < bounds[k + 1]:
+                return k
+        return len(self.curriculum) - 1
+
+    def env_kwargs(self, phase: PhaseConfig) -> dict:
+        """``parallel_env``/``SwarmVecEnv`` keyword arguments for a curriculum phase."""
+        kwargs = {"max_cycles": self.max_cycles, "strikes": phase.strikes()}
+        if self.reward_weights:
+            kwargs["reward_weights"] = dict(self.reward_weights)
+        make_config(**kwargs)  # raises on bad values before any training starts
+        return kwargs
+
+    def to_json(self) -> dict:
+        """JSON-friendly dict of the config."""
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_json(cls, data: dict) -> TrainConfig:
+        """Rebuild a config from :meth:`to_json` output; unknown keys raise ValueError."""
+        if not isinstance(data, dict):
+            fail(None, "the train block", "a JSON object of TrainConfig fields", data)
+        data = dict(data)
+        _known_keys(cls, data, "TrainConfig")
+        if "curriculum" in data:
+            phases = data["curriculum"]
+            if not isinstance(phases, list) or not all(isinstance(p, dict) for p in phases):
+                fail("TrainConfig", "curriculum", "a list of PhaseConfig objects", phases)
+            for p in phases:
+                _known_keys(PhaseConfig, p, "PhaseConfig")
+            data["curriculum"] = tuple(PhaseConfig(**p) for p in phases)
+        return cls(**data).validate()
+
+
+def _known_keys(cls: type, data: dict, what: str) -> None:
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = set(data) - names
+    if unknown:
+        raise ValueError(f"unknown {what} fields: {sorted(unknown)}")
+    missing = {f.name for f in dataclasses.fields(cls)
+               if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
+               } - set(data)
+    if missing:
+        raise ValueError(f"missing {what} fields: {sorted(missing)}")
+
+
+def library_versions() -> dict[str, str | None]:
+    """Installed versions of swarm_env, stable-baselines3, torch, numpy and Python (None
+    for a library that is not installed); reads package metadata, imports nothing."""
+    import swarm_env
+
+    def version(dist: str) -> str | None:
+        try:
+            return importlib.metadata.version(dist)
+        except importlib.metadata.PackageNotFoundError:
+            return None
+
+    return {"swarm_env": swarm_env.__version__,
+            "stable_baselines3": version("stable-baselines3"), "torch": version("torch"),
+            "numpy": np.__version__, "python": platform.python_version()}
+
+
+def save_config(path: str | Path, config: TrainConfig, extra: dict | None = None,
+                versions: dict | None = None) -> None:
+    """Write the exact config, the library versions (default :func:`library_versions`)
+    and ``extra`` as JSON at ``path``."""
+    payload: dict[str, Any] = {
+        "train": config.to_json(),
+        "versions": library_versions() if versions is None else dict(versions),
+        **(extra or {})}
+    Path(path).write_text(json.dumps(payload, indent=2))
+
+
+def load_config(path: str | Path) -> TrainConfig:
+    """The TrainConfig saved beside a model (``model.json`` next to ``model.zip``)."""
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"cannot read the training config {path}: {exc}") from exc
+    return TrainConfig.from_json(data["train"] if isinstance(data, dict) and "train" in data
+                                 else data)
