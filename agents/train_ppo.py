@@ -84,7 +84,9 @@ def main(argv=None):
     p.add_argument("--reward-weight", type=_weight, action="append", metavar="NAME=VALUE",
                    help=f"override a reward weight ({', '.join(REWARD_TERMS)}); repeatable")
     p.add_argument("--seed", type=int, default=d.seed, help="seed of the whole run (0)")
-    p.add_argument("--resume", metavar="MODEL", help="continue from a saved model .zip")
+    p.add_argument("--resume", metavar="MODEL",
+                   help="continue from a saved model .zip, at the curriculum phase its "
+                        "timesteps reached")
     p.add_argument("--n-steps", type=positive_int, default=d.n_steps,
                    help=f"PPO rollout length per slot (default {d.n_steps})")
     p.add_argument("--batch-size", type=positive_int, default=None,
@@ -103,9 +105,12 @@ def main(argv=None):
         config = build_config(args)
     except ValueError as exc:
         p.error(str(exc))
-    from swarm_env.experiments.training import train
-    path = train(config, args.output, resume=args.resume, progress=not args.no_progress,
-                 verbose=args.verbose)
+    from swarm_env.experiments.training import ResumeError, train
+    try:
+        path = train(config, args.output, resume=args.resume, progress=not args.no_progress,
+                     verbose=args.verbose)
+    except ResumeError as exc:  # a missing or unreadable --resume model: nothing written
+        p.error(f"--resume: {exc}")
     print(f"saved {path}", file=sys.stderr)
     return path
 

@@ -57,12 +57,68 @@ def test_same_seed_and_config_give_the_same_model(smoke_run, tmp_path):
         np.testing.assert_array_equal(first[key].numpy(), second[key].numpy(), err_msg=key)
 
 
-def test_resume_continues_from_a_checkpoint(smoke_run, tmp_path):
+def _phases_run(out):
+    return json.loads((out / "training_curve.json").read_text())["phases"]
+
+
+def test_a_fresh_run_runs_every_phase_at_its_boundaries(smoke_run):
     out, path, config = smoke_run
+    phases = _phases_run(out)
+    assert [p["phase"] for p in phases] == [0, 1]
+    assert config.phase_boundaries() == (0, 2000, 4000)
+    assert phases[0]["from_timesteps"] == 0 and phases[0]["to_timesteps"] >= 2000
+    assert phases[1]["from_timesteps"] == phases[0]["to_timesteps"]
+    assert phases[1]["strikes"]["uavs_per_strike"] == 2
+    assert SB3Policy(path).model.num_timesteps == phases[1]["to_timesteps"] >= 4000
+
+
+def test_resume_continues_the_curriculum_where_the_model_stopped(smoke_run, tmp_path,
+                                                                  monkeypatch):
+    """A model past phase 0's end resumes in phase 1: phase 1's strikes, not phase 0's."""
     import dataclasses
+
+    from swarm_env.experiments import training
+
+    out, path, config = smoke_run
+    done = SB3Policy(path).model.num_timesteps  # 4608: two rollouts of 2304
     longer = dataclasses.replace(config, total_timesteps=6000, eval_freq=0, checkpoint_freq=0)
+    assert longer.phase_at(done) == 1  # phase 1 runs from 3000 to 6000
+    learned_on = []
+    make_env = training.make_vec_env
+
+    def spy(cfg, phase, seed):
+        venv = make_env(cfg, phase, seed)
+        learned_on.append((phase, seed))
+        return venv
+
+    monkeypatch.setattr(training, "make_vec_env", spy)
     resumed = train(longer, tmp_path, resume=path, progress=False)
-    assert SB3Policy(resumed).model.num_timesteps >= 6000
+    model = SB3Policy(resumed).model
+    assert model.num_timesteps >= 6000
+    phases = _phases_run(tmp_path)
+    assert [p["phase"] for p in phases] == [1]
+    assert phases[0]["from_timesteps"] == done
+    assert phases[0]["strikes"] == config.curriculum[1].strikes()
+    # the env it learned on last is phase 1's, seeded as phase 1 of a fresh run would be
+    assert learned_on[-1] == (config.curriculum[1], config.seed + 1000)
+
+
+@pytest.mark.parametrize("make_bad", [
+    lambda tmp: tmp / "nonexistent.zip",
+    lambda tmp: (tmp / "corrupt.zip").write_bytes(b"not a zip") and tmp / "corrupt.zip",
+])
+def test_resume_from_a_missing_or_corrupt_model_is_a_one_line_cli_error(make_bad, tmp_path):
+    bad = make_bad(tmp_path)
+    out = tmp_path / "run"
+    proc = subprocess.run([sys.executable, "agents/train_ppo.py", "--output", str(out),
+                           "--timesteps", "1000", "--num-swarms", "1", "--resume", str(bad),
+                           "--no-progress"], cwd=ROOT, capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 2, proc.stderr
+    assert "Traceback" not in proc.stderr and ".zip.zip" not in proc.stderr
+    error = [line for line in proc.stderr.splitlines() if "error:" in line]
+    assert len(error) == 1 and f"--resume: cannot resume from {bad}" in error[0]
+    assert not out.exists()  # nothing written before the error
 
 
 def test_missing_and_corrupt_model_files_give_clear_errors(tmp_path):

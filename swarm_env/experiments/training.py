@@ -36,8 +36,12 @@ from swarm_env.experiments.train_config import (
 )
 from swarm_env.scenarios import VALIDATION_SEEDS
 
-__all__ = ["ACTION_LAYERS", "DEFAULT_CURRICULUM", "PhaseConfig", "TrainConfig", "load_config",
-           "make_vec_env", "save_config", "train"]
+__all__ = ["ACTION_LAYERS", "DEFAULT_CURRICULUM", "PhaseConfig", "ResumeError", "TrainConfig",
+           "load_config", "make_vec_env", "save_config", "train"]
+
+
+class ResumeError(ValueError):
+    """The model to resume from is missing, unreadable or does not fit the config's env."""
 
 
 def make_vec_env(config: TrainConfig, phase: PhaseConfig, seed: int):
@@ -143,14 +147,29 @@ class CurveCallback(BaseCallback):
                                                 "hole_seconds"], "rows": self.rows, **extra}))
 
 
+def _load_resume(path: str | Path, venv):
+    """The PPO model at ``path`` bound to ``venv``; ResumeError naming the problem."""
+    from swarm_env.policies.sb3 import load_model
+
+    try:
+        model, _ = load_model(path, "PPO", device="cpu", env=venv)
+    except (FileNotFoundError, ValueError) as exc:
+        raise ResumeError(f"cannot resume from {path}: {exc}") from exc
+    return model
+
+
 def train(config: TrainConfig, output: str | Path, resume: str | Path | None = None,
           progress: bool = True, verbose: int = 0) -> Path:
     """Train (or continue) parameter-shared PPO; return the path of the final model.
 
-    Writes to ``output``: ``model.zip`` + ``model.json`` (the exact config), ``best_model``
-    (best validation hole-seconds), ``checkpoints/``, ``eval_history.json``, TensorBoard logs
-    under ``tb/``, ``training_curve.json`` (timesteps, mean swarm return, hole-seconds) and
-    ``training_curve.png`` (with matplotlib).
+    The curriculum's phase ``k`` covers timesteps ``config.phase_boundaries()[k:k + 2]``;
+    a run resumed from a model (``resume``) continues at the phase its ``num_timesteps``
+    falls in, up to ``total_timesteps`` in all. Writes to ``output``: ``model.zip`` +
+    ``model.json`` (the exact config), ``best_model`` (best validation hole-seconds),
+    ``checkpoints/``, ``eval_history.json``, TensorBoard logs under ``tb/``,
+    ``training_curve.json`` (timesteps, mean swarm return, hole-seconds, and the phases
+    run: index, strikes, first and last timestep) and ``training_curve.png`` (with
+    matplotlib). A bad config or resume model raises before anything is written.
     """
     import torch
     from stable_baselines3 import PPO
@@ -158,16 +177,12 @@ def train(config: TrainConfig, output: str | Path, resume: str | Path | None = N
     from stable_baselines3.common.utils import set_random_seed
 
     config = config.validate()
-    out = Path(output)
-    out.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(config.torch_threads)
     set_random_seed(config.seed)
-    save_config(out / "model.json", config)
-    evaluator = ValidationEvalCallback(config, out)
-    curve = CurveCallback()
+    out = Path(output)
     venv = make_vec_env(config, config.curriculum[0], config.seed)
     if resume is not None:
-        model = PPO.load(str(resume), env=venv, device="cpu")
+        model = _load_resume(resume, venv)
         model.tensorboard_log = str(out / "tb")
     else:
         model = PPO(
@@ -178,28 +193,35 @@ def train(config: TrainConfig, output: str | Path, resume: str | Path | None = N
             tensorboard_log=str(out / "tb"),
             policy_kwargs={"net_arch": list(config.net_arch),
                            "log_std_init": config.log_std_init})
+    out.mkdir(parents=True, exist_ok=True)
+    save_config(out / "model.json", config)
+    evaluator = ValidationEvalCallback(config, out)
+    curve = CurveCallback()
     callbacks = [EnvMetricsCallback(), evaluator, curve]
     if config.checkpoint_freq:
         callbacks.append(CheckpointCallback(
             max(config.checkpoint_freq // venv.num_envs, 1), str(out / "checkpoints"),
             name_prefix="ppo"))
     start = time.time()
-    done = model.num_timesteps if resume is not None else 0
-    remaining = max(config.total_timesteps - done, 0)
+    bounds = config.phase_boundaries()
+    env_phase = 0  # the phase whose strikes the model's env has
+    phases_run = []
     for k, phase in enumerate(config.curriculum):
-        steps = int(round(phase.fraction * config.total_timesteps))
-        steps = min(steps, remaining)
+        first = int(model.num_timesteps)
+        steps = bounds[k + 1] - first  # SB3 runs whole rollouts, so it may overshoot
         if steps <= 0:
             continue
-        if k > 0 or resume is not None:
+        if k != env_phase:
             model.set_env(make_vec_env(config, phase, config.seed + 1000 * k))
+            env_phase = k
         model.learn(steps, callback=CallbackList(callbacks), progress_bar=progress,
                     reset_num_timesteps=False, tb_log_name="ppo")
-        remaining -= steps
+        phases_run.append({"phase": k, "strikes": phase.strikes(), "from_timesteps": first,
+                           "to_timesteps": int(model.num_timesteps)})
     model.save(out / "model")
     if config.eval_freq:
         evaluator.evaluate()
-    curve.save(out / "training_curve.json", wall_time=time.time() - start)
+    curve.save(out / "training_curve.json", wall_time=time.time() - start, phases=phases_run)
     try:
         from swarm_env.experiments.plots import plot_training_curve
         plot_training_curve(out)
