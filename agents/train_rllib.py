@@ -22,7 +22,14 @@ import math
 import sys
 from pathlib import Path
 
-from swarm_env.experiments.cli import run_cli
+from swarm_env.experiments.cli import (
+    non_negative_float,
+    non_negative_int,
+    positive_float,
+    positive_int,
+    run_cli,
+)
+from swarm_env.experiments.cli import seed as seed_type
 from swarm_env.scenarios import EVAL_SEEDS
 
 TRAINING_ENV_DEFAULTS = {
@@ -42,25 +49,6 @@ STRIKE_FLAGS = {"strike_rate": "rate", "uavs_per_strike": "uavs_per_strike",
                 "strike_start": "start_time", "strike_targeting": "targeting"}
 ENV_FLAGS = {"rows": "rows", "cols": "cols", "max_cycles": "max_cycles",
              "action_mode": "action_mode"}
-
-
-def _number(kind, minimum, strict):
-    def parse(text):
-        try:
-            value = kind(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a {kind.__name__}, got {text!r}") from None
-        if value < minimum or (strict and value == minimum):
-            rule = ">" if strict else ">="
-            raise argparse.ArgumentTypeError(f"must be {rule} {minimum}, got {text}")
-        return value
-    return parse
-
-
-positive_int = _number(int, 1, strict=False)
-non_negative_int = _number(int, 0, strict=False)
-positive_float = _number(float, 0.0, strict=True)
-non_negative_float = _number(float, 0.0, strict=False)
 
 
 def json_object(text):
@@ -84,7 +72,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="evaluation episodes (seeds SEED .. SEED+EPISODES-1)")
     p.add_argument("--json", type=Path, metavar="FILE",
                    help="evaluation: also write per-episode metrics and the summary here")
-    p.add_argument("--seed", type=non_negative_int,
+    p.add_argument("--seed", type=seed_type,
                    help=f"training seed (default 0) or first evaluation seed "
                         f"(default {DEFAULT_EVAL_SEED})")
 

@@ -8,13 +8,17 @@ from several layers (``swarm_env/__init__.py``, ``swarm_env/rllib.py``,
 """
 
 import ast
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 
-PACKAGE = Path(__file__).resolve().parents[1] / "swarm_env"
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGE = ROOT / "swarm_env"
 LAYERS = {
-    "swarm_env._version": 0, "swarm_env.config": 0, "swarm_env.validation": 0,
+    "swarm_env._version": 0, "swarm_env.config": 0, "swarm_env.parameters": 0,
+    "swarm_env.validation": 0,
     "swarm_env.sim": 1,
     "swarm_env.control": 2, "swarm_env.planning": 2,
     "swarm_env.envs": 3, "swarm_env.scenarios": 3,
@@ -102,3 +106,24 @@ def test_no_import_circle():
 def test_no_module_is_oversized():
     sizes = {m: len(p.read_text().splitlines()) for m, p in MODULES.items()}
     assert {m: n for m, n in sizes.items() if n > MAX_LINES} == {}
+
+
+@pytest.mark.parametrize("module", ["swarm_env.validation", "swarm_env.config",
+                                    "swarm_env.experiments.train_config"])
+def test_lower_modules_import_without_stable_baselines3_or_torch(module):
+    code = ("import sys\n"
+            "for name in ('stable_baselines3', 'torch'):\n"
+            "    sys.modules[name] = None  # importing it raises ImportError\n"
+            f"import {module}\n")
+    proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+
+
+def test_validation_imports_only_numpy_and_the_standard_library():
+    tree = ast.parse((PACKAGE / "validation.py").read_text())
+    roots = {(n.module or "").split(".")[0] for n in ast.walk(tree)
+             if isinstance(n, ast.ImportFrom)}
+    roots |= {a.name.split(".")[0] for n in ast.walk(tree) if isinstance(n, ast.Import)
+              for a in n.names}
+    assert roots - {"__future__"} <= set(sys.stdlib_module_names) | {"numpy"}

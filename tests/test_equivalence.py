@@ -14,8 +14,11 @@ SEED, K, STEPS = 40, 5, 90
 SETTINGS = [
     {"strikes": [(1.0, ["uav_26"]), (2.5, ["uav_8", "uav_9"])], "initial": "scatter"},
     {"strikes": {"rate": 1.0, "uavs_per_strike": 2, "targeting": "interior"}},
+    # random thrusts and torques tumble every UAV within seconds: without the envelope
+    # they keep flying (tests/test_kernels.py compares envelope deaths across backends)
     {"strikes": {"rate": 0.5, "targeting": "cluster", "uavs_per_strike": 3},
-     "action_mode": "thrust_torque", "comm_radius": 15.0},
+     "action_mode": "thrust_torque", "comm_radius": 15.0, "ground_level": None,
+     "envelope_radius": None},
 ]
 
 

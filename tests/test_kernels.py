@@ -108,6 +108,15 @@ def test_random_strikes_scatter_start_and_auto_resets():
     assert any(np.any(entry[5]) for entry in log if entry[0] == "step")
 
 
+def test_flight_envelope_deaths_agree():
+    """Random thrusts and torques tumble the UAVs: they crash or leave the envelope, on the
+    same steps with the same causes in both backends (auto-resets included)."""
+    _, episodes = _compare(120, max_cycles=60, action_mode="thrust_torque", scale=1.0,
+                           ground_level=75.0, envelope_radius=26.0)
+    assert sum(e["crashed"] for e in episodes) > 10
+    assert sum(e["out_of_bounds"] for e in episodes) > 0
+
+
 def test_cluster_strikes_comm_radius_and_collisions():
     _, episodes = _compare(90, max_cycles=90, comm_radius=12.0, scale=1.0, collide_at=30,
                            strikes={"rate": 0.3, "targeting": "cluster", "uavs_per_strike": 3})

@@ -14,10 +14,11 @@ Arguments              every field of :class:`swarm_env.config.EnvConfig`, plus
                        ``attitude_gains`` and ``render_mode``
 =====================  ==========================================================
 
-A struck UAV gets ``terminations = True`` with its last observation on the step it dies,
-then leaves ``agents`` for good; its slot becomes a hole. The time limit ``max_cycles``
-sets ``truncations = True`` for every agent still alive. See the docs' env reference for
-the observation, action and reward tables.
+A UAV that dies (struck, below the ground or out of the flight envelope: the cause is
+``infos[agent]["death"]``) gets ``terminations = True`` with its last observation on the
+step it dies, then leaves ``agents`` for good; its slot becomes a hole. The time limit
+``max_cycles`` sets ``truncations = True`` for every agent still alive. See the docs' env
+reference for the observation, action and reward tables.
 
 Names follow PettingZoo's convention for parallel-native envs (its ``parallel_rps``
 example): :class:`SwarmParallelEnv` is the ParallelEnv, :func:`raw_env` turns it into the
@@ -37,7 +38,7 @@ from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 
 from swarm_env.config import make_config
-from swarm_env.sim.engine import SwarmEngine, check_seed
+from swarm_env.sim.engine import DEATH_CAUSES, SwarmEngine, check_seed
 from swarm_env.sim.geometry import Geometry
 from swarm_env.sim.observation import decode_state
 from swarm_env.sim.reward import REWARD_TERMS
@@ -176,6 +177,9 @@ class SwarmParallelEnv(ParallelEnv, EzPickle):
         truncations = dict(zip(agents, [truncated and not d for d in died]))
         infos = {a: self._agent_info(slots[k], term_rows[k], metrics, episode)
                  for a, k in zip(agents, live)}
+        for a, k, d in zip(agents, live, died):
+            if d:
+                infos[a]["death"] = DEATH_CAUSES[result.cause[0, k]]
         self.agents = [] if truncated else [a for a, d in zip(agents, died) if not d]
         self._alive_set = set(self.agents)
         self._render_if_human()

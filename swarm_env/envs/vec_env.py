@@ -10,7 +10,8 @@ Arguments              every ``parallel_env`` keyword, plus ``num_swarms`` (B) a
 
 Per-slot contract (parameter-shared training, one policy for every UAV):
 
-- A UAV struck on a step reports ``done`` on that step, once, with its last observation in
+- A UAV that dies on a step (struck, crashed or out of the flight envelope:
+  ``infos[k]["death"]``) reports ``done`` on that step, once, with its last observation in
   ``infos[k]["terminal_observation"]`` and ``infos[k]["TimeLimit.truncated"] = False``. From
   the next step on its slot is *masked* until its swarm resets: zero observation, zero
   reward, ``done = False``, actions ignored (even non-finite ones).
@@ -56,7 +57,7 @@ except ImportError as exc:  # pragma: no cover - depends on the install
                       "pip install 'swarm-env[rl]'") from exc
 
 from swarm_env.config import make_config
-from swarm_env.sim.engine import MAX_SEED, SwarmEngine, check_seed, real_array
+from swarm_env.sim.engine import DEATH_CAUSES, MAX_SEED, SwarmEngine, check_seed, real_array
 from swarm_env.sim.geometry import Geometry
 
 
@@ -207,6 +208,8 @@ class SwarmVecEnv(VecEnv):
                 "terminal_observation": obs[b, i].copy(),
                 "TimeLimit.truncated": bool(result.truncated[b] and not result.died[b, i]),
             }
+            if result.died[b, i]:
+                infos[flat]["death"] = DEATH_CAUSES[result.cause[b, i]]
         for b in ended:
             first = b * self.num_uavs + int(np.argmax(done[b]))
             infos[first]["episode"] = self._episode_info(b, int(engine.steps[b]))

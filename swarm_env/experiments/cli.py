@@ -2,15 +2,17 @@
 
 The rule for every script: a user error (a bad flag, a bad value, a missing or corrupt
 file, an output path that cannot be written) is one line ``error: ...`` on stderr and exit
-status 2, never a traceback. argparse does that for flags; :func:`run_cli` does it for the
-errors the library raises (``ValueError``, ``TypeError``, ``OSError``, ``ImportError``
-of a missing extra), and :func:`check_output` checks output paths before any work starts.
-Set ``SWARM_ENV_DEBUG=1`` to get the traceback instead.
+status 2, never a traceback. argparse does that for flags (the number types below apply
+the same range rules as every ``validate()``, :mod:`swarm_env.validation`); :func:`run_cli`
+does it for the errors the library raises (``ValueError``, ``TypeError``, ``OSError``,
+``ImportError`` of a missing extra), and :func:`check_output` checks output paths before
+any work starts. Set ``SWARM_ENV_DEBUG=1`` to get the traceback instead.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 import tempfile
@@ -18,30 +20,43 @@ from collections.abc import Callable
 from pathlib import Path
 
 from swarm_env.sim.engine import MAX_SEED
+from swarm_env.validation import describe_range, in_range
 
 USER_ERRORS = (ValueError, TypeError, OSError, ImportError)
 
 
-def positive_int(text: str) -> int:
-    """argparse type: an integer >= 1."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
-    return value
+def number_type(kind: type, low: float, strict: bool = False,
+                high: float | None = None) -> Callable[[str], float]:
+    """An argparse type: text -> ``kind`` (int or float) >= ``low`` (> ``low`` if
+    ``strict``) and <= ``high`` when given."""
+    noun = "an integer" if kind is int else "a number"
+
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {noun}, got {text!r}") from None
+        if kind is float and not math.isfinite(value):
+            raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+        if not in_range(value, low, high, low_open=strict):
+            raise argparse.ArgumentTypeError(
+                f"must be {describe_range(low, high, low_open=strict)}, got {text}")
+        return value
+
+    parse.__name__ = f"{'positive' if strict or low > 0 else 'non_negative'}_{kind.__name__}"
+    return parse
 
 
-def seed(text: str) -> int:
-    """argparse type: a seed, an integer in [0, 2**63 - 1]."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if not 0 <= value <= MAX_SEED:
-        raise argparse.ArgumentTypeError(f"seeds are integers in [0, {MAX_SEED}], got {value}")
-    return value
+positive_int = number_type(int, 1)
+"""argparse type: an integer >= 1."""
+non_negative_int = number_type(int, 0)
+"""argparse type: an integer >= 0."""
+positive_float = number_type(float, 0.0, strict=True)
+"""argparse type: a finite number > 0."""
+non_negative_float = number_type(float, 0.0)
+"""argparse type: a finite number >= 0."""
+seed = number_type(int, 0, high=MAX_SEED)
+"""argparse type: a seed, an integer in [0, 2**63 - 1]."""
 
 
 def check_output(parser: argparse.ArgumentParser, flag: str, path: str | None,
@@ -84,4 +99,5 @@ def run_cli(main: Callable[[list[str] | None], object], argv: list[str] | None =
     return 0
 
 
-__all__ = ["USER_ERRORS", "check_output", "positive_int", "run_cli", "seed"]
+__all__ = ["USER_ERRORS", "check_output", "non_negative_float", "non_negative_int",
+           "number_type", "positive_float", "positive_int", "run_cli", "seed"]

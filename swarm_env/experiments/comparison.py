@@ -302,8 +302,19 @@ def run_and_report(methods, scenarios, episodes: int, seed: int, *, quick: bool 
         from swarm_env.experiments.plots import plot_fig13
         print(f"wrote {plot_fig13(report, plot_path)}")
     if video_path:
-        from swarm_env.experiments.video import record_methods
         for path in record_methods(report["settings"]["methods"], scenarios[0], seed,
                                    video_path, model=model, algo=algo):
             print(f"wrote {path}")
     return report
+
+
+def record_methods(methods, scenario: str, seed: int, path, model: str | None = None,
+                   algo: str = "PPO", **options) -> list:
+    """One video per method of ``scenario`` with ``seed`` (:func:`make_policy`'s names,
+    ``sb3`` with ``model``), written to ``path`` with ``_<method>`` added; the paths."""
+    from swarm_env.experiments.video import method_video_path, record_scenario
+
+    config = make_config(**get_scenario(scenario).env_kwargs(seed))
+    return [record_scenario(make_policy(method, config, seed=seed, model=model, algo=algo),
+                            scenario, seed, method_video_path(path, method), **options)
+            for method in methods]

@@ -62,21 +62,4 @@ def method_video_path(path: str | Path, method: str) -> Path:
     return path.with_name(f"{path.stem}_{method}{path.suffix}")
 
 
-def record_methods(methods, scenario: str, seed: int, path: str | Path,
-                   model: str | None = None, algo: str = "PPO", **options) -> list[Path]:
-    """One video per method (names of :func:`swarm_env.experiments.comparison.make_policy`,
-    ``sb3`` with ``model``) of ``scenario`` with ``seed``: ``path`` with ``_<method>``."""
-    from swarm_env.config import make_config
-    from swarm_env.experiments.comparison import make_policy
-
-    config = make_config(**get_scenario(scenario).env_kwargs(seed))
-    written = []
-    for method in methods:
-        policy = make_policy(method, config, seed=seed, model=model, algo=algo)
-        written.append(record_scenario(policy, scenario, seed,
-                                       method_video_path(path, method), **options))
-    return written
-
-
-__all__ = ["VIDEO_SUFFIXES", "method_video_path", "record_episode", "record_methods",
-           "record_scenario"]
+__all__ = ["VIDEO_SUFFIXES", "method_video_path", "record_episode", "record_scenario"]

@@ -26,6 +26,7 @@ import numpy as np
 
 from swarm_env.config import EnvConfig
 from swarm_env.sim.backends import Grid, make_backend
+from swarm_env.sim.backends.base import DEATH_CAUSES, STRUCK
 from swarm_env.sim.geometry import Geometry
 from swarm_env.sim.initial import initial_states
 from swarm_env.sim.reward import REWARD_TERMS
@@ -40,9 +41,10 @@ class StepResult:
 
     rewards: np.ndarray  # (B, N) float, zero for agents dead before the step
     terms: dict[str, np.ndarray]  # reward term name -> (B, N), weighted
-    died: np.ndarray  # (B, N) bool, struck during this step
+    died: np.ndarray  # (B, N) bool, died during this step (struck, crashed, out of bounds)
     truncated: np.ndarray  # (B,) bool, time limit reached
     done: np.ndarray  # (B,) bool, episode over (time limit or no UAV left)
+    cause: np.ndarray  # (B, N) int8, why: index into DEATH_CAUSES (0 for the living)
 
 
 def check_seed(seed, what: str = "seed") -> int | None:
@@ -95,6 +97,8 @@ class SwarmEngine:
                         for _ in range(B)]
         self._next_strike = np.full(B, np.inf)
         self.strike_log: list[list[dict]] = [[] for _ in range(B)]
+        # why each UAV of the current episodes died, index into DEATH_CAUSES (0: alive)
+        self.death_cause = np.zeros((B, self.num_uavs), dtype=np.int8)
         # per swarm: strikes whose reconfiguration time is not final yet
         self._open_strikes: list[list[int]] = [[] for _ in range(B)]
         self._started = False
@@ -123,12 +127,12 @@ class SwarmEngine:
     @property
     def time(self) -> np.ndarray:
         """Episode time of each swarm (B,) s."""
-        return self.backend.arrays.time
+        return self.backend.to_host(self.backend.arrays.time)
 
     @property
     def steps(self) -> np.ndarray:
         """Control steps since each swarm's reset (B,)."""
-        return self.backend.arrays.steps
+        return self.backend.to_host(self.backend.arrays.steps)
 
     @property
     def energy(self) -> np.ndarray:
@@ -172,6 +176,7 @@ class SwarmEngine:
             self._next_strike[b] = self.strikes[b].next_time
             self.strike_log[b] = []
             self._open_strikes[b] = []
+        self.death_cause[idx] = 0
         self.backend.reset(idx, states, np.cos(phases), np.sin(phases))
         self._started = True
 
@@ -225,16 +230,19 @@ class SwarmEngine:
             raise ValueError(f"swarm(s) {np.flatnonzero(finished).tolist()} finished their "
                              "episode; reset them before stepping")
         backend.advance()
-        died = self._fire_strikes()
+        struck = self._fire_strikes()
         out = backend.update()
+        cause = np.where(struck, np.int8(STRUCK), backend.to_host(out.lost)).astype(np.int8)
+        died = cause > 0
+        self.death_cause[died] = cause[died]
         truncated = self.steps >= self.max_cycles
-        done = truncated | ~self.alive.any(axis=-1)
+        done = truncated | ~backend.to_host(self.alive).any(axis=-1)
         return StepResult(out.rewards, dict(zip(REWARD_TERMS, out.terms)), died, truncated,
-                          done)
+                          done, cause)
 
     def finished(self) -> np.ndarray:
         """Swarms whose episode is over (time limit or no UAV left), (B,) bool."""
-        return (self.steps >= self.max_cycles) | ~self.alive.any(axis=-1)
+        return (self.steps >= self.max_cycles) | ~self.backend.to_host(self.alive).any(axis=-1)
 
     # ---------------------------------------------------------------- strikes
     def _fire_strikes(self) -> np.ndarray:
@@ -338,10 +346,13 @@ class SwarmEngine:
             "formation_error_pct_mean": float(host(m.formation_error_sum[b]) / max(steps, 1)),
             "holes_final": int(g.holes.sum()),
             "uavs_lost": int(self.num_uavs - g.alive.sum()),
+            **{name: int(np.count_nonzero(self.death_cause[b] == code))
+               for code, name in enumerate(DEATH_CAUSES) if code},
             "strikes": strikes,
             "reconfiguration_time_mean": float(np.mean(times)) if times else None,
             "unrestored_strikes": len(strikes) - len(times),
         }
 
 
-__all__ = ["MAX_SEED", "REWARD_TERMS", "StepResult", "SwarmEngine", "check_seed", "real_array"]
+__all__ = ["DEATH_CAUSES", "MAX_SEED", "REWARD_TERMS", "StepResult", "SwarmEngine", "check_seed",
+           "real_array"]

@@ -98,11 +98,17 @@ class Caches(NamedTuple):
     cut: np.ndarray  # (B, N) bool, cached cut vertices
 
 
+# Why a UAV died, per UAV (int8): the codes of StepOutput.lost and SwarmEngine.death_cause.
+DEATH_CAUSES = ("alive", "struck", "crashed", "out_of_bounds")
+STRUCK, CRASHED, OUT_OF_BOUNDS = 1, 2, 3
+
+
 class StepOutput(NamedTuple):
-    """Rewards of one step (B swarms, N UAVs, T reward terms)."""
+    """Rewards of one step (B swarms, N UAVs, T reward terms) and the envelope's losses."""
 
     rewards: np.ndarray  # (B, N), zero for UAVs dead before the step
     terms: np.ndarray  # (T, B, N) weighted terms in REWARD_TERMS order
+    lost: np.ndarray  # (B, N) int8: CRASHED or OUT_OF_BOUNDS for UAVs the envelope ended
 
 
 class Backend(ABC):
@@ -174,7 +180,9 @@ class Backend(ABC):
 
     @abstractmethod
     def update(self) -> StepOutput:
-        """After the physics and the strikes: frame, takeovers, geometry, rewards, metrics."""
+        """After the physics and the strikes: the flight envelope (UAVs below
+        ``ground_level`` or farther than ``envelope_radius`` from their slot die), frame,
+        takeovers, geometry, rewards, metrics."""
 
     @abstractmethod
     def refresh(self, indices: np.ndarray) -> None:
@@ -237,4 +245,5 @@ class Backend(ABC):
     reward_terms = REWARD_TERMS
 
 
-__all__ = ["Accumulators", "Backend", "Caches", "Grid", "StepOutput", "SwarmArrays"]
+__all__ = ["CRASHED", "DEATH_CAUSES", "OUT_OF_BOUNDS", "STRUCK", "Accumulators", "Backend",
+           "Caches", "Grid", "StepOutput", "SwarmArrays"]

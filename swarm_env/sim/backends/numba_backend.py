@@ -18,7 +18,13 @@ from swarm_env.sim import dynamics
 from swarm_env.sim.backends import numba_kernels as nk
 from swarm_env.sim.backends.base import Backend, StepOutput
 from swarm_env.sim.backends.numba_geometry import refresh, update_origin
-from swarm_env.sim.backends.numba_kernels import accumulate, observe, prepare, rewards
+from swarm_env.sim.backends.numba_kernels import (
+    accumulate,
+    envelope,
+    observe,
+    prepare,
+    rewards,
+)
 from swarm_env.sim.jit import njit_cached
 from swarm_env.sim.observation import OBS_SLICES
 from swarm_env.sim.reward import REWARD_TERMS
@@ -55,6 +61,8 @@ def pack_constants(config) -> np.ndarray:
     c[nk.C_ACCEL_XY], c[nk.C_ACCEL_Z] = config.accel_limit_xy, config.accel_limit_z
     c[nk.C_GRAVITY], c[nk.C_TORQUE] = config.quad.gravity, config.torque_limit
     c[nk.C_MAX_SPEED] = np.inf if config.max_speed is None else config.max_speed
+    c[nk.C_GROUND] = -np.inf if config.ground_level is None else config.ground_level
+    c[nk.C_ENVELOPE] = np.inf if config.envelope_radius is None else config.envelope_radius
     for k, name in enumerate(REWARD_TERMS):
         c[nk.C_WEIGHTS + k] = getattr(config.reward, name)
     return c
@@ -85,11 +93,12 @@ def _prepare_driver(actions, alive, state, g, c, clipped, cmd, receives, repair_
 
 
 def _update_driver(a, m, caches, g, links, c, offsets, rank, neighbours, clipped, receives,
-                   repair_slot, repair_before, terms, out):
-    """After the physics and strikes: frame, geometry, rewards, accumulators of all swarms."""
+                   repair_slot, repair_before, terms, out, lost):
+    """After the physics and strikes: envelope, frame, geometry, rewards, accumulators."""
     step_x = c[nk.C_FVX] * c[nk.C_DT]
     step_y = c[nk.C_FVY] * c[nk.C_DT]
     for b in numba.prange(a.alive.shape[0]):
+        envelope(b, a.state, a.alive, a.slot_of, a.origin, offsets, c, lost)
         update_origin(b, a.state, a.alive, a.slot_of, offsets, a.origin, a.frame_locked,
                       step_x, step_y, c)
         n_holes = refresh(b, a.state, a.alive, a.slot_of, a.origin, a.time, c, offsets, rank,
@@ -160,12 +169,13 @@ class NumbaBackend(Backend):
     def update(self) -> StepOutput:
         """See :meth:`Backend.update`."""
         terms, out = np.empty_like(self._terms), np.empty_like(self._rewards)
+        lost = np.empty((self.num_swarms, self.num_uavs), dtype=np.int8)
         grid = self.grid
         driver("update", self.num_swarms)(
             self.arrays, self.metrics, self.caches, self.geometry, self._links,
             self._constants, grid.offsets, grid.rank, grid.neighbours, self.clipped,
-            self.receives, self.repair_slot, self.repair_before, terms, out)
-        return StepOutput(out, terms)
+            self.receives, self.repair_slot, self.repair_before, terms, out, lost)
+        return StepOutput(out, terms, lost)
 
     def refresh(self, indices: np.ndarray) -> None:
         """See :meth:`Backend.refresh`."""

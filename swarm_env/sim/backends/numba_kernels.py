@@ -40,7 +40,8 @@ except ImportError:  # pragma: no cover - exercised only where numba is missing
 # Layout of the packed float64 constants vector (numba_backend.pack_constants).
 (C_ROWS, C_COLS, C_SPACING, C_ALTITUDE, C_FILL_RADIUS, C_FILL_TOL, C_SIDE, C_SCALES,
  C_SAFE, C_COMM, C_DT, C_RESTORED, C_OBS_CLIP, C_FVX, C_FVY, C_MODE, C_ACCEL_XY,
- C_ACCEL_Z, C_GRAVITY, C_TORQUE, C_MAX_SPEED, C_WEIGHTS) = range(22)
+ C_ACCEL_Z, C_GRAVITY, C_TORQUE, C_MAX_SPEED, C_GROUND, C_ENVELOPE, C_WEIGHTS) = range(24)
+CRASHED, OUT_OF_BOUNDS = 2, 3  # death causes (swarm_env.sim.backends.base.DEATH_CAUSES)
 NUM_CONSTANTS = C_WEIGHTS + len(REWARD_TERMS)
 
 # Start index of each observation block, passed to the kernel as an array (``layout``) so
@@ -59,6 +60,29 @@ if REWARD_TERMS != ("coverage", "holes", "formation", "collision", "connectivity
 
 def _clip(x, low, high):
     return min(max(x, low), high)
+
+
+def envelope(b, state, alive, slot_of, origin, offsets, c, lost):
+    """Kernel form of ``NumpyBackend._envelope`` for swarm b: ends (alive = False) the UAVs
+    below the ground or outside the envelope radius, with their cause in ``lost``."""
+    n = alive.shape[1]
+    px = origin[b, 0] + c[C_FVX] * c[C_DT]
+    py = origin[b, 1] + c[C_FVY] * c[C_DT]
+    radius2 = c[C_ENVELOPE] * c[C_ENVELOPE]
+    for i in range(n):
+        lost[b, i] = 0
+        if not alive[b, i]:
+            continue
+        if state[b, i, 2] < c[C_GROUND]:
+            lost[b, i] = CRASHED
+        else:
+            dx = state[b, i, 0] - px - offsets[slot_of[b, i], 0]
+            dy = state[b, i, 1] - py - offsets[slot_of[b, i], 1]
+            dz = state[b, i, 2] - c[C_ALTITUDE]
+            if dx * dx + dy * dy + dz * dz > radius2:
+                lost[b, i] = OUT_OF_BOUNDS
+        if lost[b, i] > 0:
+            alive[b, i] = False
 
 
 def rewards(b, g, c, actions, receives, repair_slot, repair_before, terms, out):
@@ -247,7 +271,7 @@ def prepare(b, actions, alive, state, g, c, clipped, cmd, receives, repair_slot,
     return bad
 
 
-KERNELS = (_clip, rewards, accumulate, observe, prepare)
+KERNELS = (_clip, envelope, rewards, accumulate, observe, prepare)
 
 if numba is not None:  # compiled lazily, on the first call of a driver
     _desired_attitude = njit_cached(dynamics._desired_attitude)

@@ -13,7 +13,7 @@ import numpy as np
 
 from swarm_env.sim import coverage as cov
 from swarm_env.sim import dynamics, topology
-from swarm_env.sim.backends.base import Backend, StepOutput
+from swarm_env.sim.backends.base import CRASHED, OUT_OF_BOUNDS, Backend, StepOutput
 from swarm_env.sim.observation import build_observations
 from swarm_env.sim.reward import REWARD_TERMS, assigned_distance, repair_progress, reward_terms
 
@@ -71,6 +71,7 @@ class NumpyBackend(Backend):
     def update(self) -> StepOutput:
         """See :meth:`Backend.update`."""
         cfg, a, g = self.config, self.arrays, self.geometry
+        lost = self._envelope()
         origin, locked = cov.follow_origin(
             a.origin, self._formation_velocity * cfg.control_dt, a.state[..., :3],
             self.grid.offsets[a.slot_of], a.alive, cfg.spacing, a.frame_locked,
@@ -82,7 +83,23 @@ class NumpyBackend(Backend):
                                    cfg.fill_radius)
         terms = reward_terms(g, self.clipped, cfg.reward, cfg.spacing, self.receives, progress)
         self._accumulate()
-        return StepOutput(sum(terms.values()), np.stack([terms[n] for n in REWARD_TERMS]))
+        return StepOutput(sum(terms.values()), np.stack([terms[n] for n in REWARD_TERMS]),
+                          lost)
+
+    def _envelope(self) -> np.ndarray:
+        """End the UAVs outside the flight envelope; their causes (B, N) int8 (0: none)."""
+        cfg, a = self.config, self.arrays
+        lost = np.zeros(a.alive.shape, dtype=np.int8)
+        pos = a.state[..., :3]
+        if cfg.ground_level is not None:
+            lost[a.alive & (pos[..., 2] < cfg.ground_level)] = CRASHED
+        if cfg.envelope_radius is not None:
+            slot = (a.origin + self._formation_velocity * cfg.control_dt)[:, None, :] \
+                + self.grid.offsets[a.slot_of]
+            d2 = np.sum((pos[..., :2] - slot) ** 2, axis=-1) + (pos[..., 2] - cfg.altitude) ** 2
+            lost[a.alive & (lost == 0) & (d2 > cfg.envelope_radius ** 2)] = OUT_OF_BOUNDS
+        a.alive[lost > 0] = False
+        return lost
 
     def _accumulate(self) -> None:
         """Add this step to the episode accumulators and update the restoration flags."""
