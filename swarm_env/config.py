@@ -10,10 +10,11 @@ Numpy numbers are accepted wherever Python numbers are, and stored as Python num
 Every physical field has a sane range, :data:`RANGES`, chosen so that every accepted config
 steps with finite states, observations and rewards (``tests/test_bad_input.py`` draws
 configs at the ranges' extremes). Cross-field rules on top: ``rows * cols`` UAVs in
-``[2, MAX_UAVS]`` (``MAX_UAVS_NUMPY`` on the numpy backend), ``control_dt`` a whole multiple
-of ``sim_dt``, ``accel_limit_z < gravity``, ``fill_radius < spacing / 2``, ``footprint`` in
-``[0.01, 100] x spacing``, ``comm_radius >= spacing`` and the RK4 rule: ``sim_dt`` times the
-fastest rate of the model is at most ``RK4_STABILITY`` (see :meth:`EnvConfig.fastest_rate`).
+``[2, MAX_UAVS]`` (``MAX_UAVS_NUMPY`` on the numpy and torch backends), ``control_dt`` a
+whole multiple of ``sim_dt``, ``accel_limit_z < gravity``, ``fill_radius < spacing / 2``,
+``footprint`` in ``[0.01, 100] x spacing``, ``comm_radius >= spacing`` and the RK4 rule:
+``sim_dt`` times the fastest rate of the model is at most ``RK4_STABILITY`` (see
+:meth:`EnvConfig.fastest_rate`). ``device`` and ``dtype`` only with ``backend="torch"``.
 
 :func:`make_config` builds an :class:`EnvConfig` from the flat keyword arguments accepted by
 ``swarm_env.parallel_env(...)`` and rejects unknown names with ``TypeError``.
@@ -42,6 +43,7 @@ from swarm_env.parameters import (  # noqa: F401 - gathered here for users
     RANGES,
     RK4_STABILITY,
     TARGETING_MODES,
+    TORCH_DTYPES,
     AttitudeGains,
     QuadrotorParams,
     RewardWeights,
@@ -109,6 +111,8 @@ class EnvConfig(PlainFields):
     disturbance_phase: str = "random"
     obs_clip: float = 10.0
     backend: str = "auto"
+    device: str | None = None
+    dtype: str | None = None
     strikes: StrikeConfig = field(default_factory=StrikeConfig)
     reward: RewardWeights = field(default_factory=RewardWeights)
     quad: QuadrotorParams = field(default_factory=QuadrotorParams)
@@ -151,11 +155,21 @@ class EnvConfig(PlainFields):
         name = max(rates, key=rates.get)
         return rates[name], name
 
+    @property
+    def torch_device(self) -> str:
+        """The torch backend's device: ``device``, or ``"cpu"`` when it is None."""
+        return "cpu" if self.device is None else self.device
+
+    @property
+    def torch_dtype(self) -> str:
+        """The torch backend's float type: ``dtype``, or ``"float64"`` when it is None."""
+        return "float64" if self.dtype is None else self.dtype
+
     def max_uavs(self) -> int:
         """Most UAVs this config's backend accepts (MAX_UAVS or MAX_UAVS_NUMPY)."""
-        numpy_backend = self.backend == "numpy" or (
+        dense = self.backend in ("numpy", "torch") or (
             self.backend == "auto" and importlib.util.find_spec("numba") is None)
-        return MAX_UAVS_NUMPY if numpy_backend else MAX_UAVS
+        return MAX_UAVS_NUMPY if dense else MAX_UAVS
 
     def validate(self) -> EnvConfig:
         """Check every field and the nested configs; return self (rules: module docstring)."""
@@ -168,13 +182,16 @@ class EnvConfig(PlainFields):
         self.attitude.validate()
         self.reward.validate()
         check_choice(owner, "backend", self.backend, BACKENDS)
+        self._validate_torch(owner)
         check_int(owner, "rows", self.rows, low=1)
         check_int(owner, "cols", self.cols, low=1)
         check_int(owner, "max_cycles", self.max_cycles, low=1, high=MAX_CYCLES)
         most = self.max_uavs()
         if not 2 <= self.num_uavs <= most:
-            fail(owner, "rows*cols", f"between 2 and {most} UAVs on the "
-                 f"{'numpy' if most == MAX_UAVS_NUMPY else 'numba'} backend", self.num_uavs)
+            name = "numba" if most == MAX_UAVS else (
+                self.backend if self.backend != "auto" else "numpy")
+            fail(owner, "rows*cols", f"between 2 and {most} UAVs on the {name} backend",
+                 self.num_uavs)
         for name in ("spacing", "altitude", "sim_dt", "control_dt", "scatter_xy",
                      "accel_limit_xy", "accel_limit_z", "torque_limit",
                      "fill_altitude_tolerance", "safe_distance", "restored_coverage",
@@ -190,6 +207,36 @@ class EnvConfig(PlainFields):
         self._validate_relations(owner)
         self.strikes.validate(self.num_uavs)
         return self
+
+    def _validate_torch(self, owner: str) -> None:
+        """``device`` and ``dtype``: None but with the torch backend, where torch must be
+        installed and the device must exist (torch is imported only in that case)."""
+        if self.backend != "torch":
+            for name in ("device", "dtype"):
+                if getattr(self, name) is not None:
+                    fail(owner, name, f"None unless backend='torch' (backend is "
+                         f"{self.backend!r})", getattr(self, name))
+            return
+        if self.dtype is not None:
+            check_choice(owner, "dtype", self.dtype, TORCH_DTYPES)
+        rule = "'cpu', 'cuda' or 'cuda:<index>'"
+        if self.device is not None and not isinstance(self.device, str):
+            fail(owner, "device", rule, self.device, FieldTypeError)
+        kind, _, index = self.torch_device.partition(":")
+        if kind not in ("cpu", "cuda") or (kind == "cpu" and index) or (
+                index and not index.isdigit()) or self.torch_device == "cuda:":
+            fail(owner, "device", rule, self.device)
+        if importlib.util.find_spec("torch") is None:
+            fail(owner, "backend", "installed to be used: backend='torch' needs torch "
+                 "(pip install torch; docs/backends.md has the CUDA install line)",
+                 self.backend)
+        if kind == "cuda":
+            import torch  # only here: the torch backend on a GPU was asked for
+            count = torch.cuda.device_count() if torch.cuda.is_available() else 0
+            if int(index or 0) >= count:
+                fail(owner, "device", f"a CUDA device that exists ({count} visible to torch "
+                     f"{torch.__version__}{'' if torch.version.cuda else ', a CPU-only build'})",
+                     self.device)
 
     def _validate_relations(self, owner: str) -> None:
         """The rules between fields (module docstring); the fields themselves are checked."""

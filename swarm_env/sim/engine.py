@@ -14,8 +14,18 @@ accumulators.
 
 The engine orchestrates (seeds, strike processes, the strike log, episode metrics as
 Python numbers); all array work is the backend's (:mod:`swarm_env.sim.backends`):
-``numpy``, the readable reference, or ``numba`` (the default when installed), compiled
-kernels. Both give the same results to float rounding (``tests/test_kernels.py``).
+``numpy``, the readable reference, ``numba`` (the default when installed), compiled
+kernels, or ``torch``, tensors on a CPU or GPU. All give the same results to float
+rounding (``tests/test_kernels.py``, ``tests/test_torch_backend.py``).
+
+Host and device. Everything the engine returns is a numpy array in host memory: the array
+properties (``state``, ``alive``, ...) and ``geometry`` through the backend's
+``host_view``/``view`` (the live arrays for numpy and numba, and for torch on the CPU;
+read-only copies from a GPU), step results, observations and the global state through
+``backend.to_host``. ``step(actions, host=False)``, ``observations(host=False)`` and
+``global_state(host=False)`` return the backend's own arrays instead (device tensors for
+torch: no copy), for device-side consumers such as a TorchRL env; ``engine.backend.arrays``
+and ``engine.backend.geometry`` are the device arrays themselves.
 """
 
 from __future__ import annotations
@@ -112,17 +122,17 @@ class SwarmEngine:
     @property
     def state(self) -> np.ndarray:
         """UAV 12-states (B, N, 12) (layout: :mod:`swarm_env.sim.dynamics`)."""
-        return self.backend.arrays.state
+        return self.backend.host_view(self.backend.arrays.state)
 
     @property
     def alive(self) -> np.ndarray:
         """(B, N) bool."""
-        return self.backend.arrays.alive
+        return self.backend.host_view(self.backend.arrays.alive)
 
     @property
     def slot_of(self) -> np.ndarray:
         """Slot each UAV owns (B, N) (the last one when dead)."""
-        return self.backend.arrays.slot_of
+        return self.backend.host_view(self.backend.arrays.slot_of)
 
     @property
     def time(self) -> np.ndarray:
@@ -137,17 +147,17 @@ class SwarmEngine:
     @property
     def energy(self) -> np.ndarray:
         """Integral of |U|^2 per UAV (B, N) since the reset."""
-        return self.backend.arrays.energy
+        return self.backend.host_view(self.backend.arrays.energy)
 
     @property
     def phase_cos(self) -> np.ndarray:
         """cos of the disturbance phases (B, N, 6)."""
-        return self.backend.arrays.phase_cos
+        return self.backend.host_view(self.backend.arrays.phase_cos)
 
     @property
     def phase_sin(self) -> np.ndarray:
         """sin of the disturbance phases (B, N, 6)."""
-        return self.backend.arrays.phase_sin
+        return self.backend.host_view(self.backend.arrays.phase_sin)
 
     # ------------------------------------------------------------------ reset
     def reset(self, seeds=None, indices=None) -> None:
@@ -207,20 +217,22 @@ class SwarmEngine:
         return idx
 
     # ------------------------------------------------------------------- step
-    def step(self, actions: np.ndarray) -> StepResult:
+    def step(self, actions: np.ndarray, host: bool = True) -> StepResult:
         """Advance every swarm by one control step with normalised actions (B, N, act_dim).
 
         Raises ValueError, before changing anything, for a wrong shape or type, a
         non-finite action of an alive UAV, or a swarm whose episode is over (reset it
         first). Finite actions are clipped to [-1, 1]; actions of dead UAVs are ignored.
+        ``actions`` may also be the backend's own array (a tensor for torch). With
+        ``host=False`` every array of the result is the backend's own (module docstring).
         """
         if not self._started:
             raise RuntimeError("call reset() before step()")
-        a = real_array(actions)
-        expected = (self.num_swarms, self.num_uavs, self.act_dim)
-        if a.shape != expected:
-            raise ValueError(f"actions must have shape {expected}, got {a.shape}")
         backend = self.backend
+        a = actions if backend.native(actions) else real_array(actions)
+        expected = (self.num_swarms, self.num_uavs, self.act_dim)
+        if tuple(a.shape) != expected:
+            raise ValueError(f"actions must have shape {expected}, got {tuple(a.shape)}")
         bad = backend.prepare(a)
         if bad >= 0:
             b, i = divmod(bad, self.num_uavs)
@@ -235,14 +247,20 @@ class SwarmEngine:
         cause = np.where(struck, np.int8(STRUCK), backend.to_host(out.lost)).astype(np.int8)
         died = cause > 0
         self.death_cause[died] = cause[died]
+        if not host:
+            died, truncated, done, native_cause = backend.step_flags(out.lost, self.max_cycles)
+            return StepResult(out.rewards, dict(zip(REWARD_TERMS, out.terms)), died,
+                              truncated, done, native_cause)
         truncated = self.steps >= self.max_cycles
-        done = truncated | ~backend.to_host(self.alive).any(axis=-1)
-        return StepResult(out.rewards, dict(zip(REWARD_TERMS, out.terms)), died, truncated,
+        done = truncated | ~self.alive.any(axis=-1)
+        host_array = backend.to_host
+        return StepResult(host_array(out.rewards),
+                          dict(zip(REWARD_TERMS, host_array(out.terms))), died, truncated,
                           done, cause)
 
     def finished(self) -> np.ndarray:
         """Swarms whose episode is over (time limit or no UAV left), (B,) bool."""
-        return (self.steps >= self.max_cycles) | ~self.backend.to_host(self.alive).any(axis=-1)
+        return (self.steps >= self.max_cycles) | ~self.alive.any(axis=-1)
 
     # ---------------------------------------------------------------- strikes
     def _fire_strikes(self) -> np.ndarray:
@@ -251,9 +269,9 @@ class SwarmEngine:
         due = np.flatnonzero(self._next_strike <= time + 1e-9)
         if due.size == 0:
             return died
-        host = self.backend.to_host
-        alive, slot_of = host(self.alive[due]), host(self.slot_of[due])
-        positions = host(self.state[due, :, :3])
+        host, a = self.backend.to_host, self.backend.arrays  # only the due swarms' rows
+        alive, slot_of = host(a.alive[due]), host(a.slot_of[due])
+        positions = host(a.state[due, :, :3])
         since = host(self.backend.metrics.restored_since[due])
         for k, b in enumerate(due):
             t = float(time[b])
@@ -281,7 +299,7 @@ class SwarmEngine:
         (1-based), ``positions`` (m) and
         ``reconfiguration_time`` (s; None while the holes are not restored, or when a
         restoration was lost again). See the README's metric definitions."""
-        since = float(self.backend.to_host(self.backend.metrics.restored_since[b]))
+        since = float(self.backend.host_metrics().restored_since[b])
         records = [dict(rec) for rec in self.strike_log[b]]
         if np.isfinite(since):
             for j in self._open_strikes[b]:
@@ -289,21 +307,25 @@ class SwarmEngine:
         return records
 
     # ---------------------------------------------------------------- metrics
-    def observations(self, indices=None) -> np.ndarray:
+    def observations(self, indices=None, host: bool = True) -> np.ndarray:
         """Per-agent observations (B, N, obs_dim) float32 (a dead UAV sees its frozen state).
 
         With ``indices`` (swarm numbers), only those swarms: (len(indices), N, obs_dim).
+        ``host=False``: the backend's own array (a device tensor for torch).
         """
         idx = np.arange(self.num_swarms) if indices is None else self._swarm_indices(indices)
-        return self.backend.observe(idx)
+        obs = self.backend.observe(idx)
+        return self.backend.to_host(obs) if host else obs
 
-    def global_state(self) -> np.ndarray:
-        """Global state (B, state_dim) float32 (layout in :mod:`swarm_env.sim.observation`)."""
-        return self.backend.global_state()
+    def global_state(self, host: bool = True) -> np.ndarray:
+        """Global state (B, state_dim) float32 (layout in :mod:`swarm_env.sim.observation`);
+        ``host=False``: the backend's own array."""
+        state = self.backend.global_state()
+        return self.backend.to_host(state) if host else state
 
     def formation_error_pct(self) -> np.ndarray:
         """Mean horizontal distance of UAVs in target slots to their slot, % of spacing (B,)."""
-        return self.backend.to_host(self.geometry.formation_error_pct).copy()
+        return np.array(self.geometry.formation_error_pct)
 
     def step_metrics(self, b: int) -> dict:
         """Per-step metrics of swarm ``b`` (plain Python numbers)."""
@@ -322,28 +344,27 @@ class SwarmEngine:
     def episode_metrics(self, b: int) -> dict:
         """Episode metrics of swarm ``b`` so far (README, 'Metrics'); no NaN or inf: a
         value that does not exist (no restored strike, fewer than two UAVs) is None."""
-        host = self.backend.to_host
-        m = self.backend.metrics
+        m = self.backend.host_metrics()  # host arrays (one copy per step from a GPU)
         steps = int(self.steps[b])
         strikes = [{k: v for k, v in rec.items() if k != "positions"}
                    for rec in self.strike_records(b)]
         times = [r["reconfiguration_time"] for r in strikes
                  if r["reconfiguration_time"] is not None]
         g = self.geometry.swarm(b)
-        closest = float(host(m.min_distance[b]))
+        closest = float(m.min_distance[b])
         return {
             "length": steps,
             "time": float(self.time[b]),
-            "hole_seconds": float(host(m.hole_seconds[b])),
-            "hole_seconds_after_strike": float(host(m.hole_seconds_after_strike[b])),
-            "disconnected_seconds": float(host(m.disconnected_seconds[b])),
+            "hole_seconds": float(m.hole_seconds[b]),
+            "hole_seconds_after_strike": float(m.hole_seconds_after_strike[b]),
+            "disconnected_seconds": float(m.disconnected_seconds[b]),
             "min_distance": closest if np.isfinite(closest) else None,
-            "collision_events": int(host(m.collision_events[b])),
-            "energy": float(host(self.energy[b]).sum()),
-            "coverage_mean": float(host(m.coverage_sum[b]) / max(steps, 1)),
+            "collision_events": int(m.collision_events[b]),
+            "energy": float(self.energy[b].sum()),
+            "coverage_mean": float(m.coverage_sum[b] / max(steps, 1)),
             "coverage_final": float(g.coverage),
             "formation_error_pct": float(g.formation_error_pct),
-            "formation_error_pct_mean": float(host(m.formation_error_sum[b]) / max(steps, 1)),
+            "formation_error_pct_mean": float(m.formation_error_sum[b] / max(steps, 1)),
             "holes_final": int(g.holes.sum()),
             "uavs_lost": int(self.num_uavs - g.alive.sum()),
             **{name: int(np.count_nonzero(self.death_cause[b] == code))

@@ -13,13 +13,15 @@ strike log, episode metrics as Python numbers) and leaves every array operation 
    accumulators and the restoration flags;
 
 plus :meth:`Backend.reset` of some swarms, :meth:`Backend.observe` and
-:meth:`Backend.global_state`. Two implementations: :mod:`.numpy_backend` (the readable,
-vectorised reference) and :mod:`.numba_backend` (compiled kernels, one pass over memory
-per step). Both fill the same arrays with the same numbers to float rounding
-(``tests/test_kernels.py``). A new backend (a torch one, say) subclasses :class:`Backend`,
-allocates its arrays in :meth:`Backend.allocate` and implements the abstract methods; the
-engine does not change. :meth:`Backend.to_host` is the one place where arrays would leave
-a device.
+:meth:`Backend.global_state`. Three implementations: :mod:`.numpy_backend` (the readable,
+vectorised reference), :mod:`.numba_backend` (compiled kernels, one pass over memory
+per step) and :mod:`.torch_backend` (tensors on a CPU or GPU, ``backend="torch"``). They
+fill the same arrays with the same numbers to float rounding (``tests/test_kernels.py``,
+``tests/test_torch_backend.py``). A new backend subclasses :class:`Backend`, allocates its
+arrays in :meth:`Backend.allocate` (and its scratch in ``_allocate_scratch``) and
+implements the abstract methods; the engine does not change. :mod:`.torch_backend` does so
+with tensors on a device: there :meth:`Backend.to_host`, :meth:`Backend.host_view`,
+:meth:`Backend.host_metrics` and :attr:`Backend.view` are where arrays leave the device.
 """
 
 from __future__ import annotations
@@ -127,8 +129,12 @@ class Backend(ABC):
         self.params = dynamics.pack_params(config.quad, config.attitude)
         self.horizon = config.max_cycles * config.control_dt
         self.arrays, self.metrics, self.caches, self.geometry = self.allocate(B, N)
-        self.view = read_only(self.geometry)
-        # scratch of the step in progress: written by prepare(), read by advance()/update()
+        self._allocate_scratch(B, N)
+
+    def _allocate_scratch(self, B: int, N: int) -> None:
+        """The scratch of the step in progress: written by prepare(), read by advance() and
+        update() (override with :meth:`allocate` to put it on a device)."""
+        self._view = read_only(self.geometry)
         self.clipped = np.zeros((B, N, self.act_dim))
         self.commands = np.zeros((B, N, 4))
         self.receives = np.zeros((B, N), dtype=bool)  # alive at the start of the step
@@ -232,9 +238,42 @@ class Backend(ABC):
         return build_state(self.geometry, np.asarray(cfg.formation_velocity, dtype=float),
                            self.grid.offsets, cfg.spacing, cfg.altitude, self.horizon)
 
+    def step_flags(self, lost, max_cycles: int):
+        """(died (B, N), truncated (B,), done (B,), cause (B, N) int8) of the step just
+        updated, as this backend's own arrays: ``SwarmEngine.step(..., host=False)``.
+
+        Died: alive at the start of the step and not now (struck or ended by the envelope);
+        cause: the envelope's ``lost`` code, else STRUCK for the died.
+        """
+        alive = self.arrays.alive
+        died = self.receives & ~alive
+        cause = np.where(lost > 0, lost, np.where(died, STRUCK, 0)).astype(np.int8)
+        truncated = self.arrays.steps >= max_cycles
+        return died, truncated, truncated | ~alive.any(axis=-1), cause
+
+    # ------------------------------------------------------------ host access
+    @property
+    def view(self) -> Geometry:
+        """The geometry as read-only host arrays (``SwarmEngine.geometry``): live views."""
+        return self._view
+
     def to_host(self, x) -> np.ndarray:
         """``x`` as a numpy array in host memory (the identity for numpy arrays)."""
         return np.asarray(x)
+
+    def host_view(self, x) -> np.ndarray:
+        """A persistent array (``arrays``, ``metrics``, ...) for host readers: the array
+        itself here; a device backend returns a host view or copy (``TorchBackend``)."""
+        return x
+
+    def host_metrics(self) -> Accumulators:
+        """The episode accumulators as host arrays (the arrays themselves here)."""
+        return self.metrics
+
+    def native(self, x) -> bool:
+        """Whether ``SwarmEngine.step`` may hand ``x`` to :meth:`prepare` as it is; False
+        here: host actions always pass ``real_array`` (the torch backend takes tensors)."""
+        return False
 
     @property
     def state_dim(self) -> int:
