@@ -38,3 +38,33 @@ def test_quick_run_without_peers_and_bad_arguments(bench):
     for bad in (["--sizes", "0"], ["--sizes", "a,b"], ["--repeats", "0"]):
         with pytest.raises(SystemExit):
             bench.main(bad)
+
+
+def _load(name):
+    path = BENCH.with_name(f"{name}.py")
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_torch_bench_quick_run_and_missing_peers(tmp_path):
+    """bench/bench_torch.py end to end on the CPU (no timing assertions); a requested peer
+    that does not import is an error, not a silent gap."""
+    torch = pytest.importorskip("torch")
+    module = _load("bench_torch")
+    threads = torch.get_num_threads()
+    out = tmp_path / "torch.md"
+    try:
+        result = module.main(["--quick", "--threads", "1", "--output", str(out)])
+    finally:
+        torch.set_num_threads(threads)
+    row = result["rows"][0]
+    assert row["B"] == 2 and row["torch eager"] > 0 and row["numba"] > 0
+    assert result["breakdown"]["physics"]["launches"] > 1000
+    text = out.read_text()
+    assert "## Where the time goes" in text and "Device: `cpu`" in text
+    with pytest.raises(SystemExit, match="peer 'no_such_peer' was requested"):
+        module.check_peers(["no_such_peer"])
+    with pytest.raises(SystemExit):
+        module.main(["--quick", "--peers", "mpe2"])

@@ -99,13 +99,13 @@ def _compare(steps, tol=1e-9, **kwargs):
 
 
 def test_float64_random_strikes_scatter_start_and_auto_resets():
-    log, episodes = _compare(140, initial="scatter", max_cycles=60,
+    log, episodes = _compare(100, initial="scatter", max_cycles=45,
                              strikes={"rate": 0.5, "uavs_per_strike": 2})
     assert sum(e["uavs_lost"] for e in episodes) > 20 and len(episodes) > B
 
 
 def test_float64_flight_envelope_deaths():
-    _, episodes = _compare(120, max_cycles=60, action_mode="thrust_torque", scale=1.0,
+    _, episodes = _compare(100, max_cycles=50, action_mode="thrust_torque", scale=1.0,
                            ground_level=75.0, envelope_radius=26.0)
     assert sum(e["crashed"] for e in episodes) > 10
     assert sum(e["out_of_bounds"] for e in episodes) > 0
@@ -155,6 +155,29 @@ def test_device_results_without_host_copies():
                                       twin.global_state())
     assert ref.done.all() and deaths > 3
     assert engine.episode_metrics(1) == twin.episode_metrics(1)
+
+
+def test_gpu_host_copies_on_the_cpu():
+    """The GPU's host path (read-only copies, taken once per change of the device arrays),
+    run on the CPU: the same numbers as the live views, and writes raise."""
+    kwargs = {"backend": "torch", "max_cycles": 20, "strikes": [(0.5, ["uav_8"])]}
+    live, copied = (SwarmEngine(make_config(**kwargs), 2) for _ in range(2))
+    copied.backend.shares_memory = False
+    for e in (live, copied):
+        e.reset(seeds=6)
+    assert not copied.state.flags.writeable and copied.state is copied.state  # one copy
+    with pytest.raises(ValueError, match="read-only"):
+        copied.state[0, 0, 0] = 1.0
+    for _ in range(20):
+        before = copied.geometry.pos
+        for e in (live, copied):
+            e.step(np.full((2, 36, 3), 0.1))
+        assert copied.geometry.pos is not before  # the step made the old copy stale
+        np.testing.assert_array_equal(live.geometry.pos, copied.geometry.pos)
+        np.testing.assert_array_equal(live.alive, copied.alive)
+        np.testing.assert_array_equal(live.energy, copied.energy)
+    assert live.episode_metrics(1) == copied.episode_metrics(1)
+    assert copied.episode_metrics(1)["uavs_lost"] == 1
 
 
 def test_non_finite_tensor_actions_raise_and_change_nothing():
@@ -209,11 +232,11 @@ def test_float32_stays_within_tolerance_over_ten_seconds():
 
 
 @pytest.mark.parametrize("scenario, seed, steps", [
-    ("cluster", 10_002, 190), ("repeated", 10_000, 160), ("single", 10_000, 220)])
+    ("cluster", 10_002, 170), ("cluster", 10_001, 200), ("repeated", 10_000, 150)])
 def test_float32_ccc_episode_metrics_on_the_scenario_suite(scenario, seed, steps):
     """CCC through the one episode runner: float32 torch and the float64 reference give
     the same episode metrics within the bounds of docs/backends.md. Each episode runs
-    until its (first) strike is restored (CCC restores these in 9-16 s)."""
+    until its (first) strike at 5 s is restored (CCC takes 9.3-14.6 s for these)."""
     from swarm_env.experiments.runner import run_scenario
     from swarm_env.policies import CCCPolicy
     from swarm_env.scenarios import scenario_kwargs

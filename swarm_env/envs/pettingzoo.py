@@ -77,7 +77,6 @@ class SwarmParallelEnv(ParallelEnv, EzPickle):
         """Make the engine for ``config``; no episode is running afterwards."""
         self.engine = SwarmEngine(config, num_swarms=1)
         self.config = config
-        self._geometry = self.engine.geometry.swarm(0)  # views: they follow the engine
         self.agents: list[str] = []
         self._alive_set: set[str] = set()
         self._has_reset = False
@@ -103,8 +102,10 @@ class SwarmParallelEnv(ParallelEnv, EzPickle):
     @property
     def geometry(self) -> Geometry:
         """Read-only live view of the swarm's geometry: arrays (N, ...) or (S, ...) with
-        positions, slots, target shape, holes, links (see :mod:`swarm_env.sim.geometry`)."""
-        return self._geometry
+        positions, slots, target shape, holes, links (see :mod:`swarm_env.sim.geometry`).
+        Taken from the engine at each access: with the torch backend on a GPU the host
+        arrays are copies, refreshed after each step."""
+        return self.engine.geometry.swarm(0)
 
     def observation_space(self, agent: str) -> spaces.Box:
         """The (shared) observation space; the same object for every agent."""

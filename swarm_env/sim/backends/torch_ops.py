@@ -9,7 +9,10 @@ runs the *same code objects* on torch tensors: :func:`rebind` gives each functio
 of its module's globals in which ``np`` is :data:`TORCH_AS_NUMPY`, a namespace of those
 few names implemented with torch, and in which the helpers call each other's rebound
 copies (as :func:`swarm_env.sim.physics._get_numba_kernel` wires the compiled ones). So
-the torch physics has no twin: a change in ``dynamics.py`` reaches all three backends.
+the torch physics has no twin: a change in ``dynamics.py`` reaches all three backends
+(:meth:`swarm_env.sim.backends.torch_step.Stages.physics` is the substep loop of
+``physics.integrate``). ``torch.compile`` traces through the rebound code as through any
+Python, so the compiled physics is the same source again.
 
 This module imports torch; only the torch backend imports it (``backend="torch"``).
 """
@@ -105,37 +108,10 @@ interval_overlap = rebind(coverage.interval_overlap, _torch_namespace(coverage))
 repair_potential = rebind(reward.repair_potential, _torch_namespace(reward))
 
 
-def integrate(state: Tensor, cmd: Tensor, alive: Tensor, t: Tensor, phase_cos: Tensor,
-              phase_sin: Tensor, mode: int, substeps: int, dt: float, amplitude: float,
-              frequency: float, params: tuple[float, ...], energy: Tensor) -> None:
-    """:func:`swarm_env.sim.physics.integrate` on tensors, in place on ``state``, ``energy``.
-
-    Shapes (any batch shape ``...``, here (B, N)): ``state`` (..., 12), ``cmd`` (..., 4),
-    ``alive`` (...) bool, ``t`` broadcastable to (...) (each UAV's clock, s), phases
-    (..., 6), ``energy`` (...). ``params`` is ``dynamics.pack_params`` as Python floats (so
-    no float64 scalar promotes a float32 computation). Every UAV is integrated and the dead
-    ones are then restored (no data-dependent shapes, no host synchronisation); the
-    numpy integrator skips them, which gives the same numbers.
-    """
-    with torch.inference_mode():  # temporaries only: 15 % less overhead per operation
-        s = tuple(state.unbind(-1))
-        c = tuple(cmd.unbind(-1))
-        pc, ps = tuple(phase_cos.unbind(-1)), tuple(phase_sin.unbind(-1))
-        acc = torch.zeros_like(energy)
-        for k in range(substeps):
-            s, de = rk4_substep(s, c, mode, t + k * dt, dt, amplitude, frequency, pc, ps,
-                                params)
-            acc = acc + de
-        new_state = torch.where(alive[..., None], torch.stack(s, dim=-1), state)
-        new_energy = torch.where(alive, energy + acc, energy)
-    state.copy_(new_state)
-    energy.copy_(new_energy)
-
-
 def device_of(name: str) -> torch.device:
     """The torch device ``name`` (validated by ``EnvConfig.validate``)."""
     return torch.device(name)
 
 
 __all__ = ["DTYPES", "TORCH_AS_NUMPY", "desired_attitude", "device_of", "govern_speed",
-           "integrate", "interval_overlap", "rebind", "repair_potential", "rk4_substep"]
+           "interval_overlap", "rebind", "repair_potential", "rk4_substep"]
