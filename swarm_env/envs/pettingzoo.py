@@ -197,12 +197,12 @@ class SwarmParallelEnv(ParallelEnv, EzPickle):
                     raise ValueError(f"action given for {agent}, which is dead")
         if not given:
             return batch
-        try:
-            values = np.asarray([v for _, v in given], dtype=float)
+        try:  # the fast path: one array of real numbers of the right shape
+            values = np.asarray([v for _, v in given])
         except (TypeError, ValueError):
-            values = None  # ragged or non-numeric: find the culprit below
-        if values is None or values.shape != (len(given), engine.act_dim) or \
-                not np.isfinite(values).all():
+            values = None  # ragged: find the culprit below
+        if values is None or values.dtype.kind not in "biuf" or \
+                values.shape != (len(given), engine.act_dim) or not np.isfinite(values).all():
             values = np.stack([self.check_action(agent, action) for agent, action in given])
         batch[0, [self._index[a] for a, _ in given]] = values
         return batch
