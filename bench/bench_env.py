@@ -1,13 +1,14 @@
 """Throughput of swarm-env next to its bare physics and its peers (MPE2, VMAS), in one run.
 
-    python bench/bench_env.py                      # full table, written to bench/RESULTS.md
+    python bench/bench_env.py                      # full table, to runs/bench/ (a new file)
+    python bench/bench_env.py --update-record      # ... to bench/RESULTS.md, the record
     python bench/bench_env.py --quick              # a few seconds: smoke test, writes nothing
-    python bench/bench_env.py --sizes 1,64 --ppo   # chosen batch sizes, plus PPO wall-clock
+    python bench/bench_env.py --sizes 1,64 --ppo --no-peers   # chosen sizes, PPO, no peers
 
 Entries (N = 36 agents everywhere, random actions, no episode ends while timing):
 
 - ``parallel_env()``: env-steps/s of the PettingZoo env, and of MPE2 ``simple_spread``
-  (N = 36, continuous actions) when the ``bench`` extra is installed;
+  (N = 36, continuous actions);
 - per batch size B: the batched engine (``step`` + ``observations``), the ``SwarmVecEnv``
   SB3 API on top of it, the bare physics substeps of the same B x N UAVs (the floor), and
   VMAS ``navigation`` (N = 36, CPU, ``world_spawning_x = y = 3``, else its reset never ends);
@@ -15,15 +16,19 @@ Entries (N = 36 agents everywhere, random actions, no episode ends while timing)
   (``black_death_v3`` + ``pettingzoo_env_to_vec_env_v1`` + ``concat_vec_envs_v1``) on the
   same env settings and PPO hyperparameters.
 
-Timings are medians over repeats, and the entries of one table row are interleaved inside
-each repeat, so that load on a shared machine hits them alike: compare the ratios, which
-are measured in the same process, rather than the absolute numbers.
+The peers (MPE2, VMAS, SuperSuit: the ``bench`` extra, pinned to the tested releases) are
+asked for unless ``--no-peers``: a peer that fails to import is an error, not a silent gap
+in the table. Timings are medians over repeats, and the entries of one table row are
+interleaved inside each repeat, so that load on a shared machine hits them alike: compare
+the ratios, which are measured in the same process, rather than the absolute numbers.
 """
 
 from __future__ import annotations
 
 import argparse
 import datetime
+import importlib
+import importlib.util
 import os
 import platform
 import statistics
@@ -37,12 +42,13 @@ from pettingzoo.utils.wrappers import BaseParallelWrapper
 
 import swarm_env
 from swarm_env.config import MAX_CYCLES, make_config
-from swarm_env.experiments.cli import run_cli
+from swarm_env.experiments.cli import check_output, run_cli
 from swarm_env.sim import physics
 from swarm_env.sim.engine import SwarmEngine
 
 N = 36
-RESULTS = Path(__file__).with_name("RESULTS.md")
+RESULTS = Path(__file__).with_name("RESULTS.md")  # the committed record (--update-record)
+RUNS = Path(__file__).resolve().parents[1] / "runs" / "bench"  # default: a new file here
 ENDLESS = MAX_CYCLES  # the longest accepted episode: none ends while timing
 
 
@@ -134,13 +140,26 @@ def physics_step(num_swarms: int):
     return step
 
 
-def mpe2_step():
-    """One MPE2 ``simple_spread`` step, N = 36, continuous actions; None if not installed."""
+def _peer(name: str):
+    """Import the peer module ``name``; ImportError saying how to install it or skip it."""
     try:
-        from mpe2 import simple_spread_v3
-    except ImportError:
-        return None
-    env = simple_spread_v3.parallel_env(N=N, continuous_actions=True, max_cycles=ENDLESS)
+        return importlib.import_module(name)
+    except ImportError as exc:
+        raise ImportError(f"the benchmark peer {name!r} does not import ({exc}): "
+                          "pip install -e '.[bench]', or pass --no-peers") from None
+
+
+def mpe2_step():
+    """One MPE2 ``simple_spread`` step, N = 36, continuous actions (mpe2 1.1 names it
+    ``simple_spread_v3``, 1.2 ``simple_spread_v4``)."""
+    _peer("mpe2")
+    names = [n for n in ("simple_spread_v4", "simple_spread_v3")
+             if importlib.util.find_spec(f"mpe2.{n}") is not None]
+    if not names:
+        raise ImportError("mpe2 has neither simple_spread_v4 nor simple_spread_v3: install a "
+                          "tested release (pip install -e '.[bench]') or pass --no-peers")
+    simple_spread = importlib.import_module(f"mpe2.{names[0]}")
+    env = simple_spread.parallel_env(N=N, continuous_actions=True, max_cycles=ENDLESS)
     env.reset(seed=0)
     space = env.action_space(env.agents[0])
     pool = np.random.default_rng(0).uniform(space.low, space.high, (16, N, space.shape[0]))
@@ -155,11 +174,8 @@ def mpe2_step():
 
 
 def vmas_step(num_envs: int):
-    """One VMAS ``navigation`` step, N = 36 on CPU, ``num_envs`` envs; None if absent."""
-    try:
-        import vmas
-    except ImportError:
-        return None
+    """One VMAS ``navigation`` step, N = 36 on CPU, ``num_envs`` envs."""
+    vmas = _peer("vmas")
     env = vmas.make_env("navigation", num_envs=num_envs, device="cpu", continuous_actions=True,
                         seed=0, n_agents=N, world_spawning_x=3, world_spawning_y=3)
     actions = [env.get_random_action(agent) for agent in env.agents]
@@ -191,8 +207,9 @@ class EndEpisodeForBlackDeath(BaseParallelWrapper):
 
 def supersuit_vec_env(num_swarms: int, **kwargs):
     """The standard SuperSuit route to an SB3 VecEnv of num_swarms x N slots."""
-    import supersuit as ss
     from stable_baselines3.common.vec_env import VecMonitor
+
+    ss = _peer("supersuit")
 
     env = ss.black_death_v3(EndEpisodeForBlackDeath(swarm_env.parallel_env(**kwargs)))
     venv = ss.pettingzoo_env_to_vec_env_v1(env)
@@ -314,7 +331,10 @@ def main(argv=None) -> dict:
     parser.add_argument("--ppo-swarms", type=int, default=8, help="swarms of the PPO runs")
     parser.add_argument("--no-peers", action="store_true", help="skip MPE2 and VMAS")
     parser.add_argument("--output", type=Path, default=None,
-                        help="markdown results file (default bench/RESULTS.md; --quick: none)")
+                        help="markdown results file (default: a new file in runs/bench/; "
+                             "--quick: none)")
+    parser.add_argument("--update-record", action="store_true",
+                        help="write the committed record bench/RESULTS.md")
     args = parser.parse_args(argv)
     if args.repeats < 1 or args.seconds <= 0 or args.ppo_swarms < 1:
         parser.error("--repeats and --ppo-swarms must be >= 1 and --seconds > 0")
@@ -329,15 +349,19 @@ def main(argv=None) -> dict:
         import torch
         numba.set_num_threads(args.threads)
         torch.set_num_threads(args.threads)
-    output = args.output if args.output is not None else (None if args.quick else RESULTS)
+    if args.update_record and args.output is not None:
+        parser.error("--update-record writes bench/RESULTS.md: give it or --output, not both")
+    stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
+    output = RESULTS if args.update_record else args.output if args.output is not None \
+        else None if args.quick else RUNS / f"bench_env-{stamp}.md"
+    check_output(parser, "--output", None if output is None else str(output), suffix=".md")
     load_before = load()
     started = time.perf_counter()
 
     # parallel_env and MPE2 (B = 1)
     entries = {"parallel_env": parallel_env_step(), "physics": physics_step(1)}
-    mpe = None if args.no_peers else mpe2_step()
-    if mpe is not None:
-        entries["mpe2"] = mpe
+    if not args.no_peers:
+        entries["mpe2"] = mpe2_step()
     t = interleaved(entries, repeats, seconds)
     single = {name: 1.0 / value for name, value in t.items()}
 
@@ -346,10 +370,9 @@ def main(argv=None) -> dict:
     for b in sizes:
         entries = {"engine": engine_step(b), "vec_env": vec_env_step(b),
                    "physics": physics_step(b)}
-        vm = None if args.no_peers else vmas_step(b)
-        if vm is not None:
-            entries["vmas"] = vm
-        t = interleaved(entries, repeats if b < 1024 or vm is None else min(repeats, 3),
+        if not args.no_peers:
+            entries["vmas"] = vmas_step(b)
+        t = interleaved(entries, repeats if b < 1024 or args.no_peers else min(repeats, 3),
                         seconds)
         rows.append({"B": b, **{name: b / value for name, value in t.items()},
                      "overhead": t["engine"] / t["physics"]})

@@ -38,3 +38,29 @@ def test_quick_run_without_peers_and_bad_arguments(bench):
     for bad in (["--sizes", "0"], ["--sizes", "a,b"], ["--repeats", "0"]):
         with pytest.raises(SystemExit):
             bench.main(bad)
+
+
+def test_a_requested_peer_that_does_not_import_is_an_error(bench, monkeypatch):
+    """The MPE2 row silently disappeared when mpe2 1.2 renamed its env: never again."""
+    import importlib
+
+    real = importlib.import_module
+
+    def broken(name, *args):
+        if name.startswith("mpe2"):
+            raise ImportError("No module named 'mpe2'")
+        return real(name, *args)
+
+    monkeypatch.setattr(bench.importlib, "import_module", broken)
+    with pytest.raises(ImportError, match="--no-peers"):
+        bench.main(["--quick", "--sizes", "1"])
+
+
+def test_the_committed_record_is_written_only_when_asked(bench, monkeypatch, tmp_path):
+    monkeypatch.setattr(bench, "RESULTS", tmp_path / "RESULTS.md")
+    monkeypatch.setattr(bench, "RUNS", tmp_path / "runs")
+    bench.main(["--sizes", "1", "--repeats", "1", "--seconds", "0.01", "--no-peers"])
+    assert not (tmp_path / "RESULTS.md").exists() and len(list((tmp_path / "runs").iterdir())) == 1
+    bench.main(["--sizes", "1", "--repeats", "1", "--seconds", "0.01", "--no-peers",
+                "--update-record"])
+    assert (tmp_path / "RESULTS.md").exists()

@@ -448,3 +448,11 @@ def test_every_dataclass_field_has_a_rule():
                 continue
             with pytest.raises((ValueError, TypeError), match=rf"\.{f.name}|{f.name} "):
                 builder(f.name, object())
+
+
+def test_every_field_is_documented():
+    import dataclasses
+
+    from swarm_env.config import FIELD_DOCS
+
+    assert [f.name for f in dataclasses.fields(EnvConfig)] == list(FIELD_DOCS)

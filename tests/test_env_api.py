@@ -192,7 +192,7 @@ def test_setting_max_cycles_applies_everywhere():
     while env.agents:
         env.step({})
         steps += 1
-        assert env.decode_state(env.state())["time_fraction"] <= 1.0 + 1e-9
+        assert env.decode_state(env.state())["time"] <= 1.0 + 1e-9
     assert steps == 120
     assert env.unwrapped.engine.strikes[0].horizon == pytest.approx(12.0)
     with pytest.raises(ValueError, match="max_cycles"):
@@ -203,3 +203,26 @@ def test_setting_max_cycles_applies_everywhere():
 def test_state_before_reset_raises():
     with pytest.raises(RuntimeError, match="reset"):
         swarm_env.parallel_env().state()
+
+
+def test_decode_state_keys_are_the_documented_names():
+    from swarm_env.sim.observation import DECODED_STATE
+
+    env = swarm_env.parallel_env(max_cycles=10)
+    env.reset(seed=0)
+    decoded = env.decode_state(env.state())
+    assert list(decoded) == [key for key, _, _ in DECODED_STATE]
+    assert decoded["alive_fraction"] == 1.0 and 0.0 < decoded["time"] < 1.0 + 1e-9 or \
+        decoded["time"] == 0.0
+
+
+def test_documented_metrics_are_the_metrics():
+    from swarm_env.sim.engine import EPISODE_METRICS, STEP_METRICS
+
+    env = swarm_env.parallel_env(max_cycles=5, strikes=[(0.2, ["uav_3"])])
+    env.reset(seed=0)
+    while env.agents:
+        _, _, _, _, infos = env.step({})
+    info = next(iter(infos.values()))
+    assert list(info["metrics"]) == [k for k, _, _ in STEP_METRICS]
+    assert list(info["episode"]) == [k for k, _, _ in EPISODE_METRICS]

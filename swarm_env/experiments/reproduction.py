@@ -1,7 +1,7 @@
 """The paper's reported figures next to ours for one CCC episode of the ``paper`` scenario.
 
 Every row says which interpretation we used and whether it reproduces; nothing here is
-tuned to match the paper (REPRODUCTION.md discusses each row).
+tuned to match the paper (docs/reproduction.md discusses each row).
 """
 
 from __future__ import annotations

@@ -99,4 +99,4 @@ class TrackingPolicy:
         """The decoded ``state()`` vector and the episode time (s) it was taken at."""
         cfg = self.config
         s = decode_state(state, cfg.rows, cfg.cols, cfg.spacing, cfg.altitude)
-        return s, float(s["time_fraction"]) * self.horizon
+        return s, float(s["time"]) * self.horizon

@@ -32,6 +32,42 @@ from swarm_env.sim.initial import initial_states
 from swarm_env.sim.reward import REWARD_TERMS
 from swarm_env.sim.strikes import StrikeProcess
 
+STEP_METRICS = (
+    ("time", "s", "episode time"),
+    ("coverage", "", "coverage fraction of the target shape"),
+    ("holes", "", "target slots with no UAV within the fill tolerances"),
+    ("connected", "", "communication graph of the alive UAVs connected"),
+    ("num_alive", "", "alive UAVs"),
+    ("min_distance", "m", "smallest distance between two alive UAVs (None with fewer than 2)"),
+    ("formation_error_pct", "%", "mean horizontal slot distance of UAVs in target slots, "
+                                 "% of spacing"),
+)
+"""``step_metrics(b)``: (key, unit, meaning); ``infos[agent]["metrics"]`` in the faces."""
+EPISODE_METRICS = (
+    ("length", "", "control steps"),
+    ("time", "s", "episode time"),
+    ("hole_seconds", "slot s", "integral of the number of holes over the episode"),
+    ("hole_seconds_after_strike", "slot s", "the same from the step after the first strike"),
+    ("disconnected_seconds", "s", "time with a split communication graph"),
+    ("min_distance", "m", "smallest distance between two alive UAVs over the episode"),
+    ("collision_events", "", "onsets of pairs closer than safe_distance"),
+    ("energy", "", "integral of |U|^2 over all UAVs"),
+    ("coverage_mean", "", "mean per-step coverage"),
+    ("coverage_final", "", "coverage at the last step"),
+    ("formation_error_pct", "%", "formation error at the last step"),
+    ("formation_error_pct_mean", "%", "mean per-step formation error"),
+    ("holes_final", "", "holes at the last step"),
+    ("uavs_lost", "", "UAVs dead at the end (struck + crashed + out_of_bounds)"),
+    ("struck", "", "UAVs destroyed by strikes"),
+    ("crashed", "", "UAVs that went below ground_level"),
+    ("out_of_bounds", "", "UAVs that left the envelope_radius around their slot"),
+    ("strikes", "", "per strike: time (s), uavs, slots, reconfiguration_time (s or None)"),
+    ("reconfiguration_time_mean", "s", "mean over the restored strikes (None if none): "
+                                       "strike to no hole and coverage >= restored_coverage, "
+                                       "and staying so"),
+    ("unrestored_strikes", "", "strikes whose holes were not (or no longer) restored"),
+)
+"""``episode_metrics(b)``: (key, unit, meaning); ``infos[agent]["episode"]`` at the end."""
 MAX_SEED = 2 ** 63 - 1  # numpy's SeedSequence takes non-negative integers; we cap at int64
 
 

@@ -174,15 +174,34 @@ def build_state(g: Geometry, formation_velocity: np.ndarray, offsets: np.ndarray
         [per.reshape(B, -1), g.target, g.holes, glob], axis=-1).astype(np.float32)
 
 
+STATE_MASKS: tuple[tuple[str, str], ...] = (
+    ("target", "1 if the slot is in the target shape (S entries)"),
+    ("holes", "1 if the slot is a hole (S entries)"),
+)
+DECODED_STATE: tuple[tuple[str, str, str], ...] = (
+    ("alive", "(..., N) bool", "UAV alive"),
+    ("position", "(..., N, 3) m", "world positions"),
+    ("velocity", "(..., N, 3) m/s", "world velocities"),
+    ("attitude", "(..., N, 3) rad", "roll, pitch, yaw"),
+    ("angular_rate", "(..., N, 3) rad/s", "Euler angle rates"),
+    ("slot_offset", "(..., N, 2) m", "owned slot's offset E from slot 0 (last one when dead)"),
+    ("slot", "(..., N) int", "owned slot, 0-based (from slot_offset)"),
+    ("target", "(..., S) bool", "target shape"),
+    ("holes", "(..., S) bool", "holes"),
+    ("time", "(...)", "episode time / (max_cycles * control_dt)"),
+    ("origin", "(..., 2) m", "formation frame origin in the world"),
+    ("formation_velocity", "(..., 2) m/s", "commanded formation velocity"),
+    ("coverage", "(...)", "coverage fraction of the target shape"),
+    ("connected", "(...) bool", "communication graph connected"),
+    ("alive_fraction", "(...)", "alive UAVs / N"),
+)
+"""What :func:`decode_state` returns: (key, shape and unit, meaning); the keys are the
+layout tables' names, plus ``slot`` (the slot index behind ``slot_offset``)."""
+
+
 def decode_state(state: np.ndarray, rows: int, cols: int, spacing: float,
                  altitude: float) -> dict[str, np.ndarray]:
-    """Split a global state (..., state_dim) back into SI arrays.
-
-    Returns ``alive`` (..., N) bool, ``position`` (..., N, 3) world metres, ``velocity``,
-    ``attitude``, ``angular_rate`` (..., N, 3), ``slot`` (..., N) int (owned slot),
-    ``target`` and ``holes`` (..., S) bool, ``origin`` (..., 2) m, ``formation_velocity``
-    (..., 2) m/s, ``time_fraction``, ``coverage``, ``connected`` (...).
-    """
+    """Split a global state (..., state_dim) back into SI arrays (keys: ``DECODED_STATE``)."""
     num_uavs = num_slots = rows * cols
     state = np.asarray(state, dtype=float)
     expected = state_dim(num_uavs, num_slots)
@@ -192,26 +211,31 @@ def decode_state(state: np.ndarray, rows: int, cols: int, spacing: float,
     per = state[..., :num_uavs * STATE_UAV_DIM].reshape(*batch, num_uavs, STATE_UAV_DIM)
     rest = state[..., num_uavs * STATE_UAV_DIM:]
     glob = rest[..., 2 * num_slots:]
+
+    def scalar(name):
+        return glob[..., STATE_GLOBAL_SLICES[name]][..., 0]
+
     origin = glob[..., STATE_GLOBAL_SLICES["origin"]] * ORIGIN_SCALE
     position = per[..., STATE_UAV_SLICES["position"]] * spacing
     position[..., :2] += origin[..., None, :]
     position[..., 2] += altitude
     offsets = per[..., STATE_UAV_SLICES["slot_offset"]] * spacing
     grid = np.rint(offsets / spacing).astype(np.int64)
-    slot = grid[..., 1] * cols + grid[..., 0]
     return {
         "alive": per[..., 0] > 0.5,
         "position": position,
         "velocity": per[..., STATE_UAV_SLICES["velocity"]] * VELOCITY_SCALE,
         "attitude": per[..., STATE_UAV_SLICES["attitude"]],
         "angular_rate": per[..., STATE_UAV_SLICES["angular_rate"]] * VELOCITY_SCALE,
-        "slot": slot,
+        "slot_offset": offsets,
+        "slot": grid[..., 1] * cols + grid[..., 0],
         "target": rest[..., :num_slots] > 0.5,
         "holes": rest[..., num_slots:2 * num_slots] > 0.5,
+        "time": scalar("time"),
         "origin": origin,
         "formation_velocity": glob[..., STATE_GLOBAL_SLICES["formation_velocity"]]
         * VELOCITY_SCALE,
-        "time_fraction": glob[..., STATE_GLOBAL_SLICES["time"]][..., 0],
-        "coverage": glob[..., STATE_GLOBAL_SLICES["coverage"]][..., 0],
-        "connected": glob[..., STATE_GLOBAL_SLICES["connected"]][..., 0] > 0.5,
+        "coverage": scalar("coverage"),
+        "connected": scalar("connected") > 0.5,
+        "alive_fraction": scalar("alive_fraction"),
     }

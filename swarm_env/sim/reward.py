@@ -10,6 +10,21 @@ from swarm_env.config import RewardWeights
 from swarm_env.sim.geometry import Geometry
 
 REWARD_TERMS = tuple(f.name for f in dataclasses.fields(RewardWeights))
+REWARD_DESCRIPTIONS = {
+    "coverage": "+ coverage fraction of the target shape (shared by the swarm)",
+    "holes": "- holes / target slots (shared)",
+    "formation": "- own distance to own slot / spacing, capped at 1, for UAVs whose slot is "
+                 "in the target shape (surplus UAVs are free to repair)",
+    "collision": "- number of other UAVs closer than `safe_distance`",
+    "connectivity": "- 1 when the communication graph is split (shared)",
+    "effort": "- squared norm of the normalised action",
+    "repair": "+ a surplus UAV's progress towards its assigned hole this step, "
+              "Phi(d_before) - Phi(d_after) with Phi(d) = d / spacing + 0.5 log(1 + d / "
+              "fill_radius) (potential-based shaping); 0 for everyone else",
+}
+"""What each reward term pays (the docs' reward table is generated from it)."""
+if tuple(REWARD_DESCRIPTIONS) != REWARD_TERMS:
+    raise RuntimeError("REWARD_DESCRIPTIONS must describe every reward term, in order")
 
 
 def assigned_distance(g: Geometry, assigned: np.ndarray) -> np.ndarray:

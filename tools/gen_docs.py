@@ -1,0 +1,132 @@
+"""Write the docs' reference tables from the tables in the code, so they cannot drift.
+
+    python tools/gen_docs.py           # rewrite the generated blocks in docs/*.md
+    python tools/gen_docs.py --check   # exit 1 if a generated block is stale (the tests do)
+
+A generated block sits between ``<!-- generated: NAME -->`` and ``<!-- end generated -->``
+in a Markdown file; NAME is a key of :func:`tables`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import re
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from swarm_env.config import FIELD_DOCS, RANGES, EnvConfig, make_config  # noqa: E402
+from swarm_env.scenarios import SCENARIOS  # noqa: E402
+from swarm_env.sim.engine import EPISODE_METRICS, STEP_METRICS  # noqa: E402
+from swarm_env.sim.geometry import GEOMETRY_FIELDS  # noqa: E402
+from swarm_env.sim.observation import (  # noqa: E402
+    DECODED_STATE,
+    OBSERVATION_LAYOUT,
+    STATE_GLOBAL_LAYOUT,
+    STATE_MASKS,
+    STATE_UAV_LAYOUT,
+)
+from swarm_env.sim.reward import REWARD_DESCRIPTIONS, REWARD_TERMS  # noqa: E402
+
+BLOCK = re.compile(r"(<!-- generated: (\w+) -->\n)(.*?)(<!-- end generated -->)", re.S)
+
+
+def _table(header: tuple[str, ...], rows) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+    return "\n".join(lines) + "\n"
+
+
+def _layout(layout) -> list[tuple]:
+    rows, start = [], 0
+    for name, size, meaning in layout:
+        index = f"{start}" if size == 1 else f"{start}-{start + size - 1}"
+        rows.append((index, f"`{name}`", size, meaning))
+        start += size
+    return rows
+
+
+_KEYWORD = {"reward": "reward_weights", "quad": "quadrotor", "attitude": "attitude_gains"}
+_NESTED = ("strikes", "reward", "quad", "attitude")
+
+
+def _config_rows() -> list[tuple]:
+    defaults = EnvConfig()
+    rows = []
+    for f in dataclasses.fields(EnvConfig):
+        key = f"EnvConfig.{f.name}"
+        rows.append((f"`{_KEYWORD.get(f.name, f.name)}`",
+                     "see below" if f.name in _NESTED else f"`{getattr(defaults, f.name)!r}`",
+                     str(RANGES[key]) if key in RANGES else "", FIELD_DOCS[f.name]))
+    return rows
+
+
+def tables() -> dict[str, str]:
+    """Markdown of every generated block, by name."""
+    reward = make_config().reward
+    return {
+        "observation": _table(("index", "name", "size", "meaning"),
+                              _layout(OBSERVATION_LAYOUT)),
+        "state_uav": _table(("index in block", "name", "size", "meaning"),
+                            _layout(STATE_UAV_LAYOUT)),
+        "state_global": _table(("global index", "name", "size", "meaning"),
+                               _layout(STATE_GLOBAL_LAYOUT)),
+        "state_masks": _table(("after the UAV blocks", "meaning"),
+                              [(f"`{k}`", m) for k, m in STATE_MASKS]),
+        "decoded_state": _table(("key", "shape, unit", "meaning"),
+                                [(f"`{k}`", s, m) for k, s, m in DECODED_STATE]),
+        "reward": _table(("term", "default weight", "value"),
+                         [(f"`{k}`", getattr(reward, k), REWARD_DESCRIPTIONS[k])
+                          for k in REWARD_TERMS]),
+        "step_metrics": _table(("key", "unit", "meaning"),
+                               [(f"`{k}`", u, m) for k, u, m in STEP_METRICS]),
+        "episode_metrics": _table(("key", "unit", "meaning"),
+                                  [(f"`{k}`", u, m) for k, u, m in EPISODE_METRICS]),
+        "geometry": _table(("field", "shape", "meaning"),
+                           [(f"`{k}`", "(" + ", ".join(s) + ")", m)
+                            for k, s, _, m in GEOMETRY_FIELDS]),
+        "config": _table(("argument", "default", "accepted", "meaning"), _config_rows()),
+        "scenarios": _table(("scenario", "length (s)", "strikes"),
+                            [(f"`{s.name}`", f"{s.duration:g}", s.description)
+                             for s in SCENARIOS.values()]),
+    }
+
+
+def render(text: str, generated: dict[str, str]) -> str:
+    """``text`` with every generated block replaced by its current table."""
+    def fill(match):
+        name = match.group(2)
+        if name not in generated:
+            raise KeyError(f"unknown generated block {name!r}")
+        return match.group(1) + generated[name] + match.group(4)
+    return BLOCK.sub(fill, text)
+
+
+def stale_files(paths=None) -> list[Path]:
+    """The Markdown files whose generated blocks differ from the code's tables."""
+    generated = tables()
+    paths = paths or sorted((ROOT / "docs").glob("**/*.md"))
+    return [p for p in paths if render(p.read_text(), generated) != p.read_text()]
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--check", action="store_true", help="only report stale files")
+    args = parser.parse_args(argv)
+    stale = stale_files()
+    if args.check:
+        for path in stale:
+            print(f"stale: {path.relative_to(ROOT)} (run python tools/gen_docs.py)")
+        return 1 if stale else 0
+    generated = tables()
+    for path in stale:
+        path.write_text(render(path.read_text(), generated))
+        print(f"updated {path.relative_to(ROOT)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
