@@ -50,6 +50,9 @@ N = 36
 RESULTS = Path(__file__).with_name("RESULTS.md")  # the committed record (--update-record)
 RUNS = Path(__file__).resolve().parents[1] / "runs" / "bench"  # default: a new file here
 ENDLESS = MAX_CYCLES  # the longest accepted episode: none ends while timing
+# Random actions climb (docs/design.md, section 7) and the flight envelope would end the
+# UAVs one by one: the timed episodes run without it, so every entry does the same work.
+TIMED = {"max_cycles": ENDLESS, "ground_level": None, "envelope_radius": None}
 
 
 def interleaved(entries: dict, repeats: int, seconds: float) -> dict[str, float]:
@@ -75,7 +78,7 @@ def interleaved(entries: dict, repeats: int, seconds: float) -> dict[str, float]
 # ---------------------------------------------------------------- the entries
 def parallel_env_step():
     """One ``parallel_env().step`` with random actions (drawn in advance)."""
-    env = swarm_env.parallel_env(max_cycles=ENDLESS)
+    env = swarm_env.parallel_env(**TIMED)
     env.reset(seed=0)
     pool = np.random.default_rng(0).uniform(-1, 1, (16, N, 3))
     count = [0]
@@ -90,7 +93,7 @@ def parallel_env_step():
 
 def engine_step(num_swarms: int):
     """One batched ``SwarmEngine.step`` plus ``observations`` for ``num_swarms`` swarms."""
-    engine = SwarmEngine(make_config(max_cycles=ENDLESS), num_swarms)
+    engine = SwarmEngine(make_config(**TIMED), num_swarms)
     engine.reset(seeds=0)
     pool = np.random.default_rng(0).uniform(-1, 1, (4, num_swarms, N, 3))
     count = [0]
@@ -106,7 +109,7 @@ def engine_step(num_swarms: int):
 def vec_env_step(num_swarms: int):
     """One ``SwarmVecEnv.step`` (the SB3 API: float32 actions per slot, infos list)."""
     from swarm_env.envs.vec_env import SwarmVecEnv
-    venv = SwarmVecEnv(num_swarms=num_swarms, seed=0, max_cycles=ENDLESS)
+    venv = SwarmVecEnv(num_swarms=num_swarms, seed=0, **TIMED)
     venv.reset()
     pool = np.random.default_rng(0).uniform(-1, 1, (4, venv.num_envs, 3)).astype(np.float32)
     count = [0]

@@ -73,8 +73,8 @@ def main(argv=None) -> list[dict]:
     parser.add_argument("--solvers", nargs="+", default=["trust-constr", "SLSQP"],
                         choices=["trust-constr", "SLSQP"])
     args = parser.parse_args(argv)
-    if any(g < 2 for g in args.sizes):
-        parser.error("--sizes must be >= 2")
+    if any(g < 3 for g in args.sizes):  # a 2 x 2 grid struck at its centre has no movers
+        parser.error("--sizes must be >= 3")
     if not args.time_limit > 0:
         parser.error("--time-limit must be > 0")
     rows, timed_out = [], set()

@@ -65,11 +65,12 @@ def test_a_fresh_run_runs_every_phase_at_its_boundaries(smoke_run):
     out, path, config = smoke_run
     phases = _phases_run(out)
     assert [p["phase"] for p in phases] == [0, 1]
-    assert config.phase_boundaries() == (0, 2000, 4000)
-    assert phases[0]["from_timesteps"] == 0 and phases[0]["to_timesteps"] >= 2000
-    assert phases[1]["from_timesteps"] == phases[0]["to_timesteps"]
+    # 4000 asked for, rounded up to whole rollouts of 2304: phases end on rollout edges
+    assert config.rollout_size == 2304 and config.phase_boundaries() == (0, 2304, 4608)
+    assert (phases[0]["from_timesteps"], phases[0]["to_timesteps"]) == (0, 2304)
+    assert (phases[1]["from_timesteps"], phases[1]["to_timesteps"]) == (2304, 4608)
     assert phases[1]["strikes"]["uavs_per_strike"] == 2
-    assert SB3Policy(path).model.num_timesteps == phases[1]["to_timesteps"] >= 4000
+    assert SB3Policy(path).model.num_timesteps == 4608
 
 
 def test_resume_continues_the_curriculum_where_the_model_stopped(smoke_run, tmp_path,
@@ -82,7 +83,7 @@ def test_resume_continues_the_curriculum_where_the_model_stopped(smoke_run, tmp_
     out, path, config = smoke_run
     done = SB3Policy(path).model.num_timesteps  # 4608: two rollouts of 2304
     longer = dataclasses.replace(config, total_timesteps=6000, eval_freq=0, checkpoint_freq=0)
-    assert longer.phase_at(done) == 1  # phase 1 runs from 3000 to 6000
+    assert longer.phase_at(done) == 1  # 6000 -> 6912: phase 1 runs from 4608 on
     learned_on = []
     make_env = training.make_vec_env
 

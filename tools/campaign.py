@@ -357,7 +357,7 @@ def _scripts() -> dict[str, list[list[str]]]:
                                   ["--env-kwargs", '{"spacing": -1}']],
         "bench/bench_env.py": [["--bogus"], ["--sizes", "0"], ["--repeats", "0"],
                                ["--output", unwritable]],
-        "bench/collocation_scaling.py": [["--bogus"], ["--sizes", "1"]],
+        "bench/collocation_scaling.py": [["--bogus"], ["--sizes", "1"], ["--sizes", "2"]],
     }
     for extra in ("agents/marl_benchmark.py", "bench/bench_marl.py", "bench/bench_torch.py",
                   "bench/bench_rllib.py"):

@@ -2,9 +2,9 @@
 
 The frame follows the formation: target slots (light squares), holes (red squares),
 communication links (grey lines), UAVs coloured by altitude (blue = 20 m below the nominal
-altitude, green at it, red = 20 m above) and recent strikes (black crosses on the slots
-the struck UAVs held, which move with the formation). A caption gives the time, holes,
-coverage and alive UAVs; a legend row explains the symbols.
+altitude, green at it, red = 20 m above) and strikes (black crosses on the slots the
+struck UAVs held, which move with the formation, until the strike's holes are restored). A
+caption gives the time, holes, coverage and alive UAVs; a legend row explains the symbols.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ HOLE = np.array([235, 80, 80], dtype=np.uint8)
 LINK = np.array([150, 150, 150], dtype=np.uint8)
 STRIKE = np.array([20, 20, 20], dtype=np.uint8)
 TEXT = np.array([30, 30, 30], dtype=np.uint8)
-STRIKE_MEMORY = 5.0  # seconds a strike stays drawn
+STRIKE_MEMORY = 5.0  # seconds a strike stays drawn at least
 
 
 def altitude_colour(dz: np.ndarray) -> np.ndarray:
@@ -92,8 +92,8 @@ def render_swarm(engine, b: int = 0, size: int = 512) -> np.ndarray:
     for k in np.flatnonzero(g.alive):
         canvas.disc(g.pos[k, :2], radius, colours[k])
     now = float(g.time)
-    for rec in engine.strike_records(b):
-        if now - rec["time"] <= STRIKE_MEMORY:
+    for rec in engine.strike_records(b):  # until restored, and STRIKE_MEMORY s at least
+        if rec["reconfiguration_time"] is None or now - rec["time"] <= STRIKE_MEMORY:
             for slot in rec["slots"]:  # on the slot, which moves with the formation
                 canvas.cross(g.slot_world[slot - 1, :2], 1.5 * radius, STRIKE)
     scale = max(1, size // 320)

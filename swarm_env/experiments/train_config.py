@@ -144,11 +144,26 @@ class TrainConfig(PlainFields):
         """The action layer's settings, None for raw acceleration actions."""
         return settings_for_action_layer(self.action_layer, self.residual_scale)
 
+    @property
+    def rollout_size(self) -> int:
+        """Agent-steps of one PPO rollout: n_steps x swarms x UAVs per swarm. SB3 collects
+        whole rollouts, so a run's length is a multiple of it."""
+        uavs = make_config(**self.env_kwargs(self.curriculum[0])).num_uavs
+        return self.n_steps * self.num_swarms * uavs
+
+    @property
+    def rounded_timesteps(self) -> int:
+        """``total_timesteps`` rounded up to whole rollouts: what a run trains."""
+        size = self.rollout_size
+        return -(-self.total_timesteps // size) * size
+
     def phase_boundaries(self) -> tuple[int, ...]:
-        """Timesteps at which each phase starts, then ``total_timesteps`` (len phases + 1)."""
+        """Timesteps at which each phase starts, then the run's end (len phases + 1), each
+        a whole number of rollouts (:attr:`rounded_timesteps` in all)."""
+        size, total = self.rollout_size, self.rounded_timesteps
         cumulative = np.cumsum([p.fraction for p in self.curriculum])
-        inner = [int(round(c * self.total_timesteps)) for c in cumulative[:-1]]
-        return (0, *inner, self.total_timesteps)
+        inner = [int(round(c * total / size)) * size for c in cumulative[:-1]]
+        return (0, *inner, total)
 
     def phase_at(self, timesteps: int) -> int:
         """Index of the phase a run that has done ``timesteps`` steps is in (the last one

@@ -14,6 +14,7 @@ exact config beside the model.
 from __future__ import annotations
 
 import json
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -126,6 +127,31 @@ class ValidationEvalCallback(BaseCallback):
         return row
 
 
+class SummaryCallback(BaseCallback):
+    """Prints one line at every tenth of the run: timesteps, wall time, swarm episodes and
+    the mean hole-seconds of the last 100 (to stderr, so it mixes with a progress bar)."""
+
+    def __init__(self, total: int, curve: CurveCallback):
+        super().__init__()
+        self.total, self.curve = total, curve
+        self.started = time.time()
+        self.next_mark = 1
+
+    def _on_rollout_end(self) -> None:
+        done = self.num_timesteps / self.total
+        if done * 10 < self.next_mark - 1e-9:
+            return
+        self.next_mark = int(done * 10) + 1
+        rows = self.curve.rows[-100:]
+        holes = f"{np.mean([r[2] for r in rows]):.1f}" if rows else "-"
+        print(f"timesteps {self.num_timesteps:,}/{self.total:,} ({100 * done:.0f}%), "
+              f"{time.time() - self.started:.0f} s, swarm episodes {len(self.curve.rows)}, "
+              f"hole-seconds (last {len(rows)}) {holes}", file=sys.stderr, flush=True)
+
+    def _on_step(self) -> bool:
+        return True
+
+
 class CurveCallback(BaseCallback):
     """Collects (timesteps, swarm return per UAV, hole-seconds) of finished swarm episodes."""
 
@@ -145,6 +171,12 @@ class CurveCallback(BaseCallback):
         """Write the curve as JSON."""
         path.write_text(json.dumps({"columns": ["timesteps", "swarm_return_per_uav",
                                                 "hole_seconds"], "rows": self.rows, **extra}))
+
+
+def _progress_bar_available() -> bool:
+    """Whether SB3's progress bar can run (it imports tqdm and rich)."""
+    import importlib.util
+    return all(importlib.util.find_spec(name) is not None for name in ("tqdm", "rich"))
 
 
 def _load_resume(path: str | Path, venv):
@@ -177,6 +209,14 @@ def train(config: TrainConfig, output: str | Path, resume: str | Path | None = N
     from stable_baselines3.common.utils import set_random_seed
 
     config = config.validate()
+    if config.rounded_timesteps != config.total_timesteps:
+        print(f"note: training {config.rounded_timesteps:,} agent-steps, not "
+              f"{config.total_timesteps:,}: PPO collects whole rollouts of n_steps x slots = "
+              f"{config.rollout_size:,}", file=sys.stderr)
+    if progress and not _progress_bar_available():
+        print("note: no progress bar (it needs tqdm and rich: pip install 'swarm-env[rl]')",
+              file=sys.stderr)
+        progress = False
     torch.set_num_threads(config.torch_threads)
     set_random_seed(config.seed)
     out = Path(output)
@@ -197,7 +237,8 @@ def train(config: TrainConfig, output: str | Path, resume: str | Path | None = N
     save_config(out / "model.json", config)
     evaluator = ValidationEvalCallback(config, out)
     curve = CurveCallback()
-    callbacks = [EnvMetricsCallback(), evaluator, curve]
+    callbacks = [EnvMetricsCallback(), evaluator, curve,
+                 SummaryCallback(config.rounded_timesteps, curve)]
     if config.checkpoint_freq:
         callbacks.append(CheckpointCallback(
             max(config.checkpoint_freq // venv.num_envs, 1), str(out / "checkpoints"),
