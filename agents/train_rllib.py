@@ -206,6 +206,9 @@ def train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     saved = {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()}
     saved.update(env_kwargs_resolved=env_kwargs, seed=seed, iterations=iterations)
     (args.output / "config.json").write_text(json.dumps(saved, indent=2) + "\n")
+    print("note: Ray prints lines of its own while it starts (an error-level "
+          "'core_worker.cc ... constructor arguments' line, RLlib deprecation warnings): "
+          "harmless, see docs/troubleshooting.md", file=sys.stderr, flush=True)
     run = rllib.train(config, args.output, iterations=iterations, timesteps=args.timesteps,
                       checkpoint_every=args.checkpoint_every, address=args.address,
                       num_cpus=args.num_cpus)

@@ -103,6 +103,7 @@ def build_ppo_config(
     module = RLModuleSpec(model_config=DefaultModelConfig(fcnet_hiddens=hidden))
     return (
         PPOConfig()
+        .api_stack(enable_rl_module_and_learner=True, enable_env_runner_and_connector_v2=True)
         # The action space is already [-1, 1] and the env clips: unsquashing would be the
         # identity, and skipping it saves a per-agent pass over every action.
         .environment(SwarmRLlibEnv, env_config=env_kwargs, normalize_actions=False,
@@ -116,7 +117,7 @@ def build_ppo_config(
                   minibatch_size=minibatch_size, num_epochs=num_epochs, lr=lr, gamma=gamma,
                   lambda_=lambda_)
         .callbacks([TimeLimitCallback, SwarmMetricsCallback])
-        .debugging(seed=seed)
+        .debugging(seed=seed, log_level="ERROR")  # RLlib warns about its own defaults
     )
 
 
@@ -136,6 +137,10 @@ def ray_session(address: str | None = None, num_cpus: int | None = None) -> Iter
     it is shut down on exit. Yields True when this call started or joined Ray.
     Ray worker processes get ``NUMBA_NUM_THREADS=1`` (see :func:`single_numba_thread`)
     and this process's ``PYTHONHASHSEED``, if set (runs repeat only with it set).
+
+    One error-level line of Ray's C++ core about actor restarts is printed on every run
+    (harmless: docs/troubleshooting.md); :func:`build_ppo_config` sets RLlib's log level
+    to ERROR, which silences its warnings about its own deprecated defaults.
     """
     if ray.is_initialized():
         yield False
