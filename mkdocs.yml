@@ -26,6 +26,7 @@ nav:
   - Engine and SB3 VecEnv: vec-env.md
   - Ray RLlib: rllib.md
   - Performance: performance.md
+  - Backends (numpy, numba, torch): backends.md
   - Design: design.md
   - Error policy: errors.md
   - Troubleshooting: troubleshooting.md

@@ -4,8 +4,8 @@
     # CUDA graphs) next to VMAS navigation on the same GPU and numba on this machine's cores
     python bench/bench_torch.py --device cuda
     # torch on the CPU against numba on the CPU (one thread each, small B)
-    python bench/bench_torch.py --device cpu --threads 1 --sizes 1,64,256
-    python bench/bench_torch.py --quick                 # seconds: smoke test
+    python bench/bench_torch.py --device cpu --threads 1 --sizes 1,64,256,1024
+    python bench/bench_torch.py --quick                 # seconds: smoke test, writes nothing
 
 Entries per batch size B (N = 36 agents, random actions, no episode ends while timing:
 strikes off, and the ground and the flight envelope off so that random actions kill
@@ -26,8 +26,9 @@ A peer named in ``--peers`` that does not import is an error. Then, for the firs
 the time goes: milliseconds and kernels (GPU) or operator calls (CPU, each one kernel
 launch on a GPU) per step in prepare, physics, update and observations. Timings are
 medians of interleaved repeats (bench/bench_env.py); on a GPU every timed call ends with
-``torch.cuda.synchronize()``. Results go to a new file ``bench_torch-<date>.md`` in the
-current directory unless ``--output`` names one (e.g. the committed bench/RESULTS_TORCH.md).
+``torch.cuda.synchronize()``. Results go to a new file in ``runs/bench/`` unless
+``--output`` names one or ``--update-record`` asks for the committed record
+``bench/RESULTS_TORCH.md``.
 """
 
 from __future__ import annotations
@@ -37,19 +38,21 @@ import datetime
 import importlib
 import sys
 import time
+import traceback
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_env import interleaved, load, machine, versions  # noqa: E402
+from bench_env import RUNS, TIMED, interleaved, load, machine, versions  # noqa: E402
 
-from swarm_env.config import MAX_CYCLES, make_config  # noqa: E402
-from swarm_env.experiments.cli import run_cli  # noqa: E402
+from swarm_env.config import make_config  # noqa: E402
+from swarm_env.experiments.cli import check_output, run_cli  # noqa: E402
 from swarm_env.sim.engine import SwarmEngine  # noqa: E402
 
 N = 36
-SETTINGS = {"max_cycles": MAX_CYCLES, "ground_level": None, "envelope_radius": None}
+RESULTS = Path(__file__).with_name("RESULTS_TORCH.md")  # the committed record
+SETTINGS = TIMED  # bench_env's: endless episodes, no ground, no envelope
 MODES = ("eager", "default", "reduce-overhead")
 
 
@@ -183,10 +186,20 @@ def main(argv=None) -> dict:
                         help="target seconds per timed repeat of an entry")
     parser.add_argument("--quick", action="store_true", help="tiny CPU run (smoke test)")
     parser.add_argument("--output", type=Path, default=None,
-                        help="results file (default: a new bench_torch-<date>.md here)")
+                        help="markdown results file (default: a new file in runs/bench/; "
+                             "--quick: none)")
+    parser.add_argument("--update-record", action="store_true",
+                        help="write the committed record bench/RESULTS_TORCH.md")
     args = parser.parse_args(argv)
     if args.repeats < 1 or args.seconds <= 0:
         parser.error("--repeats must be >= 1 and --seconds > 0")
+    if args.update_record and args.output is not None:
+        parser.error("--update-record writes bench/RESULTS_TORCH.md: give it or --output, "
+                     "not both")
+    stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
+    output = RESULTS if args.update_record else args.output if args.output is not None \
+        else None if args.quick else RUNS / f"bench_torch-{stamp}.md"
+    check_output(parser, "--output", None if output is None else str(output), suffix=".md")
     import torch
     if args.quick:
         args.device = "cpu"
@@ -212,7 +225,7 @@ def main(argv=None) -> dict:
         torch.set_num_threads(args.threads)
     load_before, started = load(), time.perf_counter()
 
-    rows, compile_s, first_engine = [], {}, None
+    rows, compile_s, first_engines = [], {}, {}
     for b in sizes:
         entries, row = {}, {"B": b}
         for mode in modes:
@@ -220,11 +233,14 @@ def main(argv=None) -> dict:
                 engine, step = torch_engine(b, args.device, args.dtype, mode)
                 compile_s[(mode, b)], _ = timed(step)
                 entries[f"torch {mode}"] = step
-                if first_engine is None and mode == "eager":
-                    first_engine = engine
+                if b == sizes[0]:
+                    first_engines[mode] = engine
             except torch.cuda.OutOfMemoryError:
                 row[f"torch {mode}"] = "out of memory"
                 torch.cuda.empty_cache()
+            except Exception as exc:  # an experimental mode failing must not lose the run
+                traceback.print_exc()
+                row[f"torch {mode}"] = f"failed ({type(exc).__name__})"
         if "numba" in peers:
             entries["numba"] = numba_step(b)
         if "vmas" in peers:
@@ -239,14 +255,11 @@ def main(argv=None) -> dict:
         row.update({name: b * N / value for name, value in t.items()})
         rows.append(row)
         print(row, flush=True)
-    where = breakdown(first_engine, args.device) if first_engine is not None else None
+    where = {mode: breakdown(engine, args.device) for mode, engine in first_engines.items()}
     elapsed = time.perf_counter() - started
     lines = report(rows, where, compile_s, modes, peers, args, argv, load_before, elapsed,
                    sizes[0])
     print("\n".join(lines))
-    output = args.output
-    if output is None and not args.quick:
-        output = Path(f"bench_torch-{datetime.datetime.now():%Y%m%d-%H%M%S}.md")
     if output is not None:
         output.write_text("\n".join(lines) + "\n")
         print(f"\nwritten to {output}")
@@ -326,16 +339,17 @@ def report(rows, where, compile_s, modes, peers, args, argv, load_before, elapse
     if compile_s:
         out += ["", "First two steps (compilation included), seconds: " + ", ".join(
             f"{m} B={b}: {s:.1f}" for (m, b), s in compile_s.items())]
-    if where:
-        out += ["", f"## Where the time goes (torch eager, B = {first_b})", "",
-                "| phase | ms per step | " + ("GPU kernels" if args.device.startswith("cuda")
-                                              else "aten operator calls (GPU kernel "
-                                              "launches in eager mode)") + " per step |",
-                "|---|---:|---:|"]
-        for name, v in where.items():
+    gpu = args.device.startswith("cuda")
+    for mode, phases in where.items():
+        unit = "GPU kernels" if gpu else ("aten operator calls (GPU kernel launches in eager "
+                                          "mode)" if mode == "eager" else "aten operator "
+                                          "calls outside the compiled kernels")
+        out += ["", f"## Where the time goes (torch {mode}, B = {first_b})", "",
+                f"| phase | ms per step | {unit} per step |", "|---|---:|---:|"]
+        for name, v in phases.items():
             out.append(f"| {name} | {v['ms']:.2f} | {v['launches']} |")
-        total = sum(v["launches"] for v in where.values())
-        out.append(f"| total | {sum(v['ms'] for v in where.values()):.2f} | {total} |")
+        total = sum(v["launches"] for v in phases.values())
+        out.append(f"| total | {sum(v['ms'] for v in phases.values()):.2f} | {total} |")
     return out
 
 

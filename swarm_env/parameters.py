@@ -37,8 +37,9 @@ MAX_UAVS = 4096
 """Most UAVs (rows * cols) of one swarm: the compiled backend keeps N x N link tables
 (about 230 MB at reset for 4096 UAVs)."""
 MAX_UAVS_NUMPY = 256
-"""Most UAVs on the numpy and the torch backend, whose cut-vertex searches hold N^3
-booleans (about 180 MB at 256 UAVs, 5 GB at 1024)."""
+"""Most UAVs on the numpy backend, whose cut-vertex search holds N^3 booleans (about 180 MB
+at 256 UAVs, 5 GB at 1024), and on the torch backend, whose dense one costs N^3 operations
+per graph-growth step (up to N of them) for every swarm whose links changed."""
 MAX_STRIKE_RATE = 100.0
 """Highest random strike rate (strikes/s). At 100/s the mean gap (10 ms) is one default
 physics step and a 36-UAV swarm is gone within half a second, so a higher rate changes

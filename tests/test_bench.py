@@ -87,7 +87,7 @@ def test_torch_bench_quick_run_and_missing_peers(tmp_path):
         torch.set_num_threads(threads)
     row = result["rows"][0]
     assert row["B"] == 2 and row["torch eager"] > 0 and row["numba"] > 0
-    assert result["breakdown"]["physics"]["launches"] > 1000
+    assert result["breakdown"]["eager"]["physics"]["launches"] > 1000
     text = out.read_text()
     assert "## Where the time goes" in text and "Device: `cpu`" in text
     with pytest.raises(SystemExit, match="peer 'no_such_peer' was requested"):

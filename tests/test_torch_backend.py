@@ -157,6 +157,20 @@ def test_device_results_without_host_copies():
     assert engine.episode_metrics(1) == twin.episode_metrics(1)
 
 
+@pytest.mark.parametrize("backend", ["numpy", "numba"])
+def test_host_false_is_the_same_api_on_the_numpy_backends(backend):
+    kwargs = {"backend": backend, "max_cycles": 12, "strikes": [(0.3, ["uav_2", "uav_9"])]}
+    engine, twin = (SwarmEngine(make_config(**kwargs), 2) for _ in range(2))
+    for e in (engine, twin):
+        e.reset(seeds=1)
+    for _ in range(12):
+        a = np.full((2, 36, 3), 0.2)
+        dev, ref = engine.step(a, host=False), twin.step(a)
+        for name in ("rewards", "died", "truncated", "done", "cause"):
+            np.testing.assert_array_equal(getattr(dev, name), getattr(ref, name), name)
+    assert ref.done.all() and engine.episode_metrics(0)["struck"] == 2
+
+
 def test_gpu_host_copies_on_the_cpu():
     """The GPU's host path (read-only copies, taken once per change of the device arrays),
     run on the CPU: the same numbers as the live views, and writes raise."""
@@ -324,3 +338,28 @@ def test_torch_stays_optional():
     assert proc.returncode == 0, proc.stderr
     assert "EnvConfig.backend must be installed to be used" in proc.stdout
     assert "pip install torch" in proc.stdout
+
+
+@pytest.mark.slow
+def test_compiled_stages_equal_the_eager_ones():
+    """``TorchBackend.compile()`` (torch.compile of every stage): the same numbers to
+    rounding, strikes and auto-resets included. Minutes on a small CPU: slow suite."""
+    kwargs = {"backend": "torch", "max_cycles": 12, "initial": "scatter",
+              "strikes": {"rate": 2.0, "uavs_per_strike": 2}}
+    eager, compiled = (SwarmEngine(make_config(**kwargs), 2) for _ in range(2))
+    compiled.backend.compile()
+    for e in (eager, compiled):
+        e.reset(seeds=9)
+    rng = np.random.default_rng(4)
+    for _ in range(20):
+        a = rng.uniform(-1, 1, (2, 36, 3)) * 0.3
+        r0, r1 = eager.step(a), compiled.step(a)
+        np.testing.assert_allclose(eager.state, compiled.state, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(r0.rewards, r1.rewards, rtol=1e-12, atol=1e-12)
+        np.testing.assert_array_equal(r0.died, r1.died)
+        np.testing.assert_allclose(eager.observations(), compiled.observations(), atol=1e-6)
+        np.testing.assert_allclose(eager.global_state(), compiled.global_state(), atol=1e-6)
+        done = np.flatnonzero(r0.done)
+        if done.size:
+            for e in (eager, compiled):
+                e.reset(indices=done)

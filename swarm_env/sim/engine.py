@@ -83,7 +83,8 @@ MAX_SEED = 2 ** 63 - 1  # numpy's SeedSequence takes non-negative integers; we c
 
 @dataclass
 class StepResult:
-    """What one engine step returns (B swarms, N UAVs)."""
+    """What one engine step returns (B swarms, N UAVs): numpy arrays, or with
+    ``step(actions, host=False)`` the backend's own arrays (tensors for torch)."""
 
     rewards: np.ndarray  # (B, N) float, zero for agents dead before the step
     terms: dict[str, np.ndarray]  # reward term name -> (B, N), weighted

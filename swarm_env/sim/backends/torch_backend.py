@@ -149,8 +149,9 @@ class TorchBackend(HostAccess, Backend):
         """See :meth:`Backend.advance`."""
         cfg, a = self.config, self.arrays
         a.last_action.copy_(self.clipped)
-        state, energy = self._run["physics"](a.state, self.commands, a.alive, self.clock_time,
-                                             a.phase_cos, a.phase_sin, a.energy)
+        state, energy = self.stages.physics(a.state, self.commands, a.alive, self.clock_time,
+                                            a.phase_cos, a.phase_sin, a.energy,
+                                            self._run["substep"])
         a.state.copy_(state)
         a.energy.copy_(energy)
         a.steps[:] += 1

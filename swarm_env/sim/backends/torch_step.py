@@ -75,21 +75,30 @@ class Stages:
         return torch.cat([g * (1.0 + actions[..., :1]), cfg.torque_limit * actions[..., 1:]],
                          dim=-1)
 
-    def physics(self, state, cmd, alive, time, phase_cos, phase_sin, energy):
-        """``physics.integrate``: ``substeps`` RK4 steps of ``dynamics._rk4_substep`` itself
-        (on tensors: :mod:`.torch_ops`); returns the new state and energy. Every UAV is
-        integrated, the dead ones then restored (the numpy integrator skips them)."""
+    def substep(self, state, cmd, t, phase_cos, phase_sin):
+        """One RK4 step of ``sim_dt`` from times ``t`` (B, 1): ``dynamics._rk4_substep``
+        itself on tensors (:mod:`.torch_ops`); the new (B, N, 12) state and the integral of
+        |U|^2. The stage that ``torch.compile`` fuses (once, then called ``substeps``
+        times per control step)."""
         cfg = self.config
-        s, c = tuple(state.unbind(-1)), tuple(cmd.unbind(-1))
-        pc, ps = tuple(phase_cos.unbind(-1)), tuple(phase_sin.unbind(-1))
+        s, de = rk4_substep(tuple(state.unbind(-1)), tuple(cmd.unbind(-1)), self.mode, t,
+                            cfg.sim_dt, cfg.quad.disturbance_amplitude,
+                            cfg.quad.disturbance_frequency, tuple(phase_cos.unbind(-1)),
+                            tuple(phase_sin.unbind(-1)), self.params)
+        return torch.stack(s, dim=-1), de
+
+    def physics(self, state, cmd, alive, time, phase_cos, phase_sin, energy, substep=None):
+        """``physics.integrate``: ``substeps`` calls of ``substep`` (or the compiled one);
+        the new state and energy. Every UAV is integrated, the dead ones then restored (the
+        numpy integrator skips them, with the same result)."""
+        cfg = self.config
+        substep = substep or self.substep
         t = time.to(state.dtype)[:, None]
-        acc = torch.zeros_like(energy)
+        s, acc = state, torch.zeros_like(energy)
         for k in range(cfg.substeps):
-            s, de = rk4_substep(s, c, self.mode, t + k * cfg.sim_dt, cfg.sim_dt,
-                                cfg.quad.disturbance_amplitude, cfg.quad.disturbance_frequency,
-                                pc, ps, self.params)
+            s, de = substep(s, cmd, t + k * cfg.sim_dt, phase_cos, phase_sin)
             acc = acc + de
-        return (torch.where(alive[..., None], torch.stack(s, dim=-1), state),
+        return (torch.where(alive[..., None], s, state),
                 torch.where(alive, energy + acc, energy))
 
     # ----------------------------------------------------------------- update
@@ -203,7 +212,7 @@ class Stages:
                               cfg.altitude, self.horizon)
 
 
-STAGES = ("commands", "physics", "frame", "slots", "shape", "finish", "outputs",
+STAGES = ("commands", "substep", "frame", "slots", "shape", "finish", "outputs",
           "observations", "state")
 """The stages :meth:`TorchBackend.compile` compiles (each called on all B swarms)."""
 
