@@ -3,7 +3,7 @@
 Needs the ``rllib`` extra (``pip install -e ".[rllib]"``); the core never imports Ray. The
 code lives in the layer it belongs to (:mod:`swarm_env.envs.rllib`,
 :mod:`swarm_env.experiments.rllib_training`, :mod:`swarm_env.policies.rllib`); this module
-gathers their names::
+gathers their public names (each module's ``__all__``)::
 
     from swarm_env import rllib
     config = rllib.build_ppo_config({"max_cycles": 300}, num_env_runners=1)
@@ -15,35 +15,11 @@ gathers their names::
 RLlib checkpoints contain pickles: load only checkpoints from a source you trust.
 """
 
-from swarm_env.envs.rllib import (
-    ENV_CONFIG_FILE,
-    EPISODE_METRICS,
-    POLICY_ID,
-    SwarmMetricsCallback,
-    SwarmRLlibEnv,
-    TimeLimitCallback,
-    episode_summary,
-    restore_time_limit_truncation,
-)
-from swarm_env.experiments.rllib_training import (
-    TrainingRun,
-    build_ppo_config,
-    evaluate_policy,
-    flatten_result,
-    format_summary,
-    ray_session,
-    save_checkpoint,
-    single_numba_thread,
-    stop_algorithm,
-    summarize,
-    train,
-)
-from swarm_env.policies.rllib import RLlibPolicy, load_policy
+from swarm_env.envs import rllib as _env
+from swarm_env.envs.rllib import *  # noqa: F403
+from swarm_env.experiments import rllib_training as _training
+from swarm_env.experiments.rllib_training import *  # noqa: F403
+from swarm_env.policies import rllib as _policy
+from swarm_env.policies.rllib import *  # noqa: F403
 
-__all__ = [
-    "ENV_CONFIG_FILE", "EPISODE_METRICS", "POLICY_ID", "RLlibPolicy", "SwarmMetricsCallback",
-    "SwarmRLlibEnv", "TimeLimitCallback", "TrainingRun", "build_ppo_config",
-    "episode_summary", "evaluate_policy", "flatten_result", "format_summary", "load_policy",
-    "ray_session", "restore_time_limit_truncation", "save_checkpoint",
-    "single_numba_thread", "stop_algorithm", "summarize", "train",
-]
+__all__ = sorted({*_env.__all__, *_training.__all__, *_policy.__all__})
