@@ -19,13 +19,15 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
-from swarm_env.experiments.cli import check_output, positive_int, run_cli
+from swarm_env.experiments.cli import (
+    add_comparison_flags,
+    check_comparison_flags,
+    positive_int,
+    run_cli,
+)
 from swarm_env.experiments.cli import seed as seed_type
 from swarm_env.experiments.comparison import EVALUATION_COLUMNS, run_and_report
-from swarm_env.experiments.video import VIDEO_SUFFIXES
-from swarm_env.policies.sb3 import ALGORITHMS
 from swarm_env.scenarios import EVAL_SEEDS, SCENARIOS
 
 BASELINES = ("ccc", "no-repair", "random", "scripted")
@@ -46,8 +48,6 @@ def run(model: str | None = None, algo: str = "PPO", methods=DEFAULT_BASELINES,
 
 def main(argv=None) -> dict:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--model", metavar="PATH", help="a saved SB3 model (.zip); trusted only")
-    p.add_argument("--algo", choices=ALGORITHMS, default="PPO", help="its algorithm (PPO)")
     p.add_argument("--methods", nargs="+", choices=BASELINES, default=list(DEFAULT_BASELINES),
                    help="baselines next to the model (default: ccc no-repair random)")
     p.add_argument("--scenarios", nargs="+", choices=sorted(SCENARIOS),
@@ -56,17 +56,9 @@ def main(argv=None) -> dict:
                    help="held-out seeds per scenario (default 20)")
     p.add_argument("--seed", type=seed_type, default=EVAL_SEEDS[0], help="first seed (10000)")
     p.add_argument("--quick", action="store_true", help="25 s episodes, for smoke tests")
-    p.add_argument("--json", metavar="PATH", help="write the report as JSON")
-    p.add_argument("--plot", metavar="PATH", help="write a comparison PNG")
-    p.add_argument("--video", metavar="PATH", help="one episode per method (first scenario, "
-                   "first seed) as PATH_<method>.mp4 or .gif")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_comparison_flags(p, plot_help="write a comparison PNG")
     args = p.parse_args(argv)
-    if args.model and not Path(args.model).exists() and not Path(args.model + ".zip").exists():
-        p.error(f"--model: no file at {args.model}")
-    check_output(p, "--json", args.json)
-    check_output(p, "--plot", args.plot, suffix=".png")
-    check_output(p, "--video", args.video, suffix=VIDEO_SUFFIXES)
+    check_comparison_flags(p, args)
     return run(args.model, args.algo, args.methods, args.scenarios, args.episodes, args.seed,
                args.quick, args.json, args.plot, progress=not args.no_progress,
                video=args.video)

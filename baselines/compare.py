@@ -24,7 +24,6 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-from pathlib import Path
 
 # Planning wall times are part of the report. The planners' matrices are small, and
 # multi-threaded OpenBLAS on a busy machine made one SLSQP solve 60x slower (26 s instead
@@ -32,15 +31,18 @@ from pathlib import Path
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-from swarm_env.experiments.cli import check_output, positive_int, run_cli  # noqa: E402
+from swarm_env.experiments.cli import (  # noqa: E402
+    add_comparison_flags,
+    check_comparison_flags,
+    positive_int,
+    run_cli,
+)
 from swarm_env.experiments.cli import seed as seed_type  # noqa: E402
 from swarm_env.experiments.comparison import (  # noqa: E402
     FIG13_SCENARIOS,
     METHODS,
     run_and_report,
 )
-from swarm_env.experiments.video import VIDEO_SUFFIXES  # noqa: E402
-from swarm_env.policies.sb3 import ALGORITHMS  # noqa: E402
 from swarm_env.scenarios import EVAL_SEEDS, SCENARIOS  # noqa: E402
 
 
@@ -69,24 +71,11 @@ def main(argv=None) -> dict:
                         help="seeds per scenario: --seed, --seed + 1, ... (default 1)")
     parser.add_argument("--seed", type=seed_type, default=EVAL_SEEDS[0],
                         help=f"first seed (default {EVAL_SEEDS[0]}, the first held-out seed)")
-    parser.add_argument("--model", metavar="PATH",
-                        help="an SB3 model file to add as method 'sb3' (pickle: trusted only)")
-    parser.add_argument("--algo", default="PPO", choices=ALGORITHMS,
-                        help="SB3 algorithm of --model (default PPO)")
     parser.add_argument("--quick", action="store_true",
                         help="25 s episodes and a 20 x 20 PSO: a smoke test, not the paper")
-    parser.add_argument("--json", metavar="PATH", help="write the report as JSON")
-    parser.add_argument("--plot", metavar="PATH", help="write a Fig. 13 style PNG")
-    parser.add_argument("--video", metavar="PATH", help="one episode per method (first "
-                        "scenario, first seed) as PATH_<method>.mp4 or .gif")
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_comparison_flags(parser, plot_help="write a Fig. 13 style PNG")
     args = parser.parse_args(argv)
-    if args.model is not None and not Path(args.model).is_file() and \
-            not Path(args.model + ".zip").is_file():
-        parser.error(f"--model: no file at {args.model}")
-    check_output(parser, "--json", args.json)
-    check_output(parser, "--plot", args.plot, suffix=".png")
-    check_output(parser, "--video", args.video, suffix=VIDEO_SUFFIXES)
+    check_comparison_flags(parser, args)
     return run(args.methods, args.scenarios, args.episodes, args.seed, args.quick,
                args.model, args.algo, args.json, args.plot, progress=not args.no_progress,
                video=args.video)

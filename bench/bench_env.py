@@ -91,9 +91,10 @@ def parallel_env_step():
     return step
 
 
-def engine_step(num_swarms: int):
-    """One batched ``SwarmEngine.step`` plus ``observations`` for ``num_swarms`` swarms."""
-    engine = SwarmEngine(make_config(**TIMED), num_swarms)
+def engine_step(num_swarms: int, backend: str = "auto"):
+    """One batched ``SwarmEngine.step`` plus ``observations`` (host arrays) for
+    ``num_swarms`` swarms."""
+    engine = SwarmEngine(make_config(backend=backend, **TIMED), num_swarms)
     engine.reset(seeds=0)
     pool = np.random.default_rng(0).uniform(-1, 1, (4, num_swarms, N, 3))
     count = [0]
@@ -323,7 +324,7 @@ def main(argv=None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true",
                         help="tiny run for smoke tests (B in {1, 4}, short timings)")
-    parser.add_argument("--sizes", type=_sizes, default=None,
+    parser.add_argument("--sizes", type=sizes_arg, default=None,
                         help="comma-separated batch sizes B (default 1,64,256,1024)")
     parser.add_argument("--repeats", type=int, default=5, help="timed repeats per entry")
     parser.add_argument("--seconds", type=float, default=0.5,
@@ -402,14 +403,12 @@ def main(argv=None) -> dict:
     if ppo is not None:
         ppo["torch_threads"] = ppo_threads
     lines = report(single, rows, ppo, args, argv, load_before, elapsed, thread_text)
-    print("\n".join(lines))
-    if output is not None:
-        output.write_text("\n".join(lines) + "\n")
-        print(f"\nwritten to {output}")
+    publish(lines, output)
     return {"single": single, "batched": rows, "ppo": ppo}
 
 
-def _sizes(text: str) -> list[int]:
+def sizes_arg(text: str) -> list[int]:
+    """argparse type of ``--sizes``: comma-separated swarm counts, each >= 1."""
     try:
         sizes = [int(x) for x in text.split(",") if x.strip()]
     except ValueError:
@@ -418,6 +417,14 @@ def _sizes(text: str) -> list[int]:
     if not sizes or min(sizes) < 1:
         raise argparse.ArgumentTypeError(f"--sizes wants integers >= 1; got {text!r}")
     return sizes
+
+
+def publish(lines: list[str], output: Path | None) -> None:
+    """Print the report and write it to ``output`` (when there is one)."""
+    print("\n".join(lines))
+    if output is not None:
+        output.write_text("\n".join(lines) + "\n")
+        print(f"\nwritten to {output}")
 
 
 def report(single, rows, ppo, args, argv, load_before, elapsed, thread_text) -> list[str]:

@@ -41,10 +41,18 @@ import time
 import traceback
 from pathlib import Path
 
-import numpy as np
-
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_env import RUNS, TIMED, interleaved, load, machine, versions  # noqa: E402
+from bench_env import (  # noqa: E402
+    RUNS,
+    TIMED,
+    engine_step,
+    interleaved,
+    load,
+    machine,
+    publish,
+    sizes_arg,
+    versions,
+)
 
 from swarm_env.config import make_config  # noqa: E402
 from swarm_env.experiments.cli import check_output, run_cli  # noqa: E402
@@ -82,21 +90,6 @@ def torch_engine(num_swarms: int, device: str, dtype: str, mode: str):
         _sync(device)
 
     return engine, step
-
-
-def numba_step(num_swarms: int):
-    """The numba engine's step plus observations (host arrays)."""
-    engine = SwarmEngine(make_config(backend="numba", **SETTINGS), num_swarms)
-    engine.reset(seeds=0)
-    pool = np.random.default_rng(0).uniform(-1, 1, (4, num_swarms, N, 3))
-    count = [0]
-
-    def step():
-        engine.step(pool[count[0] % len(pool)])
-        engine.observations()
-        count[0] += 1
-
-    return step
 
 
 def vmas_step(num_envs: int, device: str):
@@ -170,7 +163,7 @@ def main(argv=None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--device", default="cuda", help="torch device (default cuda)")
     parser.add_argument("--dtype", default="float32", choices=("float32", "float64"))
-    parser.add_argument("--sizes", type=_sizes, default=None,
+    parser.add_argument("--sizes", type=sizes_arg, default=None,
                         help="batch sizes B (default 1024,4096,16384,65536 on cuda; "
                              "1,64,256 on cpu)")
     parser.add_argument("--compile", type=_modes, default=None,
@@ -242,7 +235,7 @@ def main(argv=None) -> dict:
                 traceback.print_exc()
                 row[f"torch {mode}"] = f"failed ({type(exc).__name__})"
         if "numba" in peers:
-            entries["numba"] = numba_step(b)
+            entries["numba"] = engine_step(b, backend="numba")
         if "vmas" in peers:
             try:
                 entries["vmas"] = vmas_step(b, args.device)
@@ -259,22 +252,8 @@ def main(argv=None) -> dict:
     elapsed = time.perf_counter() - started
     lines = report(rows, where, compile_s, modes, peers, args, argv, load_before, elapsed,
                    sizes[0])
-    print("\n".join(lines))
-    if output is not None:
-        output.write_text("\n".join(lines) + "\n")
-        print(f"\nwritten to {output}")
+    publish(lines, output)
     return {"rows": rows, "breakdown": where, "compile_s": compile_s}
-
-
-def _sizes(text: str) -> list[int]:
-    try:
-        sizes = [int(x) for x in text.split(",") if x.strip()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--sizes wants integers like 1024,4096; got {text!r}"
-                                         ) from None
-    if not sizes or min(sizes) < 1:
-        raise argparse.ArgumentTypeError(f"--sizes wants integers >= 1; got {text!r}")
-    return sizes
 
 
 def _modes(text: str) -> list[str]:

@@ -19,6 +19,8 @@ import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
+from swarm_env.experiments.video import VIDEO_SUFFIXES
+from swarm_env.policies.sb3 import ALGORITHMS
 from swarm_env.sim.engine import MAX_SEED
 from swarm_env.validation import describe_range, in_range
 
@@ -83,6 +85,32 @@ def check_output(parser: argparse.ArgumentParser, flag: str, path: str | None,
         parser.error(f"{flag}: {path!r} is not writable")
 
 
+def add_comparison_flags(parser: argparse.ArgumentParser, plot_help: str) -> None:
+    """The flags every comparison script shares: ``--model``/``--algo`` (an SB3 model as
+    method 'sb3'), ``--json``, ``--plot`` (a PNG), ``--video`` and ``--no-progress``;
+    :func:`check_comparison_flags` checks them."""
+    parser.add_argument("--model", metavar="PATH",
+                        help="an SB3 model file to add as method 'sb3' (pickle: trusted only)")
+    parser.add_argument("--algo", default="PPO", choices=ALGORITHMS,
+                        help="SB3 algorithm of --model (default PPO)")
+    parser.add_argument("--json", metavar="PATH", help="write the report as JSON")
+    parser.add_argument("--plot", metavar="PATH", help=plot_help)
+    parser.add_argument("--video", metavar="PATH", help="one episode per method (first "
+                        "scenario, first seed) as PATH_<method>.mp4 or .gif")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def check_comparison_flags(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """``parser.error`` for a ``--model`` that is not a file or an output that cannot be
+    written (the flags of :func:`add_comparison_flags`)."""
+    if args.model is not None and not Path(args.model).is_file() and \
+            not Path(args.model + ".zip").is_file():
+        parser.error(f"--model: no file at {args.model}")
+    check_output(parser, "--json", args.json)
+    check_output(parser, "--plot", args.plot, suffix=".png")
+    check_output(parser, "--video", args.video, suffix=VIDEO_SUFFIXES)
+
+
 def run_cli(main: Callable[[list[str] | None], object], argv: list[str] | None = None) -> int:
     """Call ``main(argv)``; turn a user error into ``error: ...`` on stderr and status 2."""
     try:
@@ -99,5 +127,6 @@ def run_cli(main: Callable[[list[str] | None], object], argv: list[str] | None =
     return 0
 
 
-__all__ = ["USER_ERRORS", "check_output", "non_negative_float", "non_negative_int",
-           "number_type", "positive_float", "positive_int", "run_cli", "seed"]
+__all__ = ["USER_ERRORS", "add_comparison_flags", "check_comparison_flags", "check_output",
+           "non_negative_float", "non_negative_int", "number_type", "positive_float",
+           "positive_int", "run_cli", "seed"]

@@ -50,11 +50,7 @@ from swarm_env.envs.rllib import (
 )
 from swarm_env.experiments import stats
 from swarm_env.experiments.runner import run_episode
-
-try:
-    import numba
-except ImportError:  # pragma: no cover - numba is a core dependency
-    numba = None
+from swarm_env.sim.jit import numba
 
 _RAY_WORKER_ENV = {"NUMBA_NUM_THREADS": "1"}
 

@@ -50,3 +50,15 @@ def njit_cached(func, parallel: bool = False, namespace: dict | None = None):
                                namespace, name, func.__defaults__, func.__closure__)
     clone.__qualname__ = name
     return numba.njit(cache=True, parallel=parallel)(clone)
+
+
+
+def compile_in_place(namespace: dict, kernels, helpers=()) -> None:
+    """Swap ``kernels`` and the functions named ``helpers`` in a module's ``namespace`` for
+    their compiled builds (compiled lazily, on first call); without numba nothing changes."""
+    if numba is None:
+        return
+    for name in helpers:
+        namespace[name] = njit_cached(namespace[name])
+    for func in kernels:
+        namespace[func.__name__] = njit_cached(func)

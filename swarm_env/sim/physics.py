@@ -17,12 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from swarm_env.sim import dynamics
-from swarm_env.sim.jit import njit_cached
-
-try:  # numba is a core dependency, but the numpy path keeps working without it
-    import numba
-except ImportError:  # pragma: no cover - exercised only where numba is missing
-    numba = None
+from swarm_env.sim.jit import njit_cached, numba
 
 _HELPERS = ("_sat", "_attitude_law", "_inputs", "_rates", "_axpy", "_rk4_combine",
             "_disturbance", "_energy", "_rk4_substep")

@@ -90,6 +90,17 @@ class Accumulators(NamedTuple):
     restored: np.ndarray  # bool, no hole and coverage >= restored_coverage at the last step
     restored_since: np.ndarray  # s, start of the current restored stretch, inf when not
 
+    def start_over(self, indices) -> None:
+        """Zero the sums of the swarms ``indices`` (numpy indices or a torch index tensor);
+        ``min_distance`` is set by the geometry refresh that follows."""
+        for acc in (self.hole_seconds, self.hole_seconds_after_strike,
+                    self.disconnected_seconds, self.collision_events, self.coverage_sum,
+                    self.formation_error_sum):
+            acc[indices] = 0
+        self.first_strike_time[indices] = float("inf")
+        self.restored[indices] = False
+        self.restored_since[indices] = float("inf")
+
 
 class Caches(NamedTuple):
     """What the next step compares with: the topology it was computed for, close pairs."""
@@ -214,12 +225,7 @@ class Backend(ABC):
         a.last_action[indices] = 0.0
         a.origin[indices] = (states[..., :2] - self.grid.offsets).mean(axis=1)
         a.frame_locked[indices] = False
-        for acc in (m.hole_seconds, m.hole_seconds_after_strike, m.disconnected_seconds,
-                    m.collision_events, m.coverage_sum, m.formation_error_sum):
-            acc[indices] = 0
-        m.first_strike_time[indices] = np.inf
-        m.restored[indices] = False
-        m.restored_since[indices] = np.inf
+        m.start_over(indices)
         self.caches.prev_alive[indices] = False  # the refresh rebuilds the topology cache
         self.refresh(indices)
         self.caches.prev_near[indices] = self.geometry.near[indices]  # no onset at the start

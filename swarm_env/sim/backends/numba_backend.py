@@ -25,14 +25,9 @@ from swarm_env.sim.backends.numba_kernels import (
     prepare,
     rewards,
 )
-from swarm_env.sim.jit import njit_cached
+from swarm_env.sim.jit import njit_cached, numba
 from swarm_env.sim.observation import OBS_SLICES
 from swarm_env.sim.reward import REWARD_TERMS
-
-try:  # numba is a core dependency, but the numpy backend keeps working without it
-    import numba
-except ImportError:  # pragma: no cover - exercised only where numba is missing
-    numba = None
 
 # Swarms from which the parallel build of a driver pays for its thread start-up.
 PARALLEL_FROM = 32

@@ -25,12 +25,14 @@ from swarm_env.sim.backends.numba_kernels import (
     C_SPACING,
     _clip,
 )
-from swarm_env.sim.jit import njit_cached
+from swarm_env.sim.jit import compile_in_place
 
-try:  # numba is a core dependency, but the numpy backend keeps working without it
-    import numba
-except ImportError:  # pragma: no cover - exercised only where numba is missing
-    numba = None
+# The coverage functions the kernels call (compiled with them at the end of the module).
+_claim_slots = coverage.claim_slots
+_assign_surplus = coverage.assign_surplus
+_interval_overlap = coverage.interval_overlap
+HELPERS = ("_claim_slots", "_assign_surplus", "_interval_overlap")
+
 
 
 def update_origin(b, state, alive, slot_of, offsets, origin, locked, step_x, step_y, c):
@@ -309,9 +311,4 @@ def refresh(b, state, alive, slot_of, origin, time, c, offsets, rank, neighbours
 
 KERNELS = (update_origin, connected_without, refresh)
 
-if numba is not None:  # compiled lazily, on the first call of a driver
-    _claim_slots = njit_cached(coverage.claim_slots)
-    _assign_surplus = njit_cached(coverage.assign_surplus)
-    _interval_overlap = njit_cached(coverage.interval_overlap)
-    for _func in KERNELS:
-        globals()[_func.__name__] = njit_cached(_func)
+compile_in_place(globals(), KERNELS, HELPERS)

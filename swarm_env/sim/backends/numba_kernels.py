@@ -28,14 +28,16 @@ from __future__ import annotations
 import numpy as np
 
 from swarm_env.sim import dynamics, reward
-from swarm_env.sim.jit import njit_cached
+from swarm_env.sim.jit import compile_in_place
 from swarm_env.sim.observation import OBS_DIM, VELOCITY_SCALE
 from swarm_env.sim.reward import REWARD_TERMS
 
-try:  # numba is a core dependency, but the numpy backend keeps working without it
-    import numba
-except ImportError:  # pragma: no cover - exercised only where numba is missing
-    numba = None
+# The reference functions the kernels call (compiled with them at the end of the module).
+_desired_attitude = dynamics._desired_attitude
+_govern_speed = dynamics._govern_speed
+_repair_potential = reward.repair_potential
+HELPERS = ("_desired_attitude", "_govern_speed", "_repair_potential")
+
 
 # Layout of the packed float64 constants vector (numba_backend.pack_constants).
 (C_ROWS, C_COLS, C_SPACING, C_ALTITUDE, C_FILL_RADIUS, C_FILL_TOL, C_SIDE, C_SCALES,
@@ -273,9 +275,4 @@ def prepare(b, actions, alive, state, g, c, clipped, cmd, receives, repair_slot,
 
 KERNELS = (_clip, envelope, rewards, accumulate, observe, prepare)
 
-if numba is not None:  # compiled lazily, on the first call of a driver
-    _desired_attitude = njit_cached(dynamics._desired_attitude)
-    _govern_speed = njit_cached(dynamics._govern_speed)
-    _repair_potential = njit_cached(reward.repair_potential)
-    for _func in KERNELS:
-        globals()[_func.__name__] = njit_cached(_func)
+compile_in_place(globals(), KERNELS, HELPERS)

@@ -271,12 +271,7 @@ class TorchBackend(HostAccess, Backend):
         # the reference's own mean, on the host (where the states come from)
         a.origin[idx] = tensor((np.asarray(states)[..., :2] - self.grid.offsets).mean(axis=1))
         a.frame_locked[idx] = False
-        for acc in (m.hole_seconds, m.hole_seconds_after_strike, m.disconnected_seconds,
-                    m.collision_events, m.coverage_sum, m.formation_error_sum):
-            acc[idx] = 0
-        m.first_strike_time[idx] = math.inf
-        m.restored[idx] = False
-        m.restored_since[idx] = math.inf
+        m.start_over(idx)
         c.prev_alive[idx] = False  # the refresh rebuilds the topology cache
         self._refresh(idx)
         c.prev_near[idx] = self.geometry.near[idx]  # no onset at the start

@@ -31,32 +31,11 @@ Tensor = torch.Tensor
 DTYPES = {"float64": torch.float64, "float32": torch.float32}
 
 
-def _sqrt(x):
-    return torch.sqrt(x) if isinstance(x, Tensor) else math.sqrt(x)
-
-
-def _sin(x):
-    return torch.sin(x) if isinstance(x, Tensor) else math.sin(x)
-
-
-def _cos(x):
-    return torch.cos(x) if isinstance(x, Tensor) else math.cos(x)
-
-
-def _arcsin(x):
-    return torch.asin(x) if isinstance(x, Tensor) else math.asin(x)
-
-
-def _arctan(x):
-    return torch.atan(x) if isinstance(x, Tensor) else math.atan(x)
-
-
-def _log1p(x):
-    return torch.log1p(x) if isinstance(x, Tensor) else math.log1p(x)
-
-
-def _abs(x):
-    return torch.abs(x) if isinstance(x, Tensor) else abs(x)
+def _elementwise(on_tensor, on_number):
+    """One numpy ufunc name: ``on_tensor`` for tensors, ``on_number`` for plain numbers."""
+    def apply(x):
+        return on_tensor(x) if isinstance(x, Tensor) else on_number(x)
+    return apply
 
 
 def _maximum(a, b):
@@ -78,8 +57,10 @@ def _minimum(a, b):
 
 
 TORCH_AS_NUMPY = types.SimpleNamespace(
-    sqrt=_sqrt, sin=_sin, cos=_cos, arcsin=_arcsin, arctan=_arctan, log1p=_log1p, abs=_abs,
-    maximum=_maximum, minimum=_minimum, inf=math.inf)
+    sqrt=_elementwise(torch.sqrt, math.sqrt), sin=_elementwise(torch.sin, math.sin),
+    cos=_elementwise(torch.cos, math.cos), arcsin=_elementwise(torch.asin, math.asin),
+    arctan=_elementwise(torch.atan, math.atan), log1p=_elementwise(torch.log1p, math.log1p),
+    abs=_elementwise(torch.abs, abs), maximum=_maximum, minimum=_minimum, inf=math.inf)
 """The numpy names the scalar-style functions call, on tensors (and on plain numbers)."""
 
 
