@@ -26,7 +26,7 @@ LAYERS = {
     "swarm_env.experiments": 5,
 }
 FACES = {"swarm_env", "swarm_env.rllib", "swarm_env.swarm_v0", "swarm_env.torchrl",
-         "swarm_env.benchmarl"}
+         "swarm_env.benchmarl", "swarm_env.benchmarl.__main__"}
 MAX_LINES = 450
 
 

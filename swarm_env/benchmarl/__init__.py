@@ -1,0 +1,208 @@
+"""swarm-env as BenchMARL tasks: :class:`SwarmTask`, its task class and yaml configs.
+
+Needs the ``marl`` extra (``pip install -e ".[marl]"``). Importing this module registers
+the tasks with BenchMARL (``benchmarl.environments.task_config_registry["swarm/train"]``
+and one entry per scenario, plus their hydra schemas), following BenchMARL's documented
+extension (``examples/extending/task`` in its repository)::
+
+    from benchmarl.algorithms import MappoConfig
+    from benchmarl.experiment import Experiment, ExperimentConfig
+    from benchmarl.models import MlpConfig
+    from swarm_env.benchmarl import SwarmTask
+
+    experiment = Experiment(task=SwarmTask.TRAIN.get_from_yaml(),
+                            algorithm_config=MappoConfig.get_from_yaml(),
+                            model_config=MlpConfig.get_from_yaml(),
+                            critic_model_config=MlpConfig.get_from_yaml(),
+                            seed=0, config=ExperimentConfig.get_from_yaml())
+    experiment.run()
+
+Tasks: ``TRAIN``, the training distribution (SB3's default :class:`TrainConfig`, its final
+curriculum phase: one strike of 4 interior UAVs, 30 s episodes, no coverage reward), and
+one per named scenario of :mod:`swarm_env.scenarios` (``PAPER``, ``SINGLE``, ...) played on
+its held-out seeds :data:`~swarm_env.scenarios.EVAL_SEEDS`. A task config
+(:class:`TaskConfig`, ``conf/task/swarm/<name>.yaml``) has ``scenario``, ``seeds`` and
+``env`` (``parallel_env`` keyword arguments); BenchMARL's ``num_envs`` becomes the number of
+swarms of one batched :class:`~swarm_env.envs.torchrl.SwarmTorchRLEnv`.
+
+The hydra runner: ``python -m swarm_env.benchmarl algorithm=mappo task=swarm/train``
+(BenchMARL's ``benchmarl/run.py`` with this package's config folder first on the search
+path, so every BenchMARL override works).
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+try:
+    from benchmarl.environments import _task_class_registry, task_config_registry
+    from benchmarl.environments.common import Task, TaskClass
+    from benchmarl.utils import _read_yaml_config
+    from torchrl.data import Composite
+    from torchrl.envs import EnvBase
+except ImportError as exc:  # pragma: no cover - exercised only without the extra
+    raise ImportError("swarm_env.benchmarl needs BenchMARL and TorchRL: pip install -e "
+                      f"'.[marl]' (missing: {exc.name})") from exc
+
+from swarm_env.envs.torchrl import GROUP, SwarmTorchRLEnv
+from swarm_env.scenarios import SCENARIOS
+
+ENV_NAME = "swarm"
+"""The environment's name in BenchMARL (``task=swarm/<task>``)."""
+CONF_DIR = Path(__file__).resolve().parent / "conf"
+"""This package's hydra config folder: ``config.yaml`` and ``task/swarm/<task>.yaml``."""
+
+
+@dataclass
+class TaskConfig:
+    """A swarm task's config (the yaml's fields; BenchMARL's typed task schema)."""
+
+    scenario: str | None = None  # a name of swarm_env.scenarios, or None
+    seeds: list[int] | None = None  # episode seeds (None: the scenario's EVAL_SEEDS)
+    env: dict[str, Any] = field(default_factory=dict)  # parallel_env keyword arguments
+
+    def check(self) -> dict:
+        """The config as a dict; ValueError naming a bad field or scenario."""
+        if self.scenario is not None and self.scenario not in SCENARIOS:
+            raise ValueError(f"TaskConfig.scenario: unknown scenario {self.scenario!r}; "
+                             f"choose from {', '.join(SCENARIOS)}")
+        if not isinstance(self.env, dict):
+            raise ValueError(f"TaskConfig.env must be a mapping of parallel_env keyword "
+                             f"arguments (got {self.env!r})")
+        return {"scenario": self.scenario,
+                "seeds": None if self.seeds is None else list(self.seeds),
+                "env": dict(self.env)}
+
+
+def _check_config(config: dict | None) -> dict:
+    config = {} if config is None else dict(config)
+    names = {f.name for f in dataclasses.fields(TaskConfig)}
+    unknown = sorted(set(config) - names)
+    if unknown:
+        raise ValueError(f"unknown swarm task config field(s) {unknown}; the fields are "
+                         f"{sorted(names)}")
+    return TaskConfig(**config).check()
+
+
+class SwarmTaskClass(TaskClass):
+    """How BenchMARL builds and reads a swarm task (BenchMARL's ``TaskClass`` interface)."""
+
+    def __init__(self, name: str, config: dict[str, Any] | None):
+        super().__init__(name, _check_config(config))
+
+    def get_env_fun(self, num_envs: int, continuous_actions: bool, seed: int | None,
+                    device) -> Callable[[], EnvBase]:
+        """A function making a :class:`SwarmTorchRLEnv` of ``num_envs`` swarms."""
+        if not continuous_actions:
+            raise ValueError("swarm tasks have continuous actions only (the acceleration "
+                             "Box); use an algorithm with continuous actions")
+        config = copy.deepcopy(self.config)
+        return lambda: SwarmTorchRLEnv(num_swarms=num_envs, scenario=config["scenario"],
+                                       seeds=config["seeds"], seed=seed, device=device,
+                                       **config["env"])
+
+    def supports_continuous_actions(self) -> bool:
+        """True: the env's actions are a Box [-1, 1]^act_dim."""
+        return True
+
+    def supports_discrete_actions(self) -> bool:
+        """False."""
+        return False
+
+    def has_render(self, env: EnvBase) -> bool:
+        """False: BenchMARL's video logging is not wired (swarm_env.experiments.video is)."""
+        return False
+
+    def max_steps(self, env: EnvBase) -> int:
+        """Control steps of one episode (``max_cycles``)."""
+        return int(env.max_steps)
+
+    def group_map(self, env: EnvBase) -> dict[str, list[str]]:
+        """One group ``uav`` of all UAVs ``uav_1`` .. ``uav_N``."""
+        return {GROUP: list(env.agent_names)}
+
+    def observation_spec(self, env: EnvBase) -> Composite:
+        """``(uav, observation)`` (unbatched: [N, obs_dim]); the mask and state are not
+        policy inputs."""
+        spec = env.full_observation_spec_unbatched.clone()
+        del spec[(GROUP, "mask")]
+        del spec["state"]
+        return spec
+
+    def info_spec(self, env: EnvBase) -> Composite | None:
+        """None: the env writes no per-agent info."""
+        return None
+
+    def state_spec(self, env: EnvBase) -> Composite | None:
+        """``state`` ([state_dim], the global state), for centralised critics."""
+        return Composite({"state": env.full_observation_spec_unbatched["state"].clone()})
+
+    def action_spec(self, env: EnvBase) -> Composite:
+        """``(uav, action)`` (unbatched: [N, act_dim])."""
+        return env.full_action_spec_unbatched.clone()
+
+    def action_mask_spec(self, env: EnvBase) -> Composite | None:
+        """None: every action is allowed (dead UAVs' actions are ignored)."""
+        return None
+
+    @staticmethod
+    def env_name() -> str:
+        """``swarm``."""
+        return ENV_NAME
+
+
+class SwarmTask(Task):
+    """The swarm tasks: the training distribution and the named scenarios (module doc)."""
+
+    TRAIN = None
+    PAPER = None
+    SINGLE = None
+    SEVERAL = None
+    CLUSTER = None
+    LEADING = None
+    OVERLOAD = None
+    REPEATED = None
+
+    @staticmethod
+    def associated_class():
+        """:class:`SwarmTaskClass`."""
+        return SwarmTaskClass
+
+    def get_from_yaml(self, path: str | None = None) -> SwarmTaskClass:
+        """The task with its config from ``path`` (default: this package's
+        ``conf/task/swarm/<name>.yaml``), checked against :class:`TaskConfig`."""
+        if path is None:
+            path = str(CONF_DIR / "task" / ENV_NAME / f"{self.name.lower()}.yaml")
+        return self.get_task(_read_yaml_config(path))
+
+    def get_task(self, config: dict[str, Any] | None = None) -> SwarmTaskClass:
+        """The task with ``config`` (a :class:`TaskConfig` dict; None: the yaml's)."""
+        if config is None:
+            return self.get_from_yaml()
+        return SwarmTaskClass(name=self.name, config=config)
+
+
+def _register() -> None:
+    """Put the tasks into BenchMARL's registries (and hydra's config store, if present)."""
+    for task in SwarmTask:
+        name = f"{ENV_NAME}/{task.name.lower()}"
+        task_config_registry[name] = task
+        _task_class_registry[name.replace("/", "_")] = TaskConfig
+    try:
+        from hydra.core.config_store import ConfigStore
+    except ImportError:  # pragma: no cover - hydra comes with benchmarl's extras
+        return
+    store = ConfigStore.instance()
+    for task in SwarmTask:
+        store.store(name=f"{ENV_NAME}_{task.name.lower()}_config", group="task",
+                    node=TaskConfig)
+
+
+_register()
+
+__all__ = ["CONF_DIR", "ENV_NAME", "SwarmTask", "SwarmTaskClass", "TaskConfig"]

@@ -1,0 +1,100 @@
+"""A TorchRL or BenchMARL actor as a swarm policy (the protocol of :mod:`.base`).
+
+Needs the ``marl`` extra. :class:`TorchRLPolicy` wraps any ``TensorDictModule`` that maps
+``("uav", "observation")`` [..., N, obs_dim] to ``("uav", "action")`` [..., N, act_dim]
+(a BenchMARL ``experiment.policy``, say) and runs it deterministically (TorchRL's
+``ExplorationType.DETERMINISTIC``: the mode of the action distribution), so that a
+trained actor plays :func:`swarm_env.experiments.runner.run_episode` exactly like CCC.
+Dead UAVs are fed zero observations, as :class:`swarm_env.envs.torchrl.SwarmTorchRLEnv`
+gives them during training. :func:`load_benchmarl_policy` restores the actor of a
+BenchMARL checkpoint.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+
+try:
+    import torch
+    from tensordict import TensorDict
+    from torchrl.envs.utils import ExplorationType, set_exploration_type
+except ImportError as exc:  # pragma: no cover - exercised only without the extra
+    raise ImportError("swarm_env.policies.torchrl needs TorchRL: pip install -e '.[marl]' "
+                      f"(missing: {exc.name})") from exc
+
+from swarm_env.envs.pettingzoo import agent_indices
+from swarm_env.policies.base import stack_observations
+
+GROUP = "uav"
+
+
+class TorchRLPolicy:
+    """Deterministic actions of a TorchRL actor over the ``uav`` group (module docstring).
+
+    ``module``: a TensorDictModule reading ``(group, "observation")`` (and ``"state"``,
+    ``(group, "mask")`` if it asks for them) and writing ``(group, "action")``.
+    """
+
+    def __init__(self, module, *, group: str = GROUP, device: str | torch.device = "cpu"):
+        self.module = module
+        self.group = group
+        self.device = torch.device(device)
+        in_keys = getattr(module, "in_keys", [(group, "observation")])
+        self._keys = {k if isinstance(k, str) else tuple(k) for k in in_keys}
+
+    def reset(self, seed: int | None = None) -> None:
+        """Nothing to forget: the actor is stateless and deterministic."""
+
+    def act(self, observations: Mapping[str, np.ndarray], env) -> dict[str, np.ndarray]:
+        """Actions {agent: (act_dim,) float32 in [-1, 1]} for the live agents of ``env``."""
+        agents = list(env.agents)
+        if not agents:
+            return {}
+        n = len(env.unwrapped.possible_agents)
+        live = agent_indices(env, agents)
+        obs = stack_observations(observations, agents)
+        full = np.zeros((1, n, obs.shape[-1]), dtype=np.float32)
+        full[0, live] = obs
+        mask = np.zeros((1, n), dtype=bool)
+        mask[0, live] = True
+        data = {(self.group, "observation"): torch.from_numpy(full),
+                (self.group, "mask"): torch.from_numpy(mask)}
+        if "state" in self._keys:
+            data["state"] = torch.from_numpy(np.asarray(env.state(), np.float32)[None])
+        td = TensorDict(data, batch_size=[1]).to(self.device)
+        actions = self.actions(td)[0, live]
+        return dict(zip(agents, np.clip(actions, -1.0, 1.0).astype(np.float32)))
+
+    def actions(self, td: TensorDict) -> np.ndarray:
+        """The module's deterministic ``(group, "action")`` for a tensordict, as numpy."""
+        with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+            out = self.module(td)
+        return out.get((self.group, "action")).detach().cpu().numpy()
+
+
+def load_benchmarl_policy(checkpoint: str | Path, group: str = GROUP) -> TorchRLPolicy:
+    """The actor of a BenchMARL checkpoint (``<experiment>/checkpoints/checkpoint_*.pt``).
+
+    Rebuilds the experiment with ``Experiment.reload_from_file`` (it needs the
+    ``config.pkl`` BenchMARL writes two folders above the checkpoint, and the task class,
+    ``swarm_env.benchmarl``, importable) with loggers off, and wraps its policy.
+    FileNotFoundError when the file is missing; the files are pickles: load only
+    checkpoints from a source you trust.
+    """
+    from benchmarl.experiment import Experiment
+
+    path = Path(checkpoint).expanduser()
+    if not path.is_file():
+        raise FileNotFoundError(f"no BenchMARL checkpoint file at {path}")
+    if not (path.parent.parent / "config.pkl").is_file():
+        raise ValueError(f"{path} is not a BenchMARL checkpoint: expected config.pkl in "
+                         f"{path.parent.parent}")
+    experiment = Experiment.reload_from_file(
+        str(path), experiment_patch={"loggers": [], "create_json": False})
+    return TorchRLPolicy(experiment.policy, group=group)
+
+
+__all__ = ["TorchRLPolicy", "load_benchmarl_policy"]
