@@ -4,6 +4,8 @@ does, with ``swarm_env/benchmarl/conf`` as the primary config folder)."""
 
 from __future__ import annotations
 
+import warnings
+
 try:
     import hydra
     from benchmarl.hydra_config import load_experiment_from_hydra
@@ -19,6 +21,9 @@ from swarm_env.benchmarl import CONF_DIR
 @hydra.main(version_base=None, config_path=str(CONF_DIR), config_name="config")
 def main(cfg: DictConfig) -> None:
     """Build the experiment from the hydra config and run it."""
+    # BenchMARL looks for task schemas only inside its own package and warns; the swarm
+    # schema (TaskConfig) is in hydra's config store, so hydra has checked the task already
+    warnings.filterwarnings("ignore", message="TaskConfig python dataclass not found")
     choices = HydraConfig.get().runtime.choices
     print(f"\nAlgorithm: {choices.algorithm}, Task: {choices.task}\n")
     print(OmegaConf.to_yaml(cfg))
