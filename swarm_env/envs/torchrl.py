@@ -110,7 +110,7 @@ class SwarmTorchRLEnv(EnvBase):
         self.group_map = {GROUP: list(self.agent_names)}
         self._pending_seed: int | None = None
         self._cursor = 0  # episodes started, for ``seeds``
-        self._strike_cache: dict[int, StrikeProcess] = {}
+        self._strike_cache: dict[int, object] = {}  # seed -> StrikeConfig
         self.episode_seeds: list[int | None] = [None] * B
         self.last_episode_metrics: list[dict | None] = [None] * B
         self._make_specs()
@@ -168,14 +168,14 @@ class SwarmTorchRLEnv(EnvBase):
         return [None] * count
 
     def _strikes_for(self, seed: int) -> StrikeProcess:
-        """Swarm strike process of the scenario for ``seed`` (its own victims)."""
+        """A new strike process with the scenario's strikes for ``seed`` (its own victims;
+        a new object each time: two swarms on one seed must not share its state)."""
         if seed not in self._strike_cache:
-            cfg = make_config(**get_scenario(self.scenario).env_kwargs(seed, **self._overrides))
-            grid = self.engine.grid
-            self._strike_cache[seed] = StrikeProcess(cfg.strikes, cfg.rows, cfg.cols,
-                                                     grid.offsets @ grid.heading,
-                                                     self.engine.horizon)
-        return self._strike_cache[seed]
+            kwargs = get_scenario(self.scenario).env_kwargs(seed, **self._overrides)
+            self._strike_cache[seed] = make_config(**kwargs).strikes
+        cfg, grid = self.config, self.engine.grid
+        return StrikeProcess(self._strike_cache[seed], cfg.rows, cfg.cols,
+                             grid.offsets @ grid.heading, self.engine.horizon)
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         engine = self.engine
@@ -199,13 +199,11 @@ class SwarmTorchRLEnv(EnvBase):
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = tensordict.get((GROUP, "action"))
         result = self.engine.step(action.detach().cpu().numpy())
-        out = self._observe()
-        reward = torch.from_numpy(result.rewards.astype(np.float32, copy=False))
-        out.set((GROUP, "reward"), reward.unsqueeze(-1).to(self.device))
-        return out
+        return self._observe(result.rewards)
 
-    def _observe(self) -> TensorDictBase:
-        """Observations, state, mask and done flags of the current engine state."""
+    def _observe(self, rewards: np.ndarray | None = None) -> TensorDictBase:
+        """Observations, state, mask and done flags of the current engine state (and the
+        step's rewards (B, N))."""
         engine, dev = self.engine, self.device
         alive = engine.alive.copy()
         obs = engine.observations()
@@ -216,15 +214,16 @@ class SwarmTorchRLEnv(EnvBase):
         late = torch.from_numpy(timeout[:, None] & alive).unsqueeze(-1)
         over = torch.from_numpy(~any_alive).unsqueeze(-1)
         out_of_time = torch.from_numpy(timeout & any_alive).unsqueeze(-1)
-        group = TensorDict({"observation": torch.from_numpy(obs),
-                            "mask": torch.from_numpy(alive),
-                            "terminated": dead, "truncated": late, "done": dead | late},
-                           batch_size=alive.shape)
-        return TensorDict({GROUP: group,
+        group = {"observation": torch.from_numpy(obs), "mask": torch.from_numpy(alive),
+                 "terminated": dead, "truncated": late, "done": dead | late}
+        if rewards is not None:
+            group["reward"] = torch.from_numpy(
+                rewards.astype(np.float32, copy=False)).unsqueeze(-1)
+        return TensorDict({GROUP: TensorDict(group, batch_size=alive.shape, device=dev),
                            "state": torch.from_numpy(engine.global_state()),
                            "terminated": over, "truncated": out_of_time,
                            "done": over | out_of_time},
-                          batch_size=self.batch_size).to(dev)
+                          batch_size=self.batch_size, device=dev)
 
     # ----------------------------------------------------------------- extras
     @property
