@@ -134,6 +134,14 @@ def test_scenario_episodes_match_run_scenario_seeds():
         assert alive.tolist() == p.engine.alive[0].tolist() and alive.sum() == 35
         assert env.engine.strike_records(b) == p.engine.strike_records(0)
     assert env.engine.strike_records(0)[0]["uavs"] != env.engine.strike_records(1)[0]["uavs"]
+    twins = SwarmTorchRLEnv(num_swarms=2, scenario="single", seeds=[10_002])  # one seed
+    td = twins.reset()
+    for _ in range(steps):
+        td = twins.step(td.update(_zeros(twins)))["next"]
+    np.testing.assert_array_equal(twins.engine.state[0], twins.engine.state[1])
+    assert twins.engine.strike_records(0) == twins.engine.strike_records(1) == \
+        env.engine.strike_records(1)
+    assert twins.episode_seeds == [10_002, 10_002]
 
 
 @pytest.mark.parametrize("kwargs, names", [
