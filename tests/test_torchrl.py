@@ -230,3 +230,23 @@ def test_benchmarl_mappo_run_then_run_episode_through_the_adapter(tmp_path):
     assert all(np.abs(v).max() <= 1.0 and v.shape == (3,) for v in a.values())
     with pytest.raises(FileNotFoundError):
         load_benchmarl_policy(tmp_path / "missing.pt")
+
+
+def test_missing_extra_names_it():
+    import os
+    import subprocess
+    import sys
+    code = ("import sys\n"
+            "sys.modules['torchrl'] = None\n"
+            "for name in ('swarm_env.torchrl', 'swarm_env.benchmarl'):\n"
+            "    try:\n"
+            "        __import__(name)\n"
+            "    except ImportError as exc:\n"
+            "        assert '.[marl]' in str(exc), exc\n"
+            "    else:\n"
+            "        raise AssertionError(name)\n")
+    root = Path(__file__).resolve().parents[1]
+    proc = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True,
+                          text=True, timeout=120,
+                          env={**os.environ, "PYTHONPATH": str(root), "NUMBA_NUM_THREADS": "1"})
+    assert proc.returncode == 0, proc.stderr
