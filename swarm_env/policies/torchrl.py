@@ -26,9 +26,8 @@ except ImportError as exc:  # pragma: no cover - exercised only without the extr
                       f"(missing: {exc.name})") from exc
 
 from swarm_env.envs.pettingzoo import agent_indices
+from swarm_env.envs.torchrl import GROUP
 from swarm_env.policies.base import stack_observations
-
-GROUP = "uav"
 
 
 class TorchRLPolicy:
