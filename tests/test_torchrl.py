@@ -144,6 +144,41 @@ def test_scenario_episodes_match_run_scenario_seeds():
     assert twins.episode_seeds == [10_002, 10_002]
 
 
+def test_action_layer_matches_residual_parallel_env_and_the_adapter_applies_it():
+    from tensordict.nn import TensorDictModule
+
+    from swarm_env.envs.residual import residual_parallel_env, settings_for_action_layer
+    kwargs = {"max_cycles": 30, "strikes": [(0.5, ["uav_15"])]}
+    layer = {"action_layer": "residual-detach", "residual_scale": 0.25}
+    env = SwarmTorchRLEnv(num_swarms=2, **layer, **kwargs)
+    assert env.full_action_spec["uav", "action"].shape == (2, 36, 4)
+    env.set_seed(7)
+    td = env.reset()
+    par = residual_parallel_env(settings_for_action_layer("residual-detach", 0.25), **kwargs)
+    par.reset(seed=8)  # swarm 1 of seed 7
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        a = rng.uniform(-1, 1, (2, 36, 4)).astype(np.float32)
+        td = env.step(td.update({("uav", "action"): torch.from_numpy(a)}))["next"]
+        par.step({ag: a[1, int(ag[4:]) - 1] for ag in par.agents})
+    np.testing.assert_allclose(env.engine.state[1], par.unwrapped.engine.state[0], atol=1e-9)
+    torch.manual_seed(0)
+    actor = TensorDictModule(torch.nn.Linear(55, 4), in_keys=[("uav", "observation")],
+                             out_keys=[("uav", "action")])
+    policy = TorchRLPolicy(actor, **layer)
+    plain = swarm_env.parallel_env(**kwargs)
+    obs, _ = plain.reset(seed=3)
+    with torch.no_grad():
+        learned = actor(TensorDict({("uav", "observation"): torch.from_numpy(
+            np.stack([obs[a] for a in plain.agents]))[None]}, [1]))["uav", "action"][0]
+    expected = par.layer(plain.unwrapped.geometry, np.clip(learned.numpy(), -1, 1))
+    got = policy.act(obs, plain)
+    np.testing.assert_allclose(np.stack([got[a] for a in plain.agents]), expected, atol=1e-6)
+    assert run_episode(policy, kwargs, seed=3).metrics["length"] == 30
+    with pytest.raises(ValueError, match="action_layer"):
+        SwarmTorchRLEnv(action_layer="wobbly")
+
+
 @pytest.mark.parametrize("kwargs, names", [
     ({"scenario": "nope"}, "nope"), ({"spacingg": 3.0}, "spacingg"),
     ({"num_swarms": 0}, "num_swarms"), ({"seeds": []}, "seeds"),

@@ -10,6 +10,7 @@ Key                             Shape            Meaning
 ``("uav", "observation")``      [B, N, obs_dim]  the ``parallel_env`` observation, float32;
                                                  zeros for a dead UAV
 ``("uav", "action")``           [B, N, act_dim]  the ``parallel_env`` action, in [-1, 1]
+                                                 (or the action layer's learned action)
 ``("uav", "reward")``           [B, N, 1]        the UAV's reward; zero once it is dead
 ``("uav", "mask")``             [B, N]           True while the UAV is alive
 ``("uav", "terminated")``       [B, N, 1]        dead (struck, crashed, out of bounds)
@@ -36,6 +37,13 @@ gets ``seeds[k % len(seeds)]`` and ``set_seed`` restarts the list. With ``scenar
 name of :mod:`swarm_env.scenarios`) each episode meets that scenario's strikes for its
 seed (default seeds: :data:`~swarm_env.scenarios.EVAL_SEEDS`), exactly as
 ``run_scenario`` would play it.
+
+Action layers. ``action_layer="residual"`` or ``"residual-detach"`` (with
+``residual_scale``; :data:`~swarm_env.envs.residual.ACTION_LAYERS`) puts the residual
+consensus layer of :mod:`swarm_env.envs.residual` between the learned action (3 or 4
+components) and the engine, for all B x N UAVs at once, as ``ResidualVecEnv`` does for
+SB3 (without its zeroing of passive attached UAVs: every live UAV reports normally).
+``"raw"`` (default): the learned action is the env's action.
 """
 
 from __future__ import annotations
@@ -54,6 +62,7 @@ except ImportError as exc:  # pragma: no cover - exercised only without the extr
                       f"(missing: {exc.name})") from exc
 
 from swarm_env.config import make_config
+from swarm_env.envs.residual import ResidualConsensus, settings_for_action_layer
 from swarm_env.scenarios import EVAL_SEEDS, get_scenario
 from swarm_env.sim.engine import SwarmEngine, check_seed
 from swarm_env.sim.strikes import StrikeProcess
@@ -82,15 +91,20 @@ class SwarmTorchRLEnv(EnvBase):
 
     Arguments: every ``parallel_env`` keyword, plus ``num_swarms`` (B), ``scenario`` (a
     name of :mod:`swarm_env.scenarios`), ``seeds`` (episode seeds, a list), ``seed`` (for
-    :meth:`set_seed`) and ``device`` (where the tensors live).
+    :meth:`set_seed`), ``device`` (where the tensors live), ``action_layer`` and
+    ``residual_scale`` (module docstring).
     """
 
     batch_locked = True
 
     def __init__(self, num_swarms: int = 1, *, scenario: str | None = None,
                  seeds: Sequence[int] | None = None, seed: int | None = None,
-                 device: str | torch.device = "cpu", **kwargs):
+                 device: str | torch.device = "cpu", action_layer: str = "raw",
+                 residual_scale: float = 0.0, **kwargs):
         self.config = _env_config(scenario, kwargs)
+        settings = settings_for_action_layer(action_layer, residual_scale)
+        self.action_layer = action_layer
+        self.layer = None if settings is None else ResidualConsensus(self.config, settings)
         self.scenario = scenario
         self._overrides = dict(kwargs)
         if seeds is None and scenario is not None:
@@ -120,6 +134,7 @@ class SwarmTorchRLEnv(EnvBase):
     # ------------------------------------------------------------------ specs
     def _make_specs(self) -> None:
         B, N, e = self.num_swarms, self.num_uavs, self.engine
+        act_dim = e.act_dim if self.layer is None else self.layer.action_dim
         dev, clip = self.device, float(self.config.obs_clip)
         agents, swarm = (B, N), (B,)
 
@@ -137,7 +152,7 @@ class SwarmTorchRLEnv(EnvBase):
              "state": Unbounded(shape=(B, e.state_dim), dtype=torch.float32, device=dev)},
             shape=swarm, device=dev)
         self.full_action_spec = Composite(
-            {GROUP: Composite(action=Bounded(-1.0, 1.0, shape=(*agents, e.act_dim),
+            {GROUP: Composite(action=Bounded(-1.0, 1.0, shape=(*agents, act_dim),
                                              dtype=torch.float32, device=dev),
                               shape=agents, device=dev)},
             shape=swarm, device=dev)
@@ -198,7 +213,10 @@ class SwarmTorchRLEnv(EnvBase):
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = tensordict.get((GROUP, "action"))
-        result = self.engine.step(action.detach().cpu().numpy())
+        actions = action.detach().cpu().numpy()
+        if self.layer is not None:
+            actions = self.layer(self.engine.geometry, actions)
+        result = self.engine.step(actions)
         return self._observe(result.rewards)
 
     def _observe(self, rewards: np.ndarray | None = None) -> TensorDictBase:

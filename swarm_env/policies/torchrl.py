@@ -26,6 +26,7 @@ except ImportError as exc:  # pragma: no cover - exercised only without the extr
                       f"(missing: {exc.name})") from exc
 
 from swarm_env.envs.pettingzoo import agent_indices
+from swarm_env.envs.residual import ResidualConsensus, settings_for_action_layer
 from swarm_env.envs.torchrl import GROUP
 from swarm_env.policies.base import stack_observations
 
@@ -35,12 +36,19 @@ class TorchRLPolicy:
 
     ``module``: a TensorDictModule reading ``(group, "observation")`` (and ``"state"``,
     ``(group, "mask")`` if it asks for them) and writing ``(group, "action")``.
+    ``action_layer``/``residual_scale``: the action layer the actor was trained through
+    (the env's arguments of the same names); its learned actions are mapped to env
+    actions here, so evaluate it on the plain env (no ``wrap``).
     """
 
-    def __init__(self, module, *, group: str = GROUP, device: str | torch.device = "cpu"):
+    def __init__(self, module, *, group: str = GROUP, device: str | torch.device = "cpu",
+                 action_layer: str = "raw", residual_scale: float = 0.0):
         self.module = module
         self.group = group
         self.device = torch.device(device)
+        self.settings = settings_for_action_layer(action_layer, residual_scale)
+        self.action_layer = action_layer
+        self._layer: ResidualConsensus | None = None
         in_keys = getattr(module, "in_keys", [(group, "observation")])
         self._keys = {k if isinstance(k, str) else tuple(k) for k in in_keys}
 
@@ -64,8 +72,13 @@ class TorchRLPolicy:
         if "state" in self._keys:
             data["state"] = torch.from_numpy(np.asarray(env.state(), np.float32)[None])
         td = TensorDict(data, batch_size=[1]).to(self.device)
-        actions = self.actions(td)[0, live]
-        return dict(zip(agents, np.clip(actions, -1.0, 1.0).astype(np.float32)))
+        learned = np.clip(self.actions(td)[0], -1.0, 1.0)
+        if self.settings is None:
+            return dict(zip(agents, learned[live].astype(np.float32)))
+        config = env.unwrapped.config
+        self._layer = ResidualConsensus.cached(self._layer, config, self.settings)
+        actions = self._layer(env.unwrapped.geometry, learned)
+        return dict(zip(agents, actions[live].astype(np.float32)))
 
     def actions(self, td: TensorDict) -> np.ndarray:
         """The module's deterministic ``(group, "action")`` for a tensordict, as numpy."""
@@ -79,7 +92,8 @@ def load_benchmarl_policy(checkpoint: str | Path, group: str = GROUP) -> TorchRL
 
     Rebuilds the experiment with ``Experiment.reload_from_file`` (it needs the
     ``config.pkl`` BenchMARL writes two folders above the checkpoint, and the task class,
-    ``swarm_env.benchmarl``, importable) with loggers off, and wraps its policy.
+    ``swarm_env.benchmarl``, importable) with loggers off, and wraps its policy with the
+    task's action layer.
     FileNotFoundError when the file is missing; the files are pickles: load only
     checkpoints from a source you trust.
     """
@@ -93,7 +107,10 @@ def load_benchmarl_policy(checkpoint: str | Path, group: str = GROUP) -> TorchRL
                          f"{path.parent.parent}")
     experiment = Experiment.reload_from_file(
         str(path), experiment_patch={"loggers": [], "create_json": False})
-    return TorchRLPolicy(experiment.policy, group=group)
+    env_kwargs = dict(experiment.task.config.get("env", {}))
+    return TorchRLPolicy(experiment.policy, group=group,
+                         action_layer=env_kwargs.get("action_layer", "raw"),
+                         residual_scale=env_kwargs.get("residual_scale", 0.0))
 
 
 __all__ = ["TorchRLPolicy", "load_benchmarl_policy"]
