@@ -25,6 +25,7 @@ nav:
   - Learned repair: learning.md
   - Engine and SB3 VecEnv: vec-env.md
   - Ray RLlib: rllib.md
+  - TorchRL and BenchMARL: torchrl.md
   - Performance: performance.md
   - Backends (numpy, numba, torch): backends.md
   - Design: design.md

@@ -114,6 +114,30 @@ def test_same_trajectory_as_parallel_env():
     assert dead.sum() == sum(step["died"].sum() for step in par) >= 3
 
 
+def test_torch_backend_runs_on_device_tensors_and_matches_numba():
+    """backend="torch": the env hands the engine its action tensor and returns the
+    backend's own tensors (on its device), and float64 torch follows numba through a strike."""
+    kwargs = {"max_cycles": 5, **STRIKE}
+    runs = {}
+    for backend in ("numba", "torch"):
+        extra = {"dtype": "float64", "device": "cpu"} if backend == "torch" else {}
+        env = SwarmTorchRLEnv(num_swarms=3, seed=7, backend=backend, **extra, **kwargs)
+        assert env._native == (backend == "torch")
+        td, trace = env.reset(), []
+        for step in range(4):
+            action = torch.full((3, 36, 3), 0.3 * (-1) ** step)
+            td = env.step(td.update({("uav", "action"): action}))["next"]
+            trace.append(td.clone())
+        runs[backend] = trace
+    assert env.device == env.engine.backend.device
+    for a, b in zip(runs["numba"], runs["torch"]):
+        for key in [("uav", "observation"), ("uav", "reward"), "state"]:
+            torch.testing.assert_close(a[key], b[key], rtol=1e-5, atol=1e-5)
+        for key in [("uav", "terminated"), ("uav", "mask"), "done"]:
+            assert torch.equal(a[key], b[key])
+    assert runs["torch"][0]["uav", "terminated"][:, U15].all()
+
+
 def test_scenario_episodes_match_run_scenario_seeds():
     """With scenario and seeds, swarm b's episode is parallel_env(scenario_kwargs(name,
     seeds[b])) reset with seeds[b]: its own strike victims."""

@@ -44,6 +44,12 @@ consensus layer of :mod:`swarm_env.envs.residual` between the learned action (3 
 components) and the engine, for all B x N UAVs at once, as ``ResidualVecEnv`` does for
 SB3 (without its zeroing of passive attached UAVs: every live UAV reports normally).
 ``"raw"`` (default): the learned action is the env's action.
+
+Backends. With ``backend="torch"`` (and ``device``/``dtype``, :mod:`swarm_env.sim.backends`)
+and the raw action layer, actions go to the engine as tensors and observations, state,
+rewards and flags come back as the backend's own device tensors: nothing crosses to the
+host but what the engine itself needs (strike scheduling). The other backends, and the
+residual layers (numpy over the geometry), go through host arrays.
 """
 
 from __future__ import annotations
@@ -91,7 +97,8 @@ class SwarmTorchRLEnv(EnvBase):
 
     Arguments: every ``parallel_env`` keyword, plus ``num_swarms`` (B), ``scenario`` (a
     name of :mod:`swarm_env.scenarios`), ``seeds`` (episode seeds, a list), ``seed`` (for
-    :meth:`set_seed`), ``device`` (where the tensors live), ``action_layer`` and
+    :meth:`set_seed`), ``device`` (where the tensors live, and with ``backend="torch"``
+    the engine too; default: the torch backend's device, else the CPU), ``action_layer`` and
     ``residual_scale`` (module docstring).
     """
 
@@ -99,8 +106,10 @@ class SwarmTorchRLEnv(EnvBase):
 
     def __init__(self, num_swarms: int = 1, *, scenario: str | None = None,
                  seeds: Sequence[int] | None = None, seed: int | None = None,
-                 device: str | torch.device = "cpu", action_layer: str = "raw",
+                 device: str | torch.device | None = None, action_layer: str = "raw",
                  residual_scale: float = 0.0, **kwargs):
+        if kwargs.get("backend") == "torch" and device is not None:
+            kwargs["device"] = device  # one device for the engine and the tensors
         self.config = _env_config(scenario, kwargs)
         settings = settings_for_action_layer(action_layer, residual_scale)
         self.action_layer = action_layer
@@ -119,6 +128,9 @@ class SwarmTorchRLEnv(EnvBase):
         self.seeds = None if seeds is None else tuple(seeds)
         self.engine = SwarmEngine(self.config, num_swarms)  # ValueError naming num_swarms
         B, N = self.num_swarms, self.num_uavs = self.engine.num_swarms, self.engine.num_uavs
+        self._native = self.engine.backend.name == "torch" and self.layer is None
+        if device is None:
+            device = self.engine.backend.device if self._native else "cpu"
         super().__init__(device=device, batch_size=torch.Size([B]))
         self.agent_names = [f"uav_{k + 1}" for k in range(N)]
         self.group_map = {GROUP: list(self.agent_names)}
@@ -213,32 +225,45 @@ class SwarmTorchRLEnv(EnvBase):
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = tensordict.get((GROUP, "action"))
-        actions = action.detach().cpu().numpy()
-        if self.layer is not None:
-            actions = self.layer(self.engine.geometry, actions)
-        result = self.engine.step(actions)
-        return self._observe(result.rewards)
+        if self._native:  # torch backend: the tensor goes to the engine as it is
+            backend = self.engine.backend
+            result = self.engine.step(action.detach().to(backend.device, backend.dtype),
+                                      host=False)
+        else:
+            actions = action.detach().cpu().numpy()
+            if self.layer is not None:
+                actions = self.layer(self.engine.geometry, actions)
+            result = self.engine.step(actions)
+        return self._observe(torch.as_tensor(result.rewards))
 
-    def _observe(self, rewards: np.ndarray | None = None) -> TensorDictBase:
+    def _engine_tensors(self):
+        """Alive mask (B, N), observations, global state and step counts (B,) as tensors:
+        the torch backend's own (no copy to the host), else views of the host arrays."""
+        engine = self.engine
+        if self._native:
+            return (engine.backend.arrays.alive.clone(), engine.observations(host=False),
+                    engine.global_state(host=False), engine.backend.clock_steps)
+        return (torch.from_numpy(engine.alive.copy()), torch.from_numpy(engine.observations()),
+                torch.from_numpy(engine.global_state()), torch.from_numpy(engine.steps))
+
+    def _observe(self, rewards: torch.Tensor | None = None) -> TensorDictBase:
         """Observations, state, mask and done flags of the current engine state (and the
         step's rewards (B, N))."""
-        engine, dev = self.engine, self.device
-        alive = engine.alive.copy()
-        obs = engine.observations()
-        obs[~alive] = 0.0
-        timeout = engine.steps >= engine.max_cycles
+        dev = self.device
+        alive, obs, state, steps = (x.to(dev) for x in self._engine_tensors())
+        obs = torch.where(alive.unsqueeze(-1), obs.to(torch.float32), 0.0)
+        timeout = steps >= self.engine.max_cycles
         any_alive = alive.any(-1)
-        dead = torch.from_numpy(~alive).unsqueeze(-1)
-        late = torch.from_numpy(timeout[:, None] & alive).unsqueeze(-1)
-        over = torch.from_numpy(~any_alive).unsqueeze(-1)
-        out_of_time = torch.from_numpy(timeout & any_alive).unsqueeze(-1)
-        group = {"observation": torch.from_numpy(obs), "mask": torch.from_numpy(alive),
+        dead = (~alive).unsqueeze(-1)
+        late = (timeout[:, None] & alive).unsqueeze(-1)
+        over = (~any_alive).unsqueeze(-1)
+        out_of_time = (timeout & any_alive).unsqueeze(-1)
+        group = {"observation": obs, "mask": alive,
                  "terminated": dead, "truncated": late, "done": dead | late}
         if rewards is not None:
-            group["reward"] = torch.from_numpy(
-                rewards.astype(np.float32, copy=False)).unsqueeze(-1)
+            group["reward"] = rewards.to(dev, torch.float32).unsqueeze(-1)
         return TensorDict({GROUP: TensorDict(group, batch_size=alive.shape, device=dev),
-                           "state": torch.from_numpy(engine.global_state()),
+                           "state": state.to(torch.float32),
                            "terminated": over, "truncated": out_of_time,
                            "done": over | out_of_time},
                           batch_size=self.batch_size, device=dev)
