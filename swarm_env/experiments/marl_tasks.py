@@ -1,0 +1,58 @@
+"""The BenchMARL tasks the MARL benchmark and its throughput bench run on, by name.
+
+- ``train``: the native swarm task on the training distribution (``SwarmTask.TRAIN`` of
+  :mod:`swarm_env.benchmarl`, the batched engine as a TorchRL env). Needs the ``marl``
+  extra and the native TorchRL env.
+- ``wrapped``: the same env through TorchRL's ``PettingZooWrapper`` around
+  ``swarm_env.parallel_env()`` (one swarm per env, stepped in Python, batches simulated by
+  BenchMARL with a ``SerialEnv``): the route the native env is measured against. The
+  wrapper cannot take the env's nested ``infos`` (dicts of dicts), so they are dropped.
+- ``vmas-navigation``: VMAS ``navigation`` with 36 agents (BenchMARL's own task), the
+  vectorised reference of the throughput bench.
+
+:func:`get_task` turns a name into a BenchMARL ``TaskClass``; a name outside ``TASKS``
+is a ValueError naming the valid ones, a missing library an ImportError naming the extra.
+"""
+
+from __future__ import annotations
+
+TASKS = ("train", "wrapped", "vmas-navigation")
+MARL_EXTRA = "pip install 'swarm-env[marl]'"
+
+
+def _require_benchmarl():
+    """Import benchmarl, or ImportError naming the ``marl`` extra."""
+    try:
+        import benchmarl  # noqa: F401
+        import torchrl  # noqa: F401
+    except ImportError as exc:
+        raise ImportError(f"the MARL benchmark needs benchmarl and torchrl: {MARL_EXTRA} "
+                          f"({exc})") from exc
+
+
+def get_task(name: str, config: dict | None = None):
+    """The BenchMARL TaskClass called ``name`` (one of ``TASKS``); ``config`` overrides its
+    defaults (env arguments for the swarm tasks, task fields for VMAS)."""
+    if name not in TASKS:
+        raise ValueError(f"unknown task {name!r}; choose from {', '.join(TASKS)}")
+    _require_benchmarl()
+    config = dict(config or {})
+    if name == "train":
+        try:
+            from swarm_env.benchmarl import SwarmTask
+        except ImportError as exc:
+            raise ImportError(f"task 'train' needs swarm_env.benchmarl ({exc}): "
+                              f"{MARL_EXTRA}") from exc
+        task = SwarmTask.TRAIN.get_task()
+        task.config.update(config)
+        return task
+    if name == "wrapped":
+        from swarm_env.experiments.marl_wrapped import WrappedSwarmClass
+        return WrappedSwarmClass("WRAPPED", config)
+    from benchmarl.environments import VmasTask
+    task = VmasTask.NAVIGATION.get_task()
+    task.config.update({"n_agents": 36, **config})
+    return task
+
+
+__all__ = ["MARL_EXTRA", "TASKS", "get_task"]
