@@ -39,6 +39,11 @@ from pathlib import Path
 import numpy as np
 
 from swarm_env.config import make_config
+from swarm_env.envs.residual import (
+    DEFAULT_ACTION_LAYER,
+    DEFAULT_TRAINED_RESIDUAL_SCALE,
+    settings_for_action_layer,
+)
 from swarm_env.experiments.marl_tasks import MARL_EXTRA, TASKS, get_task
 from swarm_env.experiments.runner import run_episode
 from swarm_env.scenarios import EVAL_SEEDS, get_scenario
@@ -61,14 +66,14 @@ class BenchmarkSettings:
 
     algorithms: tuple = ALGORITHMS
     seeds: tuple = DEFAULT_SEEDS
-    frames: int = 24_000  # env steps (frames) per run
+    frames: int = 48_000  # env steps (frames) per run: 20 batches
     scenarios: tuple = SUITE
     episodes: int = 5  # held-out seeds per scenario for the final evaluation
     eval_seed: int = EVAL_SEEDS[0]
     curve_points: int = 4  # evaluations during training (the last one at `frames`)
     curve_episodes: int = 1  # held-out seeds per scenario at each curve point
     task: str = "train"
-    n_envs: int = 4  # swarms collected side by side
+    n_envs: int = 8  # swarms collected side by side
     frames_per_batch: int = 2_400  # frames per BenchMARL iteration
     minibatch_size: int = 600  # on-policy minibatch (frames)
     epochs: int = 4  # on-policy passes over each batch
@@ -79,6 +84,8 @@ class BenchmarkSettings:
     hidden: tuple = (64, 64)  # MLP cells of actors and critics
     checkpoint_every: int = 2  # batches between BenchMARL checkpoints
     max_cycles: int | None = None  # training episode length (steps); None: the task's
+    action_layer: str = DEFAULT_ACTION_LAYER  # the SB3 training default (envs.residual)
+    residual_scale: float = DEFAULT_TRAINED_RESIDUAL_SCALE
     task_config: dict = field(default_factory=dict)  # extra task / env arguments
 
     def validate(self) -> BenchmarkSettings:
@@ -109,6 +116,7 @@ class BenchmarkSettings:
         if self.minibatch_size > self.frames_per_batch:
             raise ValueError(f"minibatch_size ({self.minibatch_size}) must be <= "
                              f"frames_per_batch ({self.frames_per_batch})")
+        settings_for_action_layer(self.action_layer, self.residual_scale)
         if not (isinstance(self.lr, float) and math.isfinite(self.lr) and self.lr > 0):
             raise ValueError(f"lr must be a number > 0 (got {self.lr!r})")
         if len({int(s) for s in self.seeds}) != len(self.seeds) or \
@@ -187,56 +195,29 @@ def experiment_config(settings: BenchmarkSettings, folder: str | Path):
 
 
 def make_task(settings: BenchmarkSettings):
-    """The BenchMARL task of ``settings`` (its ``max_cycles`` and ``task_config`` applied)."""
+    """The BenchMARL task of ``settings``: ``task_config`` (env arguments; for ``train``
+    the yaml's ``env`` block updated), ``max_cycles`` and, on the swarm tasks, the action
+    layer (``action_layer``, ``residual_scale``) applied."""
     config = dict(settings.task_config)
     if settings.max_cycles is not None:
         config["max_steps" if settings.task == "vmas-navigation" else "max_cycles"] = \
             settings.max_cycles
+    if settings.task == "train":
+        config.update(action_layer=settings.action_layer,
+                      residual_scale=settings.residual_scale)
     return get_task(settings.task, config)
 
 
 # ------------------------------------------------------------------ evaluation
-class ActorPolicy:
-    """A BenchMARL/TorchRL actor as a swarm policy (``reset``/``act``): the live agents'
-    observations padded into the group ``uav`` (dead ones zero), deterministic actions."""
+def make_actor_policy(actor, settings: BenchmarkSettings):
+    """The swarm policy of a trained actor: :class:`swarm_env.policies.torchrl.TorchRLPolicy`
+    with the action layer the task trained it through (``train``; none on the wrapper)."""
+    from swarm_env.policies.torchrl import TorchRLPolicy
 
-    def __init__(self, actor, n_agents: int, group: str = "uav"):
-        self.actor, self.n_agents, self.group = actor, n_agents, group
-
-    def reset(self, seed: int | None = None) -> None:
-        """Nothing to forget: the actors are feed-forward."""
-
-    def act(self, observations, env) -> dict:
-        """Deterministic actions of the live agents."""
-        import torch
-        from tensordict import TensorDict
-        from torchrl.envs.utils import ExplorationType, set_exploration_type
-
-        from swarm_env.policies.base import agent_indices, stack_observations
-
-        agents = list(observations)
-        index = agent_indices(env, agents)
-        obs = np.zeros((self.n_agents, stack_observations(observations, agents[:1]).shape[1]),
-                       dtype=np.float32)
-        obs[index] = stack_observations(observations, agents)
-        mask = np.zeros(self.n_agents, dtype=bool)
-        mask[index] = True
-        td = TensorDict({self.group: TensorDict(
-            {"observation": torch.from_numpy(obs), "mask": torch.from_numpy(mask)},
-            batch_size=[self.n_agents])}, batch_size=[])
-        with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
-            action = self.actor(td).get((self.group, "action")).numpy()
-        return {a: action[i] for a, i in zip(agents, index)}
-
-
-def make_actor_policy(actor, n_agents: int = 36):
-    """The swarm policy of a trained actor: the TorchRL adapter of
-    :mod:`swarm_env.policies.torchrl` when present, else :class:`ActorPolicy`."""
-    try:
-        from swarm_env.policies.torchrl import TorchRLPolicy
-    except ImportError:
-        return ActorPolicy(actor, n_agents)
-    return TorchRLPolicy(actor)
+    if settings.task != "train":
+        return TorchRLPolicy(actor)
+    return TorchRLPolicy(actor, action_layer=settings.action_layer,
+                         residual_scale=settings.residual_scale)
 
 
 def episode_scores(metrics: dict) -> dict:
@@ -301,9 +282,9 @@ class CurveCallback(_Callback):
     """A BenchMARL callback: evaluates ``experiment.policy`` at ``settings.curve_frames()``
     and appends each point to the curve file (module doc)."""
 
-    def __init__(self, settings: BenchmarkSettings, path: str, n_agents: int):
+    def __init__(self, settings: BenchmarkSettings, path: str):
         super().__init__()
-        self.settings, self.path, self.n_agents = settings, path, n_agents
+        self.settings, self.path = settings, path
 
     def __getstate__(self):
         state = dict(self.__dict__)
@@ -316,7 +297,7 @@ class CurveCallback(_Callback):
         if frames not in self.settings.curve_frames():
             return
         started = time.perf_counter()
-        policy = make_actor_policy(self.experiment.policy, self.n_agents)
+        policy = make_actor_policy(self.experiment.policy, self.settings)
         scores = evaluate_policy(lambda config, seed: policy, self.settings.scenarios,
                                  self.settings.eval_seeds(self.settings.curve_episodes))
         path = Path(self.path)
@@ -377,15 +358,14 @@ def train_and_evaluate(algorithm: str, seed: int, settings: BenchmarkSettings,
         experiment = Experiment.reload_from_file(str(checkpoint))
     else:
         task = make_task(settings)
-        callback = CurveCallback(settings, str(folder / "curve.json"), 36)
+        callback = CurveCallback(settings, str(folder / "curve.json"))
         experiment = Experiment(task=task, algorithm_config=algorithm_config(algorithm),
                                 model_config=model_config(settings), seed=int(seed),
                                 config=experiment_config(settings, folder),
                                 callbacks=[callback])
-    n_agents = len(experiment.group_map["uav"])
     experiment.run()
     train_time = time.perf_counter() - started
-    policy = make_actor_policy(experiment.policy, n_agents)
+    policy = make_actor_policy(experiment.policy, settings)
     eval_started = time.perf_counter()
     scores = evaluate_policy(lambda config, s: policy, settings.scenarios,
                              settings.eval_seeds())
@@ -431,7 +411,7 @@ def run_benchmark(settings: BenchmarkSettings, out: str | Path,
     return {"settings": settings.to_json(), "references": references, "runs": runs}
 
 
-__all__ = ["ALGORITHMS", "ActorPolicy", "BenchmarkSettings", "CurveCallback", "DEFAULT_SEEDS",
+__all__ = ["ALGORITHMS", "BenchmarkSettings", "CurveCallback", "DEFAULT_SEEDS",
            "MARL_EXTRA", "METRICS", "REFERENCES", "SUITE", "algorithm_config", "episode_scores",
            "evaluate_policy", "experiment_config", "make_actor_policy", "make_task",
            "model_config", "reference_scores", "run_benchmark", "run_dir",

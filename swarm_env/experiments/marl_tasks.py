@@ -44,9 +44,14 @@ def get_task(name: str, config: dict | None = None):
             raise ImportError(f"task 'train' needs swarm_env.benchmarl ({exc}): "
                               f"{MARL_EXTRA}") from exc
         task = SwarmTask.TRAIN.get_task()
-        task.config.update(config)
+        task.config["env"].update(config)
         return task
-    if name == "wrapped":
+    if name == "wrapped":  # the training distribution's env arguments, as the native task
+        try:
+            from swarm_env.benchmarl import SwarmTask
+            config = {**SwarmTask.TRAIN.get_task().config["env"], **config}
+        except ImportError:
+            pass
         from swarm_env.experiments.marl_wrapped import WrappedSwarmClass
         return WrappedSwarmClass("WRAPPED", config)
     from benchmarl.environments import VmasTask
