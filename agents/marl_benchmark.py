@@ -39,9 +39,9 @@ def run(settings: BenchmarkSettings, out: str, report: str | None = None,
         plots: str | None = None, progress: bool = True) -> dict:
     """Run (or resume) the benchmark of ``settings`` in ``out``; write the report files."""
     from swarm_env.experiments.marl_benchmark import run_benchmark
-    from swarm_env.experiments.marl_report import write_report
 
     results = run_benchmark(settings, out, progress=print if progress else None)
+    from swarm_env.experiments.marl_report import write_report
     paths = write_report(results, out, report_path=report, plot_dir=plots)
     if progress:
         for path in paths:

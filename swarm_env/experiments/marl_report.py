@@ -1,0 +1,306 @@
+"""The MARL benchmark's report: marl-eval JSON, IQM / mean tables with stratified-bootstrap
+intervals over training seeds, probability of improvement over CCC, curves and plots.
+
+Input: the dict :func:`swarm_env.experiments.marl_benchmark.run_benchmark` returns
+(``settings``, ``references``, ``runs``). Scores:
+
+- a run's score on a scenario is the mean of its held-out episodes' metric;
+- ``hole_seconds_norm``: hole-seconds divided by no-repair's on the same seeds (0: no hole
+  after the strike, 1: as bad as not repairing; above 1: worse than doing nothing), the
+  only hole-seconds scale comparable across scenarios, so the one aggregated over the
+  suite;
+- aggregates over the suite: IQM and mean over the (runs x scenarios) scores, with
+  rliable's stratified bootstrap (runs resampled within each scenario) 95 % intervals;
+- the references (CCC, no-repair, scripted) are deterministic: one "run" each, a point;
+- probability of improvement over CCC: per scenario P(run scores better than CCC's score)
+  (ties half), averaged over scenarios, with a stratified-bootstrap interval.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from swarm_env.experiments import stats
+from swarm_env.experiments.marl_benchmark import METRICS, REFERENCES
+
+LOWER_IS_BETTER = {"hole_seconds": True, "hole_seconds_norm": True,
+                   "restored_fraction": False, "collision_events": True}
+AGGREGATES = ("hole_seconds_norm", "restored_fraction", "collision_events")
+LABELS = {"hole_seconds": "hole-seconds", "hole_seconds_norm": "hole-seconds / no-repair",
+          "restored_fraction": "restored fraction", "collision_events": "collisions"}
+
+
+def _scores(per_scenario: dict, scenarios, metric: str, baseline: dict | None = None,
+            episodes: int | None = None) -> np.ndarray:
+    """One number per scenario: the mean over episodes (normalised by ``baseline``'s
+    per-episode hole-seconds for ``hole_seconds_norm``)."""
+    out = []
+    for scenario in scenarios:
+        if metric == "hole_seconds_norm":
+            x = np.asarray(per_scenario[scenario]["hole_seconds"][:episodes], float)
+            base = np.asarray(baseline[scenario]["hole_seconds"][:len(x)], float)
+            out.append(float(np.mean(x) / max(np.mean(base), 1e-9)))
+        else:
+            out.append(float(np.mean(per_scenario[scenario][metric][:episodes])))
+    return np.asarray(out)
+
+
+def score_matrix(results: dict, algorithm: str, metric: str) -> np.ndarray:
+    """(runs, scenarios) final scores of ``algorithm`` (a reference: one row)."""
+    scenarios = results["settings"]["scenarios"]
+    base = results["references"]["no-repair"]
+    if algorithm in results["references"]:
+        return _scores(results["references"][algorithm], scenarios, metric, base)[None]
+    runs = results["runs"][algorithm]
+    return np.stack([_scores(runs[s]["scores"], scenarios, metric, base)
+                     for s in sorted(runs, key=int)])
+
+
+def _bootstrap(scores: np.ndarray, statistic: Callable, seed: int = 0) -> dict:
+    """Point and 95 % stratified-bootstrap interval (a single run: the point alone)."""
+    if scores.shape[0] < 2:
+        return {"point": float(statistic(scores.reshape(-1))), "low": None, "high": None}
+    point, low, high = stats.stratified_bootstrap(scores, statistic, seed=seed)
+    return {"point": point, "low": low, "high": high}
+
+
+def probability_of_improvement(x: np.ndarray, y: np.ndarray, lower_is_better: bool = True
+                               ) -> float:
+    """Mean over scenarios (columns) of P(a run of ``x`` beats a run of ``y``)."""
+    sign = -1.0 if lower_is_better else 1.0
+    return float(np.mean([stats.probability_of_improvement(sign * x[:, k], sign * y[:, k])
+                          for k in range(x.shape[1])]))
+
+
+def poi_interval(x: np.ndarray, y: np.ndarray, lower_is_better: bool = True,
+                 reps: int = 2000, seed: int = 0) -> dict:
+    """Probability of improvement of ``x`` over ``y`` with a stratified-bootstrap 95 %
+    interval (the runs of each resampled within each scenario)."""
+    point = probability_of_improvement(x, y, lower_is_better)
+    if x.shape[0] < 2:
+        return {"point": point, "low": None, "high": None}
+    rng = np.random.default_rng(seed)
+    reps_values = []
+    for _ in range(reps):
+        xi = np.take_along_axis(x, rng.integers(0, x.shape[0], size=x.shape), axis=0)
+        yi = np.take_along_axis(y, rng.integers(0, y.shape[0], size=y.shape), axis=0)
+        reps_values.append(probability_of_improvement(xi, yi, lower_is_better))
+    low, high = np.quantile(reps_values, [0.025, 0.975])
+    return {"point": point, "low": float(low), "high": float(high)}
+
+
+def summarize(results: dict) -> dict:
+    """The report's numbers: per method the suite aggregates (IQM, mean with intervals),
+    per-scenario IQM of hole-seconds, probability of improvement over CCC, wall times."""
+    methods = list(results["runs"]) + [r for r in REFERENCES if r in results["references"]]
+    scenarios = results["settings"]["scenarios"]
+    ccc = {m: score_matrix(results, "ccc", m) for m in AGGREGATES + ("hole_seconds",)}
+    out = {"methods": {}, "scenarios": scenarios}
+    for method in methods:
+        entry = {"runs": None, "aggregate": {}, "per_scenario": {}, "poi_over_ccc": {}}
+        for metric in AGGREGATES:
+            x = score_matrix(results, method, metric)
+            entry["runs"] = int(x.shape[0])
+            entry["aggregate"][metric] = {"iqm": _bootstrap(x, stats.iqm),
+                                          "mean": _bootstrap(x, np.mean)}
+            if method != "ccc":
+                entry["poi_over_ccc"][metric] = poi_interval(x, ccc[metric],
+                                                             LOWER_IS_BETTER[metric])
+        raw = score_matrix(results, method, "hole_seconds")
+        entry["per_scenario"] = {s: _bootstrap(raw[:, [k]], stats.iqm)
+                                 for k, s in enumerate(scenarios)}
+        if method in results["runs"]:
+            walls = [r["wall_time"] for r in results["runs"][method].values()]
+            entry["wall_time"] = {k: float(np.mean([w[k] for w in walls]))
+                                  for k in walls[0]}
+            entry["frames"] = int(np.mean([r["frames"] for r in
+                                           results["runs"][method].values()]))
+        out["methods"][method] = entry
+    out["curves"] = curves(results)
+    return out
+
+
+def curves(results: dict) -> dict:
+    """Sample-efficiency curves: per algorithm, per curve frame count, the IQM (with
+    interval) over runs of the suite mean of ``hole_seconds_norm`` (no-repair on the curve's
+    seeds as the baseline), and the references on the same seeds."""
+    settings = results["settings"]
+    scenarios, episodes = settings["scenarios"], settings["curve_episodes"]
+    base = results["references"]["no-repair"]
+    out = {"references": {name: float(np.mean(_scores(results["references"][name], scenarios,
+                                                      "hole_seconds_norm", base, episodes)))
+                          for name in results["references"]}, "algorithms": {}}
+    for algorithm, runs in results["runs"].items():
+        points = {}
+        for run in runs.values():
+            for point in run["curve"]:
+                value = float(np.mean(_scores(point["scores"], scenarios, "hole_seconds_norm",
+                                              base, episodes)))
+                points.setdefault(int(point["frames"]), []).append(value)
+        out["algorithms"][algorithm] = [
+            {"frames": f, "n": len(v), **_bootstrap(np.asarray(v)[:, None], stats.iqm)}
+            for f, v in sorted(points.items())]
+    return out
+
+
+def marl_eval_json(results: dict, env_name: str = "swarm") -> dict:
+    """marl-eval's raw-data format: ``{env: {task: {algorithm: {"seed_k": {"step_i":
+    {"step_count", metric: [per episode]}, "absolute_metrics": {metric: [..]}}}}}}``, one
+    task per scenario; the curve points are the steps, the final evaluation the absolute
+    metrics. The references (deterministic) have one run, ``seed_0``, with absolute
+    metrics only."""
+    tasks = {}
+    for scenario in results["settings"]["scenarios"]:
+        algos = {}
+        for algorithm, runs in results["runs"].items():
+            algos[algorithm] = {}
+            for seed, run in sorted(runs.items(), key=lambda kv: int(kv[0])):
+                entry = {f"step_{i}": {"step_count": int(p["frames"]),
+                                       **{m: list(p["scores"][scenario][m]) for m in METRICS}}
+                         for i, p in enumerate(run["curve"])}
+                entry["absolute_metrics"] = {m: list(run["scores"][scenario][m])
+                                             for m in METRICS}
+                algos[algorithm][f"seed_{int(seed)}"] = entry
+        for name, scores in results["references"].items():
+            algos[name] = {"seed_0": {"absolute_metrics": {m: list(scores[scenario][m])
+                                                           for m in METRICS}}}
+        tasks[scenario] = algos
+    return {env_name: tasks}
+
+
+def _fmt(entry: dict, fmt: str = "{:.3g}") -> str:
+    """``point [low, high]`` or the point alone."""
+    if entry["low"] is None:
+        return stats.format_number(entry["point"], fmt)
+    return (f"{stats.format_number(entry['point'], fmt)} [{stats.format_number(entry['low'], fmt)}"
+            f", {stats.format_number(entry['high'], fmt)}]")
+
+
+def format_markdown(summary: dict, results: dict) -> str:
+    """The report as markdown tables."""
+    settings = results["settings"]
+    lines = [f"Budget {settings['frames']} frames per run, training seeds "
+             f"{', '.join(map(str, settings['seeds']))}; held-out seeds "
+             f"{settings['eval_seed']}..{settings['eval_seed'] + settings['episodes'] - 1} of "
+             f"{', '.join(settings['scenarios'])}. IQM and mean over (runs x scenarios), "
+             "95 % stratified-bootstrap intervals over training seeds; references are "
+             "deterministic (one run, no interval).", ""]
+    head = ["method", "runs"] + [f"{LABELS[m]} {s}" for m in AGGREGATES
+                                 for s in ("IQM", "mean")]
+    lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for method, entry in summary["methods"].items():
+        cells = [method, str(entry["runs"])]
+        for m in AGGREGATES:
+            cells += [_fmt(entry["aggregate"][m]["iqm"]), _fmt(entry["aggregate"][m]["mean"])]
+        lines.append("| " + " | ".join(cells) + " |")
+    lines += ["", "Probability of improvement over CCC (per scenario P(run better than "
+              "CCC), averaged over scenarios; 0.5 = a tie):", ""]
+    head = ["method"] + [LABELS[m] for m in AGGREGATES]
+    lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for method, entry in summary["methods"].items():
+        if entry["poi_over_ccc"]:
+            lines.append("| " + " | ".join([method] + [_fmt(entry["poi_over_ccc"][m], "{:.2f}")
+                                                    for m in AGGREGATES]) + " |")
+    lines += ["", "Hole-seconds (slot-seconds after the strike) per scenario, IQM over runs:",
+              ""]
+    head = ["method"] + summary["scenarios"]
+    lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for method, entry in summary["methods"].items():
+        lines.append("| " + " | ".join([method] + [_fmt(entry["per_scenario"][s], "{:.1f}")
+                                                for s in summary["scenarios"]]) + " |")
+    walls = [(m, e) for m, e in summary["methods"].items() if "wall_time" in e]
+    if walls:
+        lines += ["", "Wall time per run (s, mean over seeds): training (BenchMARL "
+                  "collection + update, curve evaluations included in update), final "
+                  "evaluation:", "", "| algorithm | frames | total training | collection | "
+                  "update + curve evals | final evaluation |", "|---|---|---|---|---|---|"]
+        for method, e in walls:
+            w = e["wall_time"]
+            lines.append(f"| {method} | {e['frames']} | {w['train']:.0f} | "
+                         f"{w['collection_time']:.0f} | {w['training_time']:.0f} | "
+                         f"{w['final_eval']:.0f} |")
+    return "\n".join(lines) + "\n"
+
+
+def plot_report(summary: dict, plot_dir: str | Path) -> list[Path]:
+    """``marl_scores.png`` (suite IQM with intervals, per-scenario hole-seconds) and
+    ``marl_curves.png`` (sample-efficiency curves) in ``plot_dir``."""
+    from swarm_env.experiments.plots import _pyplot
+
+    plt = _pyplot()
+    plot_dir = Path(plot_dir)
+    plot_dir.mkdir(parents=True, exist_ok=True)
+    methods = list(summary["methods"])
+    colors = {m: f"C{k}" for k, m in enumerate(methods)}
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4.2))
+    for ax, metric in zip(axes[:2], ("hole_seconds_norm", "restored_fraction")):
+        for k, method in enumerate(methods):
+            e = summary["methods"][method]["aggregate"][metric]["iqm"]
+            err = None if e["low"] is None else [[e["point"] - e["low"]],
+                                                 [e["high"] - e["point"]]]
+            ax.errorbar([e["point"]], [k], xerr=err, fmt="o", color=colors[method],
+                        capsize=4)
+        ax.set_yticks(range(len(methods)), methods)
+        ax.invert_yaxis()
+        ax.set(xlabel=f"IQM {LABELS[metric]}", title=f"{LABELS[metric]} (95 % CI)")
+        ax.grid(axis="x", alpha=0.3)
+    ax = axes[2]
+    scen = summary["scenarios"]
+    width = 0.8 / len(methods)
+    for k, method in enumerate(methods):
+        vals = [summary["methods"][method]["per_scenario"][s]["point"] for s in scen]
+        ax.bar(np.arange(len(scen)) + (k - (len(methods) - 1) / 2) * width, vals, width,
+               label=method, color=colors[method])
+    ax.set_xticks(range(len(scen)), scen, rotation=30)
+    ax.set(ylabel="hole-seconds (IQM over runs)", title="per scenario", yscale="log")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    scores_path = plot_dir / "marl_scores.png"
+    fig.savefig(scores_path, dpi=110)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    curves_ = summary["curves"]
+    for method, points in curves_["algorithms"].items():
+        f = [p["frames"] for p in points]
+        ax.plot(f, [p["point"] for p in points], "o-", color=colors[method], label=method)
+        if all(p["low"] is not None for p in points):
+            ax.fill_between(f, [p["low"] for p in points], [p["high"] for p in points],
+                            color=colors[method], alpha=0.2)
+    for name, value in curves_["references"].items():
+        ax.axhline(value, ls="--", lw=1, color=colors.get(name, "k"), label=name)
+    ax.set(xlabel="training frames (env steps)", ylabel="IQM hole-seconds / no-repair",
+           title="sample efficiency (held-out curve seeds, 95 % CI)")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    curves_path = plot_dir / "marl_curves.png"
+    fig.savefig(curves_path, dpi=110)
+    plt.close(fig)
+    return [scores_path, curves_path]
+
+
+def write_report(results: dict, out: str | Path, report_path: str | Path | None = None,
+                 plot_dir: str | Path | None = None) -> list[Path]:
+    """Write ``marl_eval.json``, ``report.json``, the markdown report and the plots;
+    return their paths."""
+    out = Path(out)
+    summary = summarize(results)
+    paths = [out / "marl_eval.json", out / "report.json",
+             Path(report_path) if report_path else out / "report.md"]
+    paths[0].write_text(json.dumps(marl_eval_json(results), indent=1))
+    paths[1].write_text(json.dumps({"settings": results["settings"], "summary": summary},
+                                   indent=1))
+    paths[2].parent.mkdir(parents=True, exist_ok=True)
+    paths[2].write_text(format_markdown(summary, results))
+    paths += plot_report(summary, plot_dir or out)
+    return paths
+
+
+__all__ = ["AGGREGATES", "LOWER_IS_BETTER", "curves", "format_markdown", "marl_eval_json",
+           "plot_report", "poi_interval", "probability_of_improvement", "score_matrix",
+           "summarize", "write_report"]

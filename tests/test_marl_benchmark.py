@@ -1,0 +1,175 @@
+"""The MARL benchmark (agents/marl_benchmark.py): report statistics, marl-eval JSON,
+resumability, bad input, and one tiny run end to end (marl extra)."""
+
+import json
+import sys
+
+import numpy as np
+import pytest
+
+from swarm_env.experiments import stats
+from swarm_env.experiments.cli import run_cli
+from swarm_env.experiments.marl_benchmark import (
+    METRICS,
+    BenchmarkSettings,
+    reference_scores,
+    run_benchmark,
+    run_dir,
+    train_and_evaluate,
+)
+from swarm_env.experiments.marl_report import (
+    format_markdown,
+    marl_eval_json,
+    poi_interval,
+    probability_of_improvement,
+    summarize,
+    write_report,
+)
+
+sys.path.insert(0, "agents")
+import marl_benchmark as cli  # noqa: E402
+
+SCENARIOS = ("single", "several")
+
+
+def _scores(hole, episodes=2):
+    return {s: {"hole_seconds": [hole * (k + 1)] * episodes, "restored_fraction": [1.0] *
+                episodes, "collision_events": [0.0] * episodes} for k, s in enumerate(SCENARIOS)}
+
+
+def _results(holes=(10.0, 12.0, 14.0)):
+    """A synthetic benchmark: mappo over three seeds, the three references."""
+    settings = BenchmarkSettings(algorithms=("mappo",), seeds=(0, 1, 2), scenarios=SCENARIOS,
+                                 episodes=2, frames=4800, curve_points=2).to_json()
+    runs = {"mappo": {seed: {"algorithm": "mappo", "seed": seed, "frames": 4800,
+                             "scores": _scores(h),
+                             "curve": [{"frames": 2400, "scores": _scores(h + 5, 1)},
+                                       {"frames": 4800, "scores": _scores(h, 1)}],
+                             "wall_time": {"train": 1.0, "final_eval": 1.0,
+                                           "collection_time": 0.5, "training_time": 0.5,
+                                           "iteration_time": 1.0}}
+                      for seed, h in enumerate(holes)}}
+    refs = {"ccc": _scores(8.0), "no-repair": _scores(20.0), "scripted": _scores(9.0)}
+    return {"settings": settings, "references": refs, "runs": runs}
+
+
+def test_iqm_bootstrap_and_probability_of_improvement_on_known_values():
+    assert stats.iqm(np.arange(1, 9)) == 4.5  # mean of 3, 4, 5, 6
+    x = np.array([[1.0, 2.0], [3.0, 4.0], [5.0, 6.0], [7.0, 8.0]])
+    point, low, high = stats.stratified_bootstrap(x, np.mean, reps=500)
+    assert point == 4.5 and low <= point <= high
+    dominated = np.array([[1.0, 1.0], [2.0, 2.0]])
+    worse = np.array([[5.0, 6.0]])
+    assert probability_of_improvement(dominated, worse, lower_is_better=True) == 1.0
+    assert probability_of_improvement(dominated, worse, lower_is_better=False) == 0.0
+    assert probability_of_improvement(worse, worse) == 0.5
+    interval = poi_interval(dominated, worse)
+    assert interval["point"] == interval["low"] == interval["high"] == 1.0
+
+
+def test_summary_normalises_by_no_repair_and_compares_with_ccc():
+    summary = summarize(_results())
+    mappo = summary["methods"]["mappo"]
+    # hole-seconds / no-repair: 10/20, 12/20, 14/20 on both scenarios
+    assert mappo["aggregate"]["hole_seconds_norm"]["mean"]["point"] == pytest.approx(0.6)
+    assert mappo["aggregate"]["hole_seconds_norm"]["iqm"]["low"] <= 0.6
+    assert mappo["poi_over_ccc"]["hole_seconds_norm"]["point"] == 0.0  # CCC's 8 beats all
+    assert summary["methods"]["no-repair"]["aggregate"]["hole_seconds_norm"]["iqm"] == \
+        {"point": 1.0, "low": None, "high": None}  # a reference: one run, no interval
+    assert "ccc" not in summary["methods"]["ccc"]["poi_over_ccc"]
+    assert [p["frames"] for p in summary["curves"]["algorithms"]["mappo"]] == [2400, 4800]
+    text = format_markdown(summary, _results())
+    assert "| mappo | 3 |" in text and "| ccc | 1 |" in text
+
+
+def test_marl_eval_json_structure():
+    data = marl_eval_json(_results())
+    assert list(data) == ["swarm"] and set(data["swarm"]) == set(SCENARIOS)
+    run = data["swarm"]["single"]["mappo"]["seed_1"]
+    assert run["step_0"]["step_count"] == 2400 and run["step_1"]["step_count"] == 4800
+    assert set(run["absolute_metrics"]) == set(METRICS)
+    assert run["absolute_metrics"]["hole_seconds"] == [12.0, 12.0]
+    assert data["swarm"]["several"]["ccc"] == {"seed_0": {"absolute_metrics": {
+        "hole_seconds": [16.0, 16.0], "restored_fraction": [1.0, 1.0],
+        "collision_events": [0.0, 0.0]}}}
+    json.dumps(data)
+
+
+def test_write_report_files(tmp_path):
+    paths = write_report(_results(), tmp_path)
+    assert {p.name for p in paths} == {"marl_eval.json", "report.json", "report.md",
+                                       "marl_scores.png", "marl_curves.png"}
+    assert all(p.stat().st_size > 0 for p in paths)
+
+
+def test_finished_runs_are_skipped(tmp_path, monkeypatch):
+    settings = BenchmarkSettings(algorithms=("mappo",), seeds=(3,), scenarios=("single",),
+                                 episodes=1, frames=2400)
+    folder = run_dir(tmp_path, "mappo", 3)
+    folder.mkdir(parents=True)
+    finished = {"algorithm": "mappo", "seed": 3, "frames": 2400, "curve": [],
+                "scores": {"single": {m: [1.0] for m in METRICS}}}
+    (folder / "result.json").write_text(json.dumps(finished))
+    key = {"scenarios": ["single"], "seeds": settings.eval_seeds()}
+    refs = {"key": key, "scores": {r: {"single": {m: [2.0] for m in METRICS}}
+                                   for r in ("ccc", "no-repair", "scripted")}}
+    (tmp_path / "references.json").write_text(json.dumps(refs))
+
+    def no_training(*args, **kwargs):
+        raise AssertionError("a finished run was trained again")
+
+    monkeypatch.setattr("benchmarl.experiment.Experiment", no_training)
+    assert train_and_evaluate("mappo", 3, settings, tmp_path) == finished
+    assert reference_scores(settings, tmp_path) == refs["scores"]
+    lines = []
+    results = run_benchmark(settings, tmp_path, progress=lines.append)
+    assert results["runs"]["mappo"][3] == finished
+    assert lines == ["[1/1] mappo seed 3: done earlier, skipped; mean hole-seconds over "
+                     "the suite 1.0"]
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--algorithms", "qmix"], "invalid choice: 'qmix'"),
+    (["--scenarios", "nowhere"], "invalid choice: 'nowhere'"),
+    (["--frames", "0"], "must be >= 1"),
+    (["--frames", "1000"], "multiple of frames_per_batch"),
+    (["--envs", "7"], "multiple of n_envs"),
+    (["--seeds", "1", "1"], "distinct"),
+    (["--episodes", "-1"], "must be >= 1"),
+])
+def test_cli_bad_input_exits_2_with_one_line(argv, message, capsys, tmp_path):
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["--out", str(tmp_path)] + argv)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert message in err[-1]
+
+
+def test_cli_missing_extra_exits_2_with_one_line(capsys, monkeypatch, tmp_path):
+    monkeypatch.setitem(sys.modules, "benchmarl", None)
+    assert run_cli(cli.main, ["--out", str(tmp_path), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "swarm-env[marl]" in err[0]
+
+
+def test_settings_name_the_bad_field():
+    for kwargs, message in [({"algorithms": ("dqn",)}, "unknown algorithm"),
+                            ({"task": "vmas"}, "unknown task"),
+                            ({"lr": -1.0}, "lr"),
+                            ({"action_layer": "teleport"}, "action_layer")]:
+        with pytest.raises(ValueError, match=message):
+            BenchmarkSettings(**kwargs).validate()
+
+
+def test_tiny_run_end_to_end(tmp_path):
+    pytest.importorskip("benchmarl")
+    settings = BenchmarkSettings(algorithms=("mappo",), seeds=(0,), frames=600,
+                                 frames_per_batch=600, n_envs=2, minibatch_size=300,
+                                 epochs=1, scenarios=("single",), episodes=1,
+                                 curve_points=1)
+    results = run_benchmark(settings, tmp_path, progress=None)
+    run = results["runs"]["mappo"][0]
+    assert run["frames"] == 600 and [p["frames"] for p in run["curve"]] == [600]
+    assert len(run["scores"]["single"]["hole_seconds"]) == 1
+    assert (run_dir(tmp_path, "mappo", 0) / "result.json").is_file()
+    assert {p.name for p in write_report(results, tmp_path)} >= {"marl_eval.json", "report.md"}
