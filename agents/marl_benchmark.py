@@ -20,6 +20,7 @@ Needs the ``marl`` extra (``pip install 'swarm-env[marl]'``).
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 from swarm_env.experiments.cli import check_output, positive_int, run_cli
@@ -88,6 +89,8 @@ def main(argv=None) -> dict:
     p.add_argument("--plots", metavar="DIR", help="folder of the PNG plots (default OUT)")
     p.add_argument("--no-progress", action="store_true", help="no progress lines")
     args = p.parse_args(argv)
+    if args.no_progress:
+        os.environ["TQDM_DISABLE"] = "1"  # BenchMARL's progress bar
     check_output(p, "--out", args.out, directory=True)
     check_output(p, "--report", args.report, suffix=".md")
     check_output(p, "--plots", args.plots, directory=True)

@@ -107,7 +107,7 @@ def test_finished_runs_are_skipped(tmp_path, monkeypatch):
                                  episodes=1, frames=2400)
     folder = run_dir(tmp_path, "mappo", 3)
     folder.mkdir(parents=True)
-    finished = {"algorithm": "mappo", "seed": 3, "frames": 2400, "curve": [],
+    finished = {"algorithm": "mappo", "seed": 3, "frames": 2400, "curve": [], "train_returns": [],
                 "scores": {"single": {m: [1.0] for m in METRICS}}}
     (folder / "result.json").write_text(json.dumps(finished))
     key = {"scenarios": ["single"], "seeds": settings.eval_seeds()}

@@ -337,6 +337,19 @@ def _timers(folder: Path) -> dict:
     return out
 
 
+def training_returns(folder: Path) -> list[float]:
+    """BenchMARL's mean training episode return of each iteration of the run under
+    ``folder`` (its csv log ``collection/uav/reward/episode_reward_mean``), in order."""
+    files = glob.glob(str(folder / "*" / "*" / "scalars" /
+                          "collection_uav_reward_episode_reward_mean.csv"))
+    rows = {}
+    for f in files:
+        for line in Path(f).read_text().splitlines():
+            step, _, value = line.partition(",")
+            rows[int(step)] = float(value)
+    return [rows[k] for k in sorted(rows)]
+
+
 def train_and_evaluate(algorithm: str, seed: int, settings: BenchmarkSettings,
                        out: str | Path, progress: Callable[[str], None] | None = None) -> dict:
     """Train one run (or resume it from its checkpoint), evaluate it, write and return its
@@ -376,6 +389,7 @@ def train_and_evaluate(algorithm: str, seed: int, settings: BenchmarkSettings,
         "curve": json.loads(curve_path.read_text()) if curve_path.is_file() else [],
         "wall_time": {"train": train_time, "final_eval": time.perf_counter() - eval_started,
                       **_timers(folder)},
+        "train_returns": training_returns(folder),
         "resumed": checkpoint is not None,
         "settings": settings.to_json(),
     }
@@ -401,6 +415,8 @@ def run_benchmark(settings: BenchmarkSettings, out: str | Path,
             finished = (run_dir(out, algorithm, seed) / "result.json").is_file()
             started = time.perf_counter()
             result = train_and_evaluate(algorithm, seed, settings, out, progress)
+            if "train_returns" not in result:  # a result written before they were kept
+                result["train_returns"] = training_returns(run_dir(out, algorithm, seed))
             if progress:
                 hs = np.mean([np.mean(v["hole_seconds"]) for v in result["scores"].values()])
                 state = "done earlier, skipped" if finished else \
@@ -414,5 +430,5 @@ def run_benchmark(settings: BenchmarkSettings, out: str | Path,
 __all__ = ["ALGORITHMS", "BenchmarkSettings", "CurveCallback", "DEFAULT_SEEDS",
            "MARL_EXTRA", "METRICS", "REFERENCES", "SUITE", "algorithm_config", "episode_scores",
            "evaluate_policy", "experiment_config", "make_actor_policy", "make_task",
-           "model_config", "reference_scores", "run_benchmark", "run_dir",
+           "model_config", "reference_scores", "run_benchmark", "run_dir", "training_returns",
            "train_and_evaluate"]

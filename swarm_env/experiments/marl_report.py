@@ -119,6 +119,10 @@ def summarize(results: dict) -> dict:
                                   for k in walls[0]}
             entry["frames"] = int(np.mean([r["frames"] for r in
                                            results["runs"][method].values()]))
+            returns = [r.get("train_returns") or [np.nan]
+                       for r in results["runs"][method].values()]
+            entry["train_return"] = {"first": float(np.mean([r[0] for r in returns])),
+                                     "last": float(np.mean([r[-1] for r in returns]))}
         out["methods"][method] = entry
     out["curves"] = curves(results)
     return out
@@ -216,13 +220,16 @@ def format_markdown(summary: dict, results: dict) -> str:
     if walls:
         lines += ["", "Wall time per run (s, mean over seeds): training (BenchMARL "
                   "collection + update, curve evaluations included in update), final "
-                  "evaluation:", "", "| algorithm | frames | total training | collection | "
-                  "update + curve evals | final evaluation |", "|---|---|---|---|---|---|"]
+                  "evaluation; BenchMARL's mean training episode return (per UAV):", "",
+                  "| algorithm | frames | total training | collection | "
+                  "update + curve evals | final evaluation | training return, first -> "
+                  "last batch |", "|---|---|---|---|---|---|---|"]
         for method, e in walls:
-            w = e["wall_time"]
+            w, r = e["wall_time"], e["train_return"]
             lines.append(f"| {method} | {e['frames']} | {w['train']:.0f} | "
                          f"{w['collection_time']:.0f} | {w['training_time']:.0f} | "
-                         f"{w['final_eval']:.0f} |")
+                         f"{w['final_eval']:.0f} | {stats.format_number(r['first'], '{:.2f}')}"
+                         f" -> {stats.format_number(r['last'], '{:.2f}')} |")
     return "\n".join(lines) + "\n"
 
 
