@@ -272,9 +272,13 @@ def plot_report(summary: dict, plot_dir: str | Path) -> list[Path]:
 
     fig, ax = plt.subplots(figsize=(7, 4.2))
     curves_ = summary["curves"]
-    for method, points in curves_["algorithms"].items():
-        f = [p["frames"] for p in points]
-        ax.plot(f, [p["point"] for p in points], "o-", color=colors[method], label=method)
+    span = max((p["frames"] for pts in curves_["algorithms"].values() for p in pts),
+               default=1)
+    for k, (method, points) in enumerate(curves_["algorithms"].items()):
+        # a small sideways offset per algorithm: equal curves stay visible
+        f = [p["frames"] + (k - 1) * 0.008 * span for p in points]
+        ax.plot(f, [p["point"] for p in points], "os^dv"[k % 5] + "-", color=colors[method],
+                label=method, alpha=0.85)
         if all(p["low"] is not None for p in points):
             ax.fill_between(f, [p["low"] for p in points], [p["high"] for p in points],
                             color=colors[method], alpha=0.2)
