@@ -106,15 +106,41 @@ class Stepper:
         self.exp.close()
 
 
+def native_env_rollout(settings):
+    """A rollout of ``frames_per_batch`` frames of the native env alone (random actions,
+    no policy, no collector): the env's part of the native collection."""
+    from swarm_env.benchmarl import SwarmTask
+
+    task = SwarmTask.TRAIN.get_task()
+    env = task.get_env_fun(settings.n_envs, True, 0, "cpu")()
+    steps = settings.frames_per_batch // settings.n_envs
+    td = env.reset()
+
+    def rollout():
+        nonlocal td
+        out = env.rollout(steps, auto_reset=False, tensordict=td, break_when_any_done=False)
+        td = env.reset()
+        return out
+
+    return rollout
+
+
 def measure(settings, repeats: int, folder: Path) -> dict:
-    """Median seconds of one collection and one update per entry (module doc)."""
+    """Median seconds of one collection and one update per entry, and of the native env's
+    rollout alone (module doc)."""
     steppers = {entry: Stepper(make_experiment(entry, settings, folder / entry))
                 for entry in ENTRIES}
     times = {entry: {"collection": [], "update": []} for entry in ENTRIES}
+    env_alone = native_env_rollout(settings)
+    env_times = []
     try:
+        env_alone()
         for stepper in steppers.values():  # warm-up: compilation, first resets
             stepper.update(stepper.collect())
         for _ in range(repeats):
+            t0 = time.perf_counter()
+            env_alone()
+            env_times.append(time.perf_counter() - t0)
             for entry, stepper in steppers.items():
                 t0 = time.perf_counter()
                 batch = stepper.collect()
@@ -126,7 +152,9 @@ def measure(settings, repeats: int, folder: Path) -> dict:
     finally:
         for stepper in steppers.values():
             stepper.close()
-    return {entry: {k: statistics.median(v) for k, v in t.items()} for entry, t in times.items()}
+    out = {entry: {k: statistics.median(v) for k, v in t.items()} for entry, t in times.items()}
+    out["native"]["env_alone"] = statistics.median(env_times)
+    return out
 
 
 def versions() -> dict[str, str]:
@@ -180,9 +208,11 @@ def report(t: dict, settings, args, argv, load_before: str, elapsed: float) -> l
             f"- end to end: native / VMAS = "
             f"{nat['end_to_end'] / rate['vmas']['end_to_end']:.1f}x, native / wrapper = "
             f"{nat['end_to_end'] / rate['wrapper']['end_to_end']:.1f}x",
-            f"- where the native run's time goes: collection "
-            f"{t['native']['collection']:.3f} s, update {t['native']['update']:.3f} s per "
-            f"batch; with a free env the end-to-end rate could rise by at most "
+            f"- where the native run's time goes, per batch: collection "
+            f"{t['native']['collection']:.3f} s, of which the env alone (random actions, "
+            f"`env.rollout`) {t['native']['env_alone']:.3f} s and the policy's forward "
+            f"passes plus the collector the rest; update {t['native']['update']:.3f} s. "
+            f"With a free env the end-to-end rate could rise by at most "
             f"{(t['native']['collection'] + t['native']['update']) / t['native']['update']:.2f}x"
             " (the update is the floor).",
             "- the update's cost depends on the env only through the sizes of its "
