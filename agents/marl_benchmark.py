@@ -39,6 +39,7 @@ DEFAULT_FRAMES = BenchmarkSettings.frames
 def run(settings: BenchmarkSettings, out: str, report: str | None = None,
         plots: str | None = None, progress: bool = True) -> dict:
     """Run (or resume) the benchmark of ``settings`` in ``out``; write the report files."""
+    import swarm_env.benchmarl  # noqa: F401  (registers the BenchMARL task swarm/train)
     from swarm_env.experiments.marl_benchmark import run_benchmark
 
     results = run_benchmark(settings, out, progress=print if progress else None)

@@ -51,6 +51,7 @@ def make_experiment(entry: str, settings, folder: Path):
     """A BenchMARL MAPPO experiment on ``entry`` with the benchmark's config."""
     from benchmarl.experiment import Experiment
 
+    import swarm_env.benchmarl  # noqa: F401  (registers the BenchMARL task swarm/train)
     from swarm_env.experiments.marl_benchmark import (
         algorithm_config,
         experiment_config,

@@ -32,6 +32,13 @@ import marl_benchmark as cli  # noqa: E402
 SCENARIOS = ("single", "several")
 
 
+@pytest.fixture
+def swarm_tasks():
+    """BenchMARL with the swarm tasks registered (importing swarm_env.benchmarl does it)."""
+    pytest.importorskip("benchmarl")
+    import swarm_env.benchmarl  # noqa: F401
+
+
 def _scores(hole, episodes=2):
     return {s: {"hole_seconds": [hole * (k + 1)] * episodes, "restored_fraction": [1.0] *
                 episodes, "collision_events": [0.0] * episodes} for k, s in enumerate(SCENARIOS)}
@@ -102,7 +109,7 @@ def test_write_report_files(tmp_path):
     assert all(p.stat().st_size > 0 for p in paths)
 
 
-def test_finished_runs_are_skipped(tmp_path, monkeypatch):
+def test_finished_runs_are_skipped(tmp_path, monkeypatch, swarm_tasks):
     settings = BenchmarkSettings(algorithms=("mappo",), seeds=(3,), scenarios=("single",),
                                  episodes=1, frames=2400)
     folder = run_dir(tmp_path, "mappo", 3)
@@ -149,7 +156,7 @@ def test_cli_missing_extra_exits_2_with_one_line(capsys, monkeypatch, tmp_path):
     monkeypatch.setitem(sys.modules, "benchmarl", None)
     assert run_cli(cli.main, ["--out", str(tmp_path), "--no-progress"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "swarm-env[marl]" in err[0]
+    assert len(err) == 1 and "[marl]" in err[0]
 
 
 def test_settings_name_the_bad_field():
@@ -161,8 +168,7 @@ def test_settings_name_the_bad_field():
             BenchmarkSettings(**kwargs).validate()
 
 
-def test_tiny_run_end_to_end(tmp_path):
-    pytest.importorskip("benchmarl")
+def test_tiny_run_end_to_end(tmp_path, swarm_tasks):
     settings = BenchmarkSettings(algorithms=("mappo",), seeds=(0,), frames=600,
                                  frames_per_batch=600, n_envs=2, minibatch_size=300,
                                  epochs=1, scenarios=("single",), episodes=1,

@@ -1,8 +1,9 @@
 """The BenchMARL tasks the MARL benchmark and its throughput bench run on, by name.
 
 - ``train``: the native swarm task on the training distribution (``SwarmTask.TRAIN`` of
-  :mod:`swarm_env.benchmarl`, the batched engine as a TorchRL env). Needs the ``marl``
-  extra and the native TorchRL env.
+  :mod:`swarm_env.benchmarl`, the batched engine as a TorchRL env), looked up in
+  BenchMARL's task registry (``swarm/train``), which importing ``swarm_env.benchmarl``
+  fills: this layer does not import the package face. Needs the ``marl`` extra.
 - ``wrapped``: the same env through TorchRL's ``PettingZooWrapper`` around
   ``swarm_env.parallel_env()`` (one swarm per env, stepped in Python, batches simulated by
   BenchMARL with a ``SerialEnv``): the route the native env is measured against. The
@@ -30,6 +31,19 @@ def _require_benchmarl():
                           f"({exc})") from exc
 
 
+def registered_task(name: str):
+    """The BenchMARL task enum member registered as ``name`` (``swarm/train``: importing
+    ``swarm_env.benchmarl`` registers the swarm tasks, as BenchMARL's extension does; the
+    entry points ``agents/marl_benchmark.py`` and ``bench/bench_marl.py`` import it).
+    ImportError saying what to import when it is not registered."""
+    from benchmarl.environments import task_config_registry
+
+    if name not in task_config_registry:
+        raise ImportError(f"BenchMARL task {name!r} is not registered: import "
+                          "swarm_env.benchmarl first (it registers the swarm tasks)")
+    return task_config_registry[name]
+
+
 def get_task(name: str, config: dict | None = None):
     """The BenchMARL TaskClass called ``name`` (one of ``TASKS``); ``config`` overrides its
     defaults (env arguments for the swarm tasks, task fields for VMAS)."""
@@ -38,20 +52,11 @@ def get_task(name: str, config: dict | None = None):
     _require_benchmarl()
     config = dict(config or {})
     if name == "train":
-        try:
-            from swarm_env.benchmarl import SwarmTask
-        except ImportError as exc:
-            raise ImportError(f"task 'train' needs swarm_env.benchmarl ({exc}): "
-                              f"{MARL_EXTRA}") from exc
-        task = SwarmTask.TRAIN.get_task()
+        task = registered_task("swarm/train").get_task()
         task.config["env"].update(config)
         return task
     if name == "wrapped":  # the training distribution's env arguments, as the native task
-        try:
-            from swarm_env.benchmarl import SwarmTask
-            config = {**SwarmTask.TRAIN.get_task().config["env"], **config}
-        except ImportError:
-            pass
+        config = {**registered_task("swarm/train").get_task().config["env"], **config}
         from swarm_env.experiments.marl_wrapped import WrappedSwarmClass
         return WrappedSwarmClass("WRAPPED", config)
     from benchmarl.environments import VmasTask
@@ -60,4 +65,4 @@ def get_task(name: str, config: dict | None = None):
     return task
 
 
-__all__ = ["MARL_EXTRA", "TASKS", "get_task"]
+__all__ = ["MARL_EXTRA", "TASKS", "get_task", "registered_task"]
