@@ -172,10 +172,14 @@ def test_tiny_run_end_to_end(tmp_path, swarm_tasks):
     settings = BenchmarkSettings(algorithms=("mappo",), seeds=(0,), frames=600,
                                  frames_per_batch=600, n_envs=2, minibatch_size=300,
                                  epochs=1, scenarios=("single",), episodes=1,
-                                 curve_points=1)
+                                 curve_points=1, checkpoint_every=1)
     results = run_benchmark(settings, tmp_path, progress=None)
     run = results["runs"]["mappo"][0]
     assert run["frames"] == 600 and [p["frames"] for p in run["curve"]] == [600]
-    assert len(run["scores"]["single"]["hole_seconds"]) == 1
-    assert (run_dir(tmp_path, "mappo", 0) / "result.json").is_file()
+    assert len(run["scores"]["single"]["hole_seconds"]) == 1 and not run["resumed"]
+    result = run_dir(tmp_path, "mappo", 0) / "result.json"
+    assert result.is_file()
+    result.unlink()  # as if interrupted after the last checkpoint: resume, same policy
+    again = train_and_evaluate("mappo", 0, settings, tmp_path)
+    assert again["resumed"] and again["scores"] == run["scores"]
     assert {p.name for p in write_report(results, tmp_path)} >= {"marl_eval.json", "report.md"}
