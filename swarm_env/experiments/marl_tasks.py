@@ -1,0 +1,68 @@
+"""The BenchMARL tasks the MARL benchmark and its throughput bench run on, by name.
+
+- ``train``: the native swarm task on the training distribution (``SwarmTask.TRAIN`` of
+  :mod:`swarm_env.benchmarl`, the batched engine as a TorchRL env), looked up in
+  BenchMARL's task registry (``swarm/train``), which importing ``swarm_env.benchmarl``
+  fills: this layer does not import the package face. Needs the ``marl`` extra.
+- ``wrapped``: the same env through TorchRL's ``PettingZooWrapper`` around
+  ``swarm_env.parallel_env()`` (one swarm per env, stepped in Python, batches simulated by
+  BenchMARL with a ``SerialEnv``): the route the native env is measured against. The
+  wrapper cannot take the env's nested ``infos`` (dicts of dicts), so they are dropped.
+- ``vmas-navigation``: VMAS ``navigation`` with 36 agents (BenchMARL's own task), the
+  vectorised reference of the throughput bench.
+
+:func:`get_task` turns a name into a BenchMARL ``TaskClass``; a name outside ``TASKS``
+is a ValueError naming the valid ones, a missing library an ImportError naming the extra.
+"""
+
+from __future__ import annotations
+
+TASKS = ("train", "wrapped", "vmas-navigation")
+MARL_EXTRA = "pip install 'swarm-env[marl]'"
+
+
+def _require_benchmarl():
+    """Import benchmarl, or ImportError naming the ``marl`` extra."""
+    try:
+        import benchmarl  # noqa: F401
+        import torchrl  # noqa: F401
+    except ImportError as exc:
+        raise ImportError(f"the MARL benchmark needs benchmarl and torchrl: {MARL_EXTRA} "
+                          f"({exc})") from exc
+
+
+def registered_task(name: str):
+    """The BenchMARL task enum member registered as ``name`` (``swarm/train``: importing
+    ``swarm_env.benchmarl`` registers the swarm tasks, as BenchMARL's extension does; the
+    entry points ``agents/marl_benchmark.py`` and ``bench/bench_marl.py`` import it).
+    ImportError saying what to import when it is not registered."""
+    from benchmarl.environments import task_config_registry
+
+    if name not in task_config_registry:
+        raise ImportError(f"BenchMARL task {name!r} is not registered: import "
+                          "swarm_env.benchmarl first (it registers the swarm tasks)")
+    return task_config_registry[name]
+
+
+def get_task(name: str, config: dict | None = None):
+    """The BenchMARL TaskClass called ``name`` (one of ``TASKS``); ``config`` overrides its
+    defaults (env arguments for the swarm tasks, task fields for VMAS)."""
+    if name not in TASKS:
+        raise ValueError(f"unknown task {name!r}; choose from {', '.join(TASKS)}")
+    _require_benchmarl()
+    config = dict(config or {})
+    if name == "train":
+        task = registered_task("swarm/train").get_task()
+        task.config["env"].update(config)
+        return task
+    if name == "wrapped":  # the training distribution's env arguments, as the native task
+        config = {**registered_task("swarm/train").get_task().config["env"], **config}
+        from swarm_env.experiments.marl_wrapped import WrappedSwarmClass
+        return WrappedSwarmClass("WRAPPED", config)
+    from benchmarl.environments import VmasTask
+    task = VmasTask.NAVIGATION.get_task()
+    task.config.update({"n_agents": 36, **config})
+    return task
+
+
+__all__ = ["MARL_EXTRA", "TASKS", "get_task", "registered_task"]
