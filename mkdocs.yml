@@ -26,6 +26,7 @@ nav:
   - Engine and SB3 VecEnv: vec-env.md
   - Ray RLlib: rllib.md
   - TorchRL and BenchMARL: torchrl.md
+  - MARL baselines: benchmark.md
   - Performance: performance.md
   - Backends (numpy, numba, torch): backends.md
   - Design: design.md
