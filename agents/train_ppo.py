@@ -20,6 +20,7 @@ from swarm_env.experiments.cli import positive_int, run_cli
 from swarm_env.experiments.cli import seed as seed_type
 from swarm_env.experiments.train_config import (
     ACTION_LAYERS,
+    CURRICULA,
     DEFAULT_CURRICULUM,
     PhaseConfig,
     TrainConfig,
@@ -44,6 +45,9 @@ def build_config(args: argparse.Namespace) -> TrainConfig:
     if args.no_curriculum:
         curriculum = (PhaseConfig(1.0, uavs_per_strike=args.uavs_per_strike,
                                   strike_rate=args.strike_rate),)
+    elif args.curriculum == "suite":
+        curriculum = tuple(dataclasses.replace(p, strike_rate=args.strike_rate)
+                           for p in CURRICULA["suite"])
     else:
         curriculum = (dataclasses.replace(DEFAULT_CURRICULUM[0], strike_rate=args.strike_rate),
                       dataclasses.replace(DEFAULT_CURRICULUM[1], strike_rate=args.strike_rate,
@@ -56,6 +60,7 @@ def build_config(args: argparse.Namespace) -> TrainConfig:
         batch_size=args.batch_size or args.n_steps * args.num_swarms * 36 // 8,
         learning_rate=args.learning_rate, eval_freq=args.eval_freq,
         eval_episodes=args.eval_episodes, checkpoint_freq=args.checkpoint_freq,
+        eval_scenarios=tuple(args.eval_scenarios),
         n_epochs=d.n_epochs).validate()
 
 
@@ -69,7 +74,9 @@ def main(argv=None):
                    help=f"swarms in the vector env, 36 slots each (default {d.num_swarms})")
     p.add_argument("--action-layer", choices=ACTION_LAYERS, default=d.action_layer,
                    help="residual: consensus + learned residual, surplus UAVs detached; "
-                        "residual-detach: a 4th action component detaches; raw: the env's "
+                        "residual-detach: a 4th action component detaches; shift: guided "
+                        "surplus UAVs + learned residual, formation UAVs may step into an "
+                        "adjacent hole (swarm_env.envs.shift); raw: the env's "
                         "acceleration action (default residual)")
     p.add_argument("--residual-scale", type=float, default=d.residual_scale,
                    help="residual range of attached UAVs, fraction of the limits "
@@ -80,6 +87,11 @@ def main(argv=None):
                    help="strikes per second after t = 2 s, one strike per episode (0.5)")
     p.add_argument("--no-curriculum", action="store_true",
                    help="train on --uavs-per-strike holes from the start")
+    p.add_argument("--curriculum", choices=sorted(CURRICULA), default="default",
+                   help="default: 2 then --uavs-per-strike UAVs per strike; suite: the "
+                        "suite's patterns in turn (2, cluster of 4, leading 2, 8, 3)")
+    p.add_argument("--eval-scenarios", nargs="+", default=list(d.eval_scenarios),
+                   help="validation scenarios for model selection (default single several)")
     p.add_argument("--max-cycles", type=positive_int, default=d.max_cycles,
                    help=f"episode length in control steps (default {d.max_cycles})")
     p.add_argument("--reward-weight", type=_weight, action="append", metavar="NAME=VALUE",

@@ -45,7 +45,7 @@ from swarm_env.validation import PlainFields, check_choice, check_instance, chec
 
 DETACH_MODES = ("auto", "action")
 DETACHED_ACTIONS = ("velocity", "acceleration")
-ACTION_LAYERS = ("residual", "residual-detach", "raw")
+ACTION_LAYERS = ("residual", "residual-detach", "shift", "raw")
 """Action layers a policy can be trained through (:func:`settings_for_action_layer`)."""
 DEFAULT_ACTION_LAYER = "residual"
 DEFAULT_TRAINED_RESIDUAL_SCALE = 0.0  # training default: attached UAVs fly the law alone
@@ -78,22 +78,26 @@ class ResidualSettings(PlainFields):
         return self
 
 
-def settings_for_action_layer(name: str, residual_scale: float) -> ResidualSettings | None:
+def settings_for_action_layer(name: str, residual_scale: float):
     """The layer's settings for action layer ``name`` (ACTION_LAYERS), None for ``raw``.
 
     ``residual``: surplus UAVs detach automatically; ``residual-detach``: a fourth action
     component detaches; ``residual_scale`` is the attached UAVs' residual range (fraction
-    of the acceleration limits).
+    of the acceleration limits); ``shift``: :class:`swarm_env.envs.shift.ShiftSettings`
+    (guided surplus UAVs, formation UAVs may step into an adjacent hole).
     """
     check_choice("TrainConfig", "action_layer", name, ACTION_LAYERS)
     if name == "raw":
         return None
+    if name == "shift":
+        from swarm_env.envs.shift import ShiftSettings
+        return ShiftSettings().validate()
     scale = check_real("TrainConfig", "residual_scale", residual_scale, low=0.0, high=1.0)
     detach = "action" if name == "residual-detach" else "auto"
     return ResidualSettings(residual_scale=scale, detach=detach).validate()
 
 
-def action_layer_from_json(path: str | Path) -> ResidualSettings | None:
+def action_layer_from_json(path: str | Path):
     """The action layer a model was trained with, from the training config JSON beside it.
 
     Reads ``action_layer`` and ``residual_scale`` of the file's ``train`` block (or of the

@@ -63,7 +63,7 @@ TIME_SCALE = 10.0  # s: flight-time features are divided by it
 class ShiftSettings(PlainFields):
     """Settings of the shift action layer (module docstring)."""
 
-    shift_threshold: float = 0.0  # shift component above which an eligible UAV shifts
+    shift_threshold: float = 0.5  # shift component above which an eligible UAV shifts
     commit_radius: float = 1.0  # m from its slot beyond which a shifting UAV keeps going
     residual_speed: float = 2.0  # m/s per unit learned velocity residual of surplus UAVs
     brake_accel: float = 3.0  # m/s^2 of the guidance's braking profile

@@ -47,7 +47,8 @@ from swarm_env.policies.scripted import ScriptedRepairPolicy
 from swarm_env.scenarios import EVAL_SEEDS, get_scenario
 
 METHODS = ("ccc", "whole-formation", "pso", "rrt", "collocation", "no-repair")
-EXTRA_METHODS = ("random", "scripted")  # baselines for learned policies (agents/evaluate.py)
+# baselines for learned policies (agents/evaluate.py)
+EXTRA_METHODS = ("random", "scripted", "shift-scripted")
 FIG13_SCENARIOS = ("single", "several", "overload")  # the paper's three groups of bars
 METRICS = ("reconfiguration_time", "hole_seconds", "path_length", "energy", "min_distance",
            "planning_time", "collision_events", "unrestored", "coverage_mean")
@@ -75,6 +76,9 @@ def make_policy(method: str, config: EnvConfig, seed: int = 0, quick: bool = Fal
         return RandomPolicy(config, seed=seed)
     if method == "scripted":
         return ScriptedRepairPolicy(config)
+    if method == "shift-scripted":
+        from swarm_env.envs.shift import ScriptedShiftPolicy
+        return ScriptedShiftPolicy(config)
     if method == "sb3":
         if model is None:
             raise ValueError("method 'sb3' needs a model path")

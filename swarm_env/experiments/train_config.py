@@ -24,7 +24,6 @@ from swarm_env.envs.residual import (
     ACTION_LAYERS,
     DEFAULT_ACTION_LAYER,
     DEFAULT_TRAINED_RESIDUAL_SCALE,
-    ResidualSettings,
     settings_for_action_layer,
 )
 from swarm_env.scenarios import SCENARIOS
@@ -38,8 +37,8 @@ from swarm_env.validation import (
     fail,
 )
 
-__all__ = ["ACTION_LAYERS", "DEFAULT_CURRICULUM", "PhaseConfig", "TrainConfig",
-           "library_versions", "load_config", "save_config"]
+__all__ = ["ACTION_LAYERS", "CURRICULA", "DEFAULT_CURRICULUM", "SUITE_CURRICULUM",
+           "PhaseConfig", "TrainConfig", "library_versions", "load_config", "save_config"]
 
 
 @dataclass(frozen=True)
@@ -74,6 +73,14 @@ class PhaseConfig(PlainFields):
 
 DEFAULT_CURRICULUM = (PhaseConfig(0.4, uavs_per_strike=2, max_strikes=1),
                       PhaseConfig(0.6, uavs_per_strike=4, max_strikes=1))
+
+SUITE_CURRICULUM = (PhaseConfig(0.2, uavs_per_strike=2, max_strikes=1),
+                    PhaseConfig(0.2, uavs_per_strike=4, max_strikes=1, targeting="cluster"),
+                    PhaseConfig(0.2, uavs_per_strike=2, max_strikes=1, targeting="leading"),
+                    PhaseConfig(0.2, uavs_per_strike=8, max_strikes=1, targeting="random"),
+                    PhaseConfig(0.2, uavs_per_strike=3, max_strikes=1))
+"""The suite's strike patterns in turn: several, cluster, leading, overload, several."""
+CURRICULA = {"default": DEFAULT_CURRICULUM, "suite": SUITE_CURRICULUM}
 
 
 @dataclass(frozen=True)
@@ -140,8 +147,9 @@ class TrainConfig(PlainFields):
             self.env_kwargs(phase)  # validates reward weights and strikes
         return self
 
-    def residual_settings(self) -> ResidualSettings | None:
-        """The action layer's settings, None for raw acceleration actions."""
+    def residual_settings(self):
+        """The action layer's settings (ResidualSettings, or ShiftSettings for ``shift``),
+        None for raw acceleration actions."""
         return settings_for_action_layer(self.action_layer, self.residual_scale)
 
     @property

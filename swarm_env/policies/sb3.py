@@ -3,9 +3,10 @@
 ``SB3Policy(path)`` loads a model trained on the env's per-agent observations, stacks the
 live agents' observations into one batch, calls ``model.predict(batch,
 deterministic=True)`` and returns an action per live agent. Models trained through the
-residual consensus layer (``agents/train_ppo.py``'s default) have their training config
-saved beside them (``model.json`` next to ``model.zip``); the policy reads it and applies
-the same layer, so it acts on the plain env exactly as during training.
+residual consensus layer (``agents/train_ppo.py``'s default) or the shift layer
+(``--action-layer shift``: the shift features are appended to the observations here) have
+their training config saved beside them (``model.json`` next to ``model.zip``); the policy
+reads it and applies the same layer, so it acts on the plain env exactly as during training.
 
 SB3 model files are zip archives holding **pickled** Python objects: loading one can run
 arbitrary code. Load only models from sources you trust.
@@ -17,7 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
+from swarm_env.envs.pettingzoo import agent_indices
 from swarm_env.envs.residual import ResidualConsensus, ResidualSettings, action_layer_from_json
+from swarm_env.envs.shift import ShiftLayer, ShiftSettings
 from swarm_env.policies.base import stack_observations
 
 ALGORITHMS = ("A2C", "DDPG", "PPO", "SAC", "TD3")
@@ -96,9 +99,10 @@ class SB3Policy:
             config_path = self.path.with_suffix(".json") if self.path is not None else None
             if config_path is not None and config_path.is_file():
                 residual = action_layer_from_json(config_path)
-        elif residual is not None and not isinstance(residual, ResidualSettings):
-            raise ValueError(f"residual must be ResidualSettings, None or 'from_config', got "
-                             f"{residual!r}")
+        elif residual is not None and not isinstance(residual, (ResidualSettings,
+                                                                 ShiftSettings)):
+            raise ValueError(f"residual must be ResidualSettings, ShiftSettings, None or "
+                             f"'from_config', got {residual!r}")
         self.residual = residual
         self.obs_shape = tuple(self.model.observation_space.shape)
         self.act_shape = tuple(self.model.action_space.shape)
@@ -122,6 +126,15 @@ class SB3Policy:
         agents = list(env.agents)
         if not agents:
             return {}
+        if isinstance(self.residual, ShiftSettings):
+            self._layer = ShiftLayer.cached(self._layer, base.config, self.residual)
+            index = agent_indices(env, agents)
+            geo = base.geometry.batched()
+            full = np.zeros((1, len(base.possible_agents),
+                             len(stack_observations(observations, agents)[0])))
+            full[0, index] = stack_observations(observations, agents)
+            learned = self(self._layer.observe(geo, full)[0, index])
+            return self._layer.env_actions(env, agents, learned)
         learned = self(stack_observations(observations, agents))
         if self.residual is None:
             if base.action_space(agents[0]).shape[0] != self.act_shape[0]:
