@@ -66,12 +66,12 @@ class ShiftSettings(PlainFields):
     shift_threshold: float = 0.5  # shift component above which an eligible UAV shifts
     commit_radius: float = 1.0  # m from its slot beyond which a shifting UAV keeps going
     residual_speed: float = 2.0  # m/s per unit learned velocity residual of surplus UAVs
-    brake_accel: float = 3.0  # m/s^2 of the guidance's braking profile
-    approach_gain: float = 1.0  # 1/s, relative speed per metre in the final approach
+    brake_accel: float = 6.0  # m/s^2 of the guidance's braking profile
+    approach_gain: float = 3.0  # 1/s, relative speed per metre in the final approach
     cruise_climb: float = 3.0  # m above the formation altitude while far from the slot
     climb_distance: float = 1.0  # spacings from the slot beyond which guided UAVs climb
     climb_speed: float = 5.0  # m/s, largest vertical speed of guided UAVs
-    velocity_tau: float = 0.3  # s, velocity-loop time constant of guided UAVs
+    velocity_tau: float = 0.2  # s, velocity-loop time constant of guided UAVs
     consensus: ConsensusGains = field(default_factory=ConsensusGains)
 
     def validate(self) -> ShiftSettings:
