@@ -1,0 +1,129 @@
+"""The shift action layer: guided surplus UAVs, formation UAVs stepping into an adjacent hole."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import swarm_env
+from swarm_env.envs.residual import ResidualConsensus, ResidualSettings
+from swarm_env.envs.shift import (
+    SHIFT_FEATURES,
+    ScriptedShiftPolicy,
+    ShiftLayer,
+    ShiftSettings,
+    flight_time,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+SHIPPED = ROOT / "agents" / "models" / "shift_repair.zip"
+
+
+def _struck_env(victim="uav_15"):
+    env = swarm_env.parallel_env(strikes=[(0.1, [victim])], max_cycles=400)
+    env.reset(seed=0)
+    env.step({a: np.zeros(3) for a in env.agents})
+    return env
+
+
+def test_flight_time_is_slow_forward_and_fast_backward():
+    """With the formation at (4, 4) m/s and 8 m/s world speed, 10 m take 3.42 s along +x
+    (relative speed 2.93 m/s) and 0.92 s along -x (10.93 m/s)."""
+    w = np.array([4.0, 4.0])
+    np.testing.assert_allclose(flight_time(np.array([[10.0, 0.0], [-10.0, 0.0]]), w, 8.0),
+                               [10 / (48 ** 0.5 - 4), 10 / (48 ** 0.5 + 4)])
+    assert flight_time(np.zeros(2), w, 8.0) == 0.0
+
+
+def test_attached_uavs_without_a_vacant_neighbour_fly_the_consensus_law():
+    env = _struck_env()
+    geo = env.engine.geometry
+    layer = ShiftLayer(env.config)
+    learned = np.zeros((1, 36, 4))
+    learned[..., 3] = -1.0  # nobody shifts
+    ours = layer(geo, learned)
+    theirs = ResidualConsensus(env.config, ResidualSettings(residual_scale=0.0))(
+        geo, np.zeros((1, 36, 3)))
+    plain = layer.passive(geo)[0]
+    assert plain.sum() == 35 - 1 - 4  # all but the surplus UAV and the hole's 4 neighbours
+    np.testing.assert_allclose(ours[0, plain], theirs[0, plain])
+    feats = layer.features(geo)
+    assert feats.shape == (1, 36, len(SHIFT_FEATURES))
+    assert np.flatnonzero(feats[0, :, 1]).tolist() == [8, 13, 15, 20]  # UAVs 9, 14, 16, 21
+
+
+def test_a_shifting_uav_ends_owning_the_hole_and_its_old_slot_becomes_the_vacancy():
+    env = _struck_env("uav_15")  # slot 14 empties; UAV 16 owns slot 15, its +x neighbour
+    layer = ShiftLayer(env.config)
+    hole, shifter, old = 14, 15, 15
+    learned = np.zeros((36, 4))
+    learned[:, 3] = -1.0
+    learned[shifter, 3] = 1.0
+    for _ in range(100):
+        geo = env.engine.geometry
+        if geo.slot_of[0, shifter] == hole:
+            break
+        out = layer(geo.swarm(0), learned)
+        env.step({a: out[int(a[4:]) - 1] for a in env.agents})
+    geo = env.engine.geometry
+    assert geo.slot_of[0, shifter] == hole and geo.owner[0, hole] == shifter
+    assert geo.owner[0, old] == -1 and geo.target[0, old]  # the vacancy moved
+    assert env.engine.episode_metrics(0)["collision_events"] == 0
+
+
+def test_one_shifter_per_vacancy():
+    env = _struck_env()
+    layer = ShiftLayer(env.config)
+    shifting, into = layer.shifting(env.engine.geometry, np.ones((1, 36)))
+    assert shifting.sum() == 1 and into[shifting].tolist() == [14]
+
+
+@pytest.mark.parametrize("kwargs, field", [
+    ({"commit_radius": 0.0}, "commit_radius"), ({"shift_threshold": 2.0}, "shift_threshold"),
+    ({"velocity_tau": -1.0}, "velocity_tau"), ({"cruise_climb": float("nan")}, "cruise_climb"),
+    ({"consensus": 3}, "consensus")])
+def test_bad_shift_settings_name_the_field(kwargs, field):
+    with pytest.raises(ValueError, match=field):
+        ShiftSettings(**kwargs).validate()
+
+
+def test_scripted_shift_policy_repairs_a_single_hole():
+    from swarm_env.experiments.runner import run_scenario
+
+    config = swarm_env.make_config(**swarm_env.scenarios.scenario_kwargs("single", 10000))
+    result = run_scenario(ScriptedShiftPolicy(config), "single", 10000)
+    assert result.metrics["unrestored_strikes"] == 0
+    assert result.metrics["collision_events"] == 0
+
+
+def test_shift_vec_env_appends_features_and_quiets_passive_slots():
+    pytest.importorskip("stable_baselines3")
+    from swarm_env.envs.vec_env import ShiftVecEnv, SwarmVecEnv
+
+    venv = ShiftVecEnv(SwarmVecEnv(num_swarms=2, seed=3, strikes=[(0.1, ["uav_15"])]))
+    obs = venv.reset()
+    assert obs.shape == (72, venv.venv.observation_space.shape[0] + len(SHIFT_FEATURES))
+    assert venv.action_space.shape == (4,)
+    venv.step_async(np.zeros((72, 4)))
+    obs, rewards, _, _ = venv.step_wait()
+    venv.step_async(np.zeros((72, 4)))
+    obs, rewards, _, _ = venv.step_wait()
+    active = np.flatnonzero(np.abs(obs[:36]).sum(axis=1) > 0)
+    assert active.tolist() == [0, 8, 13, 15, 20]  # the surplus UAV and the hole's neighbours
+    assert (rewards[:36][np.setdiff1d(np.arange(36), active)] == 0).all()
+
+
+@pytest.mark.skipif(not SHIPPED.is_file(), reason="no shipped shift model")
+@pytest.mark.parametrize("scenario", ["several", "cluster"])
+def test_shipped_shift_model_restores_every_hole_without_collision(scenario):
+    """Regression guard: two held-out seeds of two scenarios, every hole filled, no collision."""
+    pytest.importorskip("stable_baselines3")
+    from swarm_env.envs.shift import ShiftSettings as Settings
+    from swarm_env.experiments.runner import run_scenario
+    from swarm_env.policies.sb3 import SB3Policy
+
+    policy = SB3Policy(SHIPPED)
+    assert isinstance(policy.residual, Settings)  # read from shift_repair.json
+    for seed in (10000, 10001):
+        m = run_scenario(policy, scenario, seed).metrics
+        assert m["unrestored_strikes"] == 0 and m["collision_events"] == 0, (seed, m)
