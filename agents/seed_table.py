@@ -1,0 +1,41 @@
+"""Per-training-seed results and across-seed intervals from agents/evaluate.py JSON reports.
+
+    python agents/seed_table.py --learned runs/eval_s0.json runs/eval_s1.json \\
+        runs/eval_s2.json --baselines runs/eval_baselines.json --json seeds.json
+
+Each ``--learned`` report is one training seed's model (``--model``, method ``sb3``) on the
+same scenarios and held-out seeds as the ``--baselines`` report. Prints a markdown table per
+training seed (mean hole-seconds, restored episodes, collision events) and one across seeds:
+mean and IQM with stratified-bootstrap 95% intervals, the probability that the learned
+policy leaves fewer hole-seconds than CCC on an episode, and the baselines.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from swarm_env.experiments.cli import run_cli
+from swarm_env.experiments.seed_report import format_seed_report, load_report, seed_report
+
+
+def main(argv=None) -> dict:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--learned", nargs="+", required=True, metavar="JSON",
+                   help="one evaluate.py --json report per training seed")
+    p.add_argument("--baselines", required=True, metavar="JSON",
+                   help="evaluate.py --json report of the baselines on the same seeds")
+    p.add_argument("--json", help="write the report as JSON here")
+    args = p.parse_args(argv)
+    report = seed_report([load_report(f) for f in args.learned], load_report(args.baselines))
+    print(format_seed_report(report), end="")
+    if args.json:
+        Path(args.json).write_text(json.dumps(report, indent=2))
+        print(f"wrote {args.json}")
+    return report
+
+
+if __name__ == "__main__":
+    sys.exit(run_cli(main))

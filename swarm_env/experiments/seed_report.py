@@ -1,0 +1,101 @@
+"""Across training seeds: per-seed results and intervals from ``agents/evaluate.py`` JSONs.
+
+Each learned JSON holds one training seed's model (method ``sb3``) on the same scenarios and
+held-out seeds; the baseline JSON holds the baselines (``ccc``, ...) on those seeds.
+:func:`seed_report` gives, per scenario: each training seed's mean hole-seconds, restored
+episodes, collision events and envelope losses; across training seeds the mean and the IQM
+of hole-seconds with stratified-bootstrap 95% intervals (``scores`` = training seeds x
+evaluation seeds, resampling training seeds within each evaluation seed, rliable style),
+and the probability that the learned policy leaves fewer hole-seconds than CCC on an
+episode (:func:`~swarm_env.experiments.stats.probability_of_improvement`).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from swarm_env.experiments.stats import iqm, probability_of_improvement, stratified_bootstrap
+
+
+def load_report(path: str | Path) -> dict:
+    """An ``agents/evaluate.py --json`` report; ValueError naming the file if unreadable."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"cannot read the evaluation report {path}: {exc}") from exc
+    if not isinstance(data, dict) or "episodes" not in data:
+        raise ValueError(f"{path} is not an agents/evaluate.py --json report (no 'episodes')")
+    return data
+
+
+def _rows(report: dict, method: str, scenario: str) -> list[dict]:
+    rows = [r for r in report["episodes"] if r["method"] == method and r["scenario"] == scenario]
+    return sorted(rows, key=lambda r: r["seed"])
+
+
+def _episode_summary(rows: list[dict]) -> dict:
+    holes = [r["hole_seconds"] for r in rows]
+    return {"hole_seconds": float(np.mean(holes)), "episodes": len(rows),
+            "restored": sum(r["unrestored"] == 0 for r in rows),
+            "collision_events": int(sum(r["collision_events"] for r in rows)),
+            "envelope_losses": int(sum(r.get("envelope_losses", 0) for r in rows)),
+            "min_distance": float(min(r["min_distance"] for r in rows))}
+
+
+def seed_report(learned: list[dict], baselines: dict, method: str = "sb3",
+                reference: str = "ccc") -> dict:
+    """Per-scenario per-seed results and across-seed statistics (module docstring)."""
+    scenarios = list(learned[0]["settings"]["scenarios"])
+    base_methods = [m for m in baselines["settings"]["methods"] if m != method]
+    out: dict = {"scenarios": {}, "training_seeds": len(learned), "reference": reference}
+    for scenario in scenarios:
+        per_seed = [_rows(rep, method, scenario) for rep in learned]
+        seeds = [r["seed"] for r in per_seed[0]]
+        if any([r["seed"] for r in rows] != seeds for rows in per_seed):
+            raise ValueError(f"the learned reports cover different seeds in {scenario}")
+        scores = np.array([[r["hole_seconds"] for r in rows] for rows in per_seed])
+        entry = {"per_seed": [_episode_summary(rows) for rows in per_seed],
+                 "mean": stratified_bootstrap(scores, np.mean),
+                 "iqm": stratified_bootstrap(scores, iqm),
+                 "baselines": {}}
+        for name in base_methods:
+            rows = _rows(baselines, name, scenario)
+            if [r["seed"] for r in rows] != seeds:
+                continue
+            entry["baselines"][name] = _episode_summary(rows)
+            entry["baselines"][name]["iqm"] = iqm([r["hole_seconds"] for r in rows])
+            if name == reference:
+                ref = [r["hole_seconds"] for r in rows]
+                entry["p_fewer_hole_seconds_than_" + reference] = probability_of_improvement(
+                    np.tile(ref, len(learned)), scores.reshape(-1))
+        out["scenarios"][scenario] = entry
+    return out
+
+
+def format_seed_report(report: dict) -> str:
+    """Markdown tables: per training seed, and across seeds next to the baselines."""
+    ref = report["reference"]
+    lines = ["| scenario | " + " | ".join(f"seed {k}" for k in range(report["training_seeds"]))
+             + " |", "|---|" + "---|" * report["training_seeds"]]
+    for scenario, e in report["scenarios"].items():
+        cells = [f"{s['hole_seconds']:.1f} ({s['restored']}/{s['episodes']}, "
+                 f"{s['collision_events']} coll.)" for s in e["per_seed"]]
+        lines.append(f"| {scenario} | " + " | ".join(cells) + " |")
+    lines += ["", f"| scenario | learned mean [95%] | learned IQM [95%] | {ref} | "
+              f"P(learned < {ref}) | baselines |", "|---|---|---|---|---|---|"]
+    for scenario, e in report["scenarios"].items():
+        mean, iq = e["mean"], e["iqm"]
+        base = e["baselines"]
+        others = ", ".join(f"{k} {v['hole_seconds']:.1f}" for k, v in base.items() if k != ref)
+        refv = f"{base[ref]['hole_seconds']:.1f}" if ref in base else "-"
+        p = e.get(f"p_fewer_hole_seconds_than_{ref}")
+        lines.append(f"| {scenario} | {mean[0]:.1f} [{mean[1]:.1f}, {mean[2]:.1f}] | "
+                     f"{iq[0]:.1f} [{iq[1]:.1f}, {iq[2]:.1f}] | {refv} | "
+                     f"{'-' if p is None else f'{p:.2f}'} | {others} |")
+    return "\n".join(lines) + "\n"
+
+
+__all__ = ["format_seed_report", "load_report", "seed_report"]
