@@ -30,7 +30,7 @@ from swarm_env.experiments.cli import seed as seed_type
 from swarm_env.experiments.comparison import EVALUATION_COLUMNS, run_and_report
 from swarm_env.scenarios import EVAL_SEEDS, SCENARIOS
 
-BASELINES = ("ccc", "no-repair", "random", "scripted", "shift-scripted")
+BASELINES = ("ccc", "no-repair", "random", "scripted", "shift-scripted", "guidance")
 DEFAULT_BASELINES = ("ccc", "no-repair", "random")
 
 

@@ -48,7 +48,7 @@ from swarm_env.scenarios import EVAL_SEEDS, get_scenario
 
 METHODS = ("ccc", "whole-formation", "pso", "rrt", "collocation", "no-repair")
 # baselines for learned policies (agents/evaluate.py)
-EXTRA_METHODS = ("random", "scripted", "shift-scripted")
+EXTRA_METHODS = ("random", "scripted", "shift-scripted", "guidance")
 FIG13_SCENARIOS = ("single", "several", "overload")  # the paper's three groups of bars
 METRICS = ("reconfiguration_time", "hole_seconds", "path_length", "energy", "min_distance",
            "planning_time", "collision_events", "unrestored", "coverage_mean")
@@ -79,6 +79,9 @@ def make_policy(method: str, config: EnvConfig, seed: int = 0, quick: bool = Fal
     if method == "shift-scripted":
         from swarm_env.envs.shift import ScriptedShiftPolicy
         return ScriptedShiftPolicy(config)
+    if method == "guidance":  # the shift layer's guidance alone: the learned policy's floor
+        from swarm_env.envs.shift import ScriptedShiftPolicy
+        return ScriptedShiftPolicy(config, shifts=False)
     if method == "sb3":
         if model is None:
             raise ValueError("method 'sb3' needs a model path")
