@@ -12,6 +12,11 @@ collisions and energy, and how many strikes each policy restored. ``--json`` wri
 report (keys as ``baselines/compare.py``'s), ``--plot`` a comparison figure, ``--video`` one
 episode per method.
 
+A model trained through the shift layer (``agents/train_ppo.py --action-layer shift``, e.g.
+``agents/models/shift_repair.zip``) acts through it: ``SB3Policy`` reads the layer from the
+JSON beside the model. ``--methods shift-scripted`` is the shift layer's rule policy,
+``guidance`` its guidance without shifts.
+
 SB3 model files are pickles: they can run code when loaded. Load only trusted models.
 """
 
