@@ -98,7 +98,8 @@ def test_scripted_shift_policy_repairs_a_single_hole():
 
 def test_shift_vec_env_appends_features_and_quiets_passive_slots():
     pytest.importorskip("stable_baselines3")
-    from swarm_env.envs.vec_env import ShiftVecEnv, SwarmVecEnv
+    from swarm_env.envs.shift_vec_env import ShiftVecEnv
+    from swarm_env.envs.vec_env import SwarmVecEnv
 
     venv = ShiftVecEnv(SwarmVecEnv(num_swarms=2, seed=3, strikes=[(0.1, ["uav_15"])]))
     obs = venv.reset()

@@ -48,7 +48,8 @@ class ResumeError(ValueError):
 def make_vec_env(config: TrainConfig, phase: PhaseConfig, seed: int):
     """A seeded SwarmVecEnv for ``phase`` with the config's action layer."""
     from swarm_env.envs.shift import ShiftSettings
-    from swarm_env.envs.vec_env import ResidualVecEnv, ShiftVecEnv, SwarmVecEnv
+    from swarm_env.envs.shift_vec_env import ShiftVecEnv
+    from swarm_env.envs.vec_env import ResidualVecEnv, SwarmVecEnv
 
     venv = SwarmVecEnv(num_swarms=config.num_swarms, seed=seed, **config.env_kwargs(phase))
     settings = config.residual_settings()
