@@ -128,3 +128,16 @@ def test_shipped_shift_model_restores_every_hole_without_collision(scenario):
     for seed in (10000, 10001):
         m = run_scenario(policy, scenario, seed).metrics
         assert m["unrestored_strikes"] == 0 and m["collision_events"] == 0, (seed, m)
+
+
+def test_seed_table_cli_bad_file_is_one_line_error(tmp_path):
+    import subprocess
+    import sys
+
+    bad = tmp_path / "bad.json"
+    bad.write_text("{")
+    proc = subprocess.run([sys.executable, "agents/seed_table.py", "--learned", str(bad),
+                           "--baselines", str(bad)], cwd=ROOT, capture_output=True, text=True,
+                          timeout=60)
+    assert proc.returncode == 2
+    assert proc.stderr.strip().count("\n") == 0 and "bad.json" in proc.stderr
