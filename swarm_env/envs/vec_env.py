@@ -395,3 +395,4 @@ class ResidualVecEnv(VecEnvWrapper):
                 infos[k]["terminal_observation"] = np.zeros_like(
                     infos[k]["terminal_observation"])
         return obs, rewards, dones, infos
+

@@ -47,7 +47,8 @@ from swarm_env.policies.scripted import ScriptedRepairPolicy
 from swarm_env.scenarios import EVAL_SEEDS, get_scenario
 
 METHODS = ("ccc", "whole-formation", "pso", "rrt", "collocation", "no-repair")
-EXTRA_METHODS = ("random", "scripted")  # baselines for learned policies (agents/evaluate.py)
+# baselines for learned policies (agents/evaluate.py)
+EXTRA_METHODS = ("random", "scripted", "shift-scripted", "guidance")
 FIG13_SCENARIOS = ("single", "several", "overload")  # the paper's three groups of bars
 METRICS = ("reconfiguration_time", "hole_seconds", "path_length", "energy", "min_distance",
            "planning_time", "collision_events", "unrestored", "coverage_mean")
@@ -75,6 +76,12 @@ def make_policy(method: str, config: EnvConfig, seed: int = 0, quick: bool = Fal
         return RandomPolicy(config, seed=seed)
     if method == "scripted":
         return ScriptedRepairPolicy(config)
+    if method == "shift-scripted":
+        from swarm_env.envs.shift import ScriptedShiftPolicy
+        return ScriptedShiftPolicy(config)
+    if method == "guidance":  # the shift layer's guidance alone: the learned policy's floor
+        from swarm_env.envs.shift import ScriptedShiftPolicy
+        return ScriptedShiftPolicy(config, shifts=False)
     if method == "sb3":
         if model is None:
             raise ValueError("method 'sb3' needs a model path")
@@ -144,6 +151,7 @@ def episode_row(method: str, result: EpisodeResult, timed: TimedPolicy,
         "planning_time": timed.planning_time,
         "planning_calls": timed.planning_calls,
         "collision_events": m["collision_events"],
+        "envelope_losses": m["crashed"] + m["out_of_bounds"],
         "unrestored": m["unrestored_strikes"],
         "strikes": len(times),
         "coverage_final": m["coverage_final"],
