@@ -52,6 +52,24 @@ def test_attached_uavs_without_a_vacant_neighbour_fly_the_consensus_law():
     assert np.flatnonzero(feats[0, :, 1]).tolist() == [8, 13, 15, 20]  # UAVs 9, 14, 16, 21
 
 
+def test_separation_pushes_close_pairs_apart_and_leaves_distant_ones_alone():
+    """Two UAVs 1 m apart along x, radius 3 m and 4 m/s: each is pushed 4 (1 - 1/3) m/s
+    straight away from the other; UAVs 10 m from everyone get no push; radius 0 turns it off."""
+    env = _struck_env()
+    geo = env.engine.geometry
+    pos = geo.pos.copy()
+    pos[0, 1] = pos[0, 0] + np.array([1.0, 0.0, 0.0])  # UAV 2 next to UAV 1
+    close = geo._replace(pos=pos)
+    push = ShiftLayer(env.config).separation(close)[0]
+    np.testing.assert_allclose(push[0], [-4 * (1 - 1 / 3), 0, 0], atol=1e-12)
+    np.testing.assert_allclose(push[1], -push[0], atol=1e-12)
+    far = np.linalg.norm(pos[0, :, None] - pos[0, None], axis=-1) + 100 * np.eye(36)
+    alone = geo.alive[0] & (far.min(axis=1) > 3.0)
+    assert alone.sum() > 30 and not push[alone].any()
+    off = ShiftLayer(env.config, ShiftSettings(separation_radius=0.0)).separation(close)
+    assert not off.any()
+
+
 def test_a_shifting_uav_ends_owning_the_hole_and_its_old_slot_becomes_the_vacancy():
     env = _struck_env("uav_15")  # slot 14 empties; UAV 16 owns slot 15, its +x neighbour
     layer = ShiftLayer(env.config)

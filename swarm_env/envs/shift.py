@@ -13,7 +13,9 @@ A learned action has four components ``(ux, uy, uz, shift)`` in [-1, 1]:
   backward fast), limited by a braking profile ``sqrt(2 brake_accel d)`` and a final
   proportional approach; it climbs ``cruise_climb`` m while farther than
   ``climb_distance`` spacings, to pass over the formation. A first-order velocity loop
-  (``velocity_tau``) turns the desired velocity into an acceleration action.
+  (``velocity_tau``) turns the desired velocity into an acceleration action. A guided UAV
+  closer than ``separation_radius`` m to any other UAV also gets a push-off velocity away
+  from it (``separation``), the safety term that keeps repair flights apart.
 - **Attached UAVs next to a vacancy**: a UAV in the formation whose own slot is a grid
   neighbour (4-adjacent) of a vacant target slot is *eligible*. With ``shift >
   shift_threshold`` it leaves the consensus graph and the guidance flies it into that slot
@@ -72,6 +74,8 @@ class ShiftSettings(PlainFields):
     climb_distance: float = 1.0  # spacings from the slot beyond which guided UAVs climb
     climb_speed: float = 5.0  # m/s, largest vertical speed of guided UAVs
     velocity_tau: float = 0.2  # s, velocity-loop time constant of guided UAVs
+    separation_radius: float = 3.0  # m: guided UAVs closer than this to a UAV are pushed off
+    separation_speed: float = 4.0  # m/s of the push at zero distance (linear to 0 at radius)
     consensus: ConsensusGains = field(default_factory=ConsensusGains)
 
     def validate(self) -> ShiftSettings:
@@ -84,6 +88,8 @@ class ShiftSettings(PlainFields):
                      "velocity_tau"):
             check_real(owner, name, getattr(self, name), low=0.0, low_open=True)
         check_real(owner, "cruise_climb", self.cruise_climb, low=0.0)
+        check_real(owner, "separation_radius", self.separation_radius, low=0.0)
+        check_real(owner, "separation_speed", self.separation_speed, low=0.0)
         check_instance(owner, "consensus", self.consensus, ConsensusGains).validate()
         return self
 
@@ -252,6 +258,20 @@ class ShiftLayer:
                                    -st.climb_speed, st.climb_speed)
         return desired
 
+    def separation(self, geo: Geometry) -> np.ndarray:
+        """Push-off velocity (B, N, 3) m/s away from every other alive UAV closer than
+        ``separation_radius``: ``separation_speed`` at contact, falling linearly to 0."""
+        st = self.settings
+        if st.separation_radius == 0 or st.separation_speed == 0:
+            return np.zeros(geo.pos.shape)
+        diff = geo.pos[..., :, None, :] - geo.pos[..., None, :, :]  # (B, N, N, 3): i - j
+        dist = np.linalg.norm(diff, axis=-1)
+        n = geo.alive.shape[-1]
+        others = geo.alive[..., :, None] & geo.alive[..., None, :] & ~np.eye(n, dtype=bool)
+        weight = np.where(others, np.clip(1.0 - dist / st.separation_radius, 0.0, 1.0), 0.0)
+        away = diff / np.maximum(dist, 1e-9)[..., None]
+        return st.separation_speed * np.einsum("...ij,...ijk->...ik", weight, away)
+
     def __call__(self, geo: Geometry, learned: np.ndarray) -> np.ndarray:
         """Env actions (B, N, 3) in [-1, 1] from a geometry view and learned actions
         (B, N, 4) (or one swarm's view and (N, 4))."""
@@ -274,6 +294,7 @@ class ShiftLayer:
         goal = np.where(shifting, into, np.where(surplus, geo.assigned, -1))
         desired = self.guidance(geo, goal)
         desired += np.where(surplus[..., None], st.residual_speed * learned[..., :3], 0.0)
+        desired += np.where(guided[..., None], self.separation(geo), 0.0)
         accel = (desired - geo.vel) / st.velocity_tau + self.drag * geo.vel
         out = np.where(guided[..., None], accel / self.limits, base)
         out[~geo.alive] = 0.0
