@@ -358,8 +358,18 @@ def _scripts() -> dict[str, list[list[str]]]:
         "bench/bench_env.py": [["--bogus"], ["--sizes", "0"], ["--repeats", "0"],
                                ["--output", unwritable]],
         "bench/collocation_scaling.py": [["--bogus"], ["--sizes", "1"], ["--sizes", "2"]],
+        "agents/seed_table.py": [["--bogus"], ["--learned", str(tmp / "missing.json"),
+                                              "--baselines", str(tmp / "missing.json")],
+                                 ["--learned", str(text_zip), "--baselines", str(text_zip)]],
+        "tools/shift_sweep.py": [["--bogus"], ["--episodes", "0"],
+                                 ["--settings", "{not json"], ["--settings", '{"nope": 1}'],
+                                 ["--settings", '{"brake_accel": -1}'], ["--settings", "[1]"]],
     }
-    for extra in ("agents/marl_benchmark.py", "bench/bench_marl.py", "bench/bench_torch.py",
+    if (ROOT / "agents/marl_benchmark.py").is_file():
+        out["agents/marl_benchmark.py"] = [
+            ["--bogus"], ["--frames", "0"], ["--algorithms", "nope"], ["--seeds", "-1"],
+            ["--frames", "1000", "--frames-per-batch", "300"], ["--out", unwritable]]
+    for extra in ("bench/bench_marl.py", "bench/bench_torch.py",
                   "bench/bench_rllib.py"):
         if (ROOT / extra).is_file():
             out[extra] = [["--bogus"]]

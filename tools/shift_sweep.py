@@ -28,6 +28,17 @@ RULES = [("guidance only", {"shifts": False}), ("shift rule, margin 0 s", {"marg
          ("shift rule, margin -3 s", {"margin": -3.0})]
 
 
+def _settings(parser: argparse.ArgumentParser, text: str) -> ShiftSettings:
+    """The ShiftSettings of one --settings JSON object; a parser error naming it if bad."""
+    try:
+        fields = json.loads(text)
+        if not isinstance(fields, dict):
+            raise ValueError("not a JSON object")
+        return ShiftSettings(**fields).validate()
+    except (ValueError, TypeError) as exc:
+        parser.error(f"--settings {text!r}: {exc}")
+
+
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--scenarios", nargs="+", choices=sorted(SCENARIOS),
@@ -37,8 +48,8 @@ def main(argv=None) -> None:
                    help="ShiftSettings variants (guidance alone), e.g. '{\"cruise_climb\": 0}'")
     args = p.parse_args(argv)
     if args.settings:
-        variants = [(text, {"settings": ShiftSettings(**json.loads(text)).validate(),
-                            "shifts": False}) for text in args.settings]
+        variants = [(text, {"settings": _settings(p, text), "shifts": False})
+                    for text in args.settings]
     else:
         variants = RULES
     for label, kwargs in variants:
