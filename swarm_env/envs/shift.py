@@ -206,14 +206,16 @@ class ShiftLayer:
         winner = wants & (score == best[flat].reshape(B, N))
         return winner, np.where(winner, vacancy, -1)
 
-    def passive(self, geo: Geometry) -> np.ndarray:
-        """UAVs whose action has no effect now (attached, not eligible), (B, N) bool."""
-        return geo.alive & ~self.surplus(geo) & ~self.candidates(geo)["eligible"]
+    def passive(self, geo: Geometry, cand: dict | None = None) -> np.ndarray:
+        """UAVs whose action has no effect now (attached, not eligible), (B, N) bool
+        (``cand``: :meth:`candidates` of ``geo``, if already computed)."""
+        cand = self.candidates(geo) if cand is None else cand
+        return geo.alive & ~self.surplus(geo) & ~cand["eligible"]
 
     # ------------------------------------------------------------ observation
-    def features(self, geo: Geometry) -> np.ndarray:
+    def features(self, geo: Geometry, cand: dict | None = None) -> np.ndarray:
         """Extra observation features (B, N, len(SHIFT_FEATURES)) float32 (names there)."""
-        cand = self.candidates(geo)
+        cand = self.candidates(geo) if cand is None else cand
         sp = self.config.spacing
         B, N = geo.alive.shape
         out = np.zeros((B, N, self.num_features))
@@ -272,9 +274,10 @@ class ShiftLayer:
         away = diff / np.maximum(dist, 1e-9)[..., None]
         return st.separation_speed * np.einsum("...ij,...ijk->...ik", weight, away)
 
-    def __call__(self, geo: Geometry, learned: np.ndarray) -> np.ndarray:
+    def __call__(self, geo: Geometry, learned: np.ndarray, cand: dict | None = None
+                 ) -> np.ndarray:
         """Env actions (B, N, 3) in [-1, 1] from a geometry view and learned actions
-        (B, N, 4) (or one swarm's view and (N, 4))."""
+        (B, N, 4) (or one swarm's view and (N, 4); ``cand`` then unused)."""
         if geo.alive.ndim == 1:
             return self(geo.batched(), np.asarray(learned)[None])[0]
         cfg, st = self.config, self.settings
@@ -283,7 +286,7 @@ class ShiftLayer:
             raise ValueError(f"learned actions must have {self.action_dim} components, "
                              f"got shape {learned.shape}")
         surplus = self.surplus(geo)
-        shifting, into = self.shifting(geo, learned[..., 3])
+        shifting, into = self.shifting(geo, learned[..., 3], cand)
         guided = surplus | shifting
         attached = geo.alive & ~guided
         adjacency = topology.uav_adjacency(geo.slot_of, attached, cfg.rows, cfg.cols,
@@ -300,9 +303,9 @@ class ShiftLayer:
         out[~geo.alive] = 0.0
         return np.clip(out, -1.0, 1.0)
 
-    def observe(self, geo: Geometry, obs: np.ndarray) -> np.ndarray:
+    def observe(self, geo: Geometry, obs: np.ndarray, cand: dict | None = None) -> np.ndarray:
         """Env observations (B, N, D) with the shift features appended, (B, N, D + K)."""
-        return np.concatenate([obs, self.features(geo)], axis=-1).astype(np.float32)
+        return np.concatenate([obs, self.features(geo, cand)], axis=-1).astype(np.float32)
 
     def env_actions(self, env, agents: list[str], learned: np.ndarray) -> dict[str, np.ndarray]:
         """Env actions for ``agents`` of a swarm_env env from their learned actions (n, 4)."""
@@ -330,10 +333,13 @@ class ScriptedShiftPolicy:
 
     def learned_actions(self, geo: Geometry) -> np.ndarray:
         """Layer actions (B, N, 4) for a batched geometry: zero residual, rule shift."""
-        cand = self.layer.candidates(geo)
+        return self._rule(self.layer.candidates(geo), geo.alive.shape)
+
+    def _rule(self, cand: dict, shape: tuple[int, int]) -> np.ndarray:
+        """Layer actions (B, N, 4) from the layer's candidates: the shift rule alone."""
         gain = cand["t_vacancy"] - cand["t_own"] - cand["t_shift"] - self.margin
         pays = cand["eligible"] & (cand["surplus"] >= 0) & (gain > 0) & self.shifts
-        out = np.zeros(geo.alive.shape + (4,))
+        out = np.zeros(shape + (4,))
         out[..., 3] = np.where(pays, 1.0, -1.0)
         return out
 
@@ -344,8 +350,8 @@ class ScriptedShiftPolicy:
             return {}
         base = env.unwrapped
         geo = base.geometry.batched()
-        learned = self.learned_actions(geo)[0]
-        out = self.layer(geo, learned[None])[0]
+        cand = self.layer.candidates(geo)
+        out = self.layer(geo, self._rule(cand, geo.alive.shape), cand)[0]
         index = agent_indices(env, agents)
         return {a: out[k] for a, k in zip(agents, index)}
 

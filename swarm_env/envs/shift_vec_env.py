@@ -38,14 +38,19 @@ class ShiftVecEnv(VecEnvWrapper):
             np.concatenate([base.low, np.full(k, -10.0, np.float32)]),
             np.concatenate([base.high, np.full(k, 10.0, np.float32)]), dtype=np.float32)
         self._passive = np.zeros((venv.num_swarms, venv.num_uavs), dtype=bool)
+        self._cand: dict | None = None  # candidates of the geometry last observed
         super().__init__(venv, observation_space=observation_space,
                          action_space=self.layer.action_space)
 
     def _observe(self, obs: np.ndarray) -> np.ndarray:
+        """Observations with the shift features; keeps the geometry's candidates, which
+        the next step's actions act on (the geometry does not change in between)."""
         venv = self.venv
         geo = venv.geometry
-        full = self.layer.observe(geo, obs.reshape(venv.num_swarms, venv.num_uavs, -1))
-        full[self.layer.passive(geo) | ~geo.alive] = 0.0
+        self._cand = self.layer.candidates(geo)
+        full = self.layer.observe(geo, obs.reshape(venv.num_swarms, venv.num_uavs, -1),
+                                  self._cand)
+        full[self.layer.passive(geo, self._cand) | ~geo.alive] = 0.0
         return full.reshape(venv.num_envs, -1)
 
     def reset(self) -> np.ndarray:
@@ -60,8 +65,8 @@ class ShiftVecEnv(VecEnvWrapper):
         if a.shape not in ((venv.num_envs, k), (venv.num_swarms, venv.num_uavs, k)):
             raise ValueError(f"actions must have shape ({venv.num_envs}, {k}), got {a.shape}")
         geo = venv.geometry
-        self._passive = self.layer.passive(geo)
-        env_actions = self.layer(geo, a.reshape(venv.num_swarms, venv.num_uavs, k))
+        self._passive = self.layer.passive(geo, self._cand)
+        env_actions = self.layer(geo, a.reshape(venv.num_swarms, venv.num_uavs, k), self._cand)
         venv.step_async(env_actions.reshape(venv.num_envs, -1))
 
     def step_wait(self):

@@ -130,9 +130,9 @@ class SB3Policy:
             self._layer = ShiftLayer.cached(self._layer, base.config, self.residual)
             index = agent_indices(env, agents)
             geo = base.geometry.batched()
-            full = np.zeros((1, len(base.possible_agents),
-                             len(stack_observations(observations, agents)[0])))
-            full[0, index] = stack_observations(observations, agents)
+            obs = stack_observations(observations, agents)
+            full = np.zeros((1, len(base.possible_agents), obs.shape[1]))
+            full[0, index] = obs
             learned = self(self._layer.observe(geo, full)[0, index])
             return self._layer.env_actions(env, agents, learned)
         learned = self(stack_observations(observations, agents))
