@@ -273,11 +273,14 @@ def venv_rate(venv, seconds_per_step: float) -> float:
 
 
 # ------------------------------------------------------------------ reporting
-def versions() -> dict[str, str]:
-    """Installed versions of the packages the numbers depend on."""
+VERSIONED = ("swarm-env", "numpy", "numba", "torch", "stable-baselines3", "supersuit",
+             "pettingzoo", "mpe2", "vmas")
+
+
+def versions(names=VERSIONED) -> dict[str, str]:
+    """Python's and the installed versions of the packages ``names`` the numbers depend on."""
     out = {"python": platform.python_version()}
-    for name in ("swarm-env", "numpy", "numba", "torch", "stable-baselines3", "supersuit",
-                 "pettingzoo", "mpe2", "vmas"):
+    for name in names:
         try:
             out[name] = metadata.version(name)
         except metadata.PackageNotFoundError:

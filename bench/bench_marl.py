@@ -29,12 +29,11 @@ import datetime
 import statistics
 import sys
 import time
-from importlib import metadata
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from bench_env import load, machine  # noqa: E402
+from bench_env import load, machine, versions  # noqa: E402
 
 from swarm_env.experiments.cli import check_output, positive_int, run_cli  # noqa: E402
 
@@ -42,6 +41,8 @@ RESULTS = Path(__file__).with_name("RESULTS_MARL.md")
 RUNS = Path(__file__).resolve().parents[1] / "runs" / "bench"
 N = 36
 ENTRIES = ("native", "wrapper", "vmas")
+MARL_VERSIONED = ("swarm-env", "torch", "torchrl", "tensordict", "benchmarl", "vmas",
+                  "pettingzoo", "numba")
 LABELS = {"native": "native `SwarmTorchRLEnv` (BenchMARL `swarm/train`)",
           "wrapper": "TorchRL `PettingZooWrapper(parallel_env())` in a `SerialEnv`",
           "vmas": "VMAS `navigation`, 36 agents"}
@@ -158,18 +159,6 @@ def measure(settings, repeats: int, folder: Path) -> dict:
     return out
 
 
-def versions() -> dict[str, str]:
-    """Installed versions of the packages the numbers depend on."""
-    out = {}
-    for name in ("swarm-env", "torch", "torchrl", "tensordict", "benchmarl", "vmas",
-                 "pettingzoo", "numba"):
-        try:
-            out[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            out[name] = "not installed"
-    return out
-
-
 def report(t: dict, settings, args, argv, load_before: str, elapsed: float) -> list[str]:
     """Markdown lines of the results."""
     import torch
@@ -184,7 +173,7 @@ def report(t: dict, settings, args, argv, load_before: str, elapsed: float) -> l
            f"{elapsed:.0f} s  ",
            f"Machine: {machine()}; load average {load_before} before, {load()} after; "
            f"torch {torch.get_num_threads()} thread(s)  ",
-           "Versions: " + ", ".join(f"{k} {v}" for k, v in versions().items()), "",
+           "Versions: " + ", ".join(f"{k} {v}" for k, v in versions(MARL_VERSIONED).items()), "",
            f"MAPPO, {frames} frames per batch ({settings.n_envs} envs x "
            f"{frames // settings.n_envs} steps), {settings.epochs} epochs x "
            f"{frames // settings.minibatch_size} minibatches of {settings.minibatch_size} "
