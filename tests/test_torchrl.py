@@ -203,6 +203,37 @@ def test_action_layer_matches_residual_parallel_env_and_the_adapter_applies_it()
         SwarmTorchRLEnv(action_layer="wobbly")
 
 
+def test_shift_layer_observations_and_actions_match_the_layer_itself():
+    """action_layer="shift": the observation is the env's plus the layer's features, the
+    4-component action goes through ShiftLayer, and the adapter plays the same layer."""
+    from tensordict.nn import TensorDictModule
+
+    from swarm_env.envs.shift import SHIFT_FEATURES, ShiftLayer
+    from swarm_env.sim.engine import SwarmEngine
+    kwargs = {"max_cycles": 20, "strikes": [(0.5, ["uav_15"])]}
+    env = SwarmTorchRLEnv(num_swarms=2, seed=5, action_layer="shift", **kwargs)
+    check_env_specs(env)
+    env.set_seed(5)
+    td = env.reset()
+    layer = ShiftLayer(env.config)
+    reference = SwarmEngine(env.config, 2)  # the same swarms, stepped through the layer here
+    reference.reset(seeds=[5, 6])
+    for step in range(8):
+        geo = reference.geometry
+        expected_obs = layer.observe(geo, reference.observations())
+        expected_obs[~geo.alive] = 0.0  # dead UAVs: zero observation
+        np.testing.assert_allclose(td["uav", "observation"].numpy(), expected_obs, atol=1e-6)
+        a = np.random.default_rng(step).uniform(-1, 1, (2, 36, 4)).astype(np.float32)
+        reference.step(layer(geo, a))
+        td = env.step(td.update({("uav", "action"): torch.from_numpy(a)}))["next"]
+        np.testing.assert_allclose(env.engine.state, reference.state, atol=1e-9)
+    assert td["uav", "observation"].shape[-1] == 55 + len(SHIFT_FEATURES)
+    actor = TensorDictModule(torch.nn.Linear(55 + len(SHIFT_FEATURES), 4),
+                             in_keys=[("uav", "observation")], out_keys=[("uav", "action")])
+    result = run_episode(TorchRLPolicy(actor, action_layer="shift"), kwargs, seed=2)
+    assert result.metrics["length"] == 20
+
+
 @pytest.mark.parametrize("kwargs, names", [
     ({"scenario": "nope"}, "nope"), ({"spacingg": 3.0}, "spacingg"),
     ({"num_swarms": 0}, "num_swarms"), ({"seeds": []}, "seeds"),

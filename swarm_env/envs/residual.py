@@ -97,6 +97,18 @@ def settings_for_action_layer(name: str, residual_scale: float):
     return ResidualSettings(residual_scale=scale, detach=detach).validate()
 
 
+def build_action_layer(config: EnvConfig, settings):
+    """The action layer for ``settings`` (from :func:`settings_for_action_layer`): a
+    :class:`ResidualConsensus` for ResidualSettings, a
+    :class:`~swarm_env.envs.shift.ShiftLayer` for ShiftSettings, None for None (raw)."""
+    if settings is None:
+        return None
+    if isinstance(settings, ResidualSettings):
+        return ResidualConsensus(config, settings)
+    from swarm_env.envs.shift import ShiftLayer
+    return ShiftLayer(config, settings)
+
+
 def action_layer_from_json(path: str | Path):
     """The action layer a model was trained with, from the training config JSON beside it.
 
@@ -130,6 +142,12 @@ class ResidualConsensus:
         self.offsets = np.column_stack([offsets, np.zeros(len(offsets))])
         self.limits = np.array(config.accel_limits)
         self.drag = np.array(config.quad.linear_drag)
+
+    num_features = 0  # the layer adds nothing to the observation
+
+    def observe(self, geo: Geometry, obs: np.ndarray, cand=None) -> np.ndarray:
+        """The env observations unchanged (the shift layer appends its features here)."""
+        return obs
 
     def detached(self, geo: Geometry, learned: np.ndarray) -> np.ndarray:
         """Which UAVs fly on the learned action alone, (B, N) bool."""

@@ -42,7 +42,9 @@ Action layers. ``action_layer="residual"`` or ``"residual-detach"`` (with
 ``residual_scale``; :data:`~swarm_env.envs.residual.ACTION_LAYERS`) puts the residual
 consensus layer of :mod:`swarm_env.envs.residual` between the learned action (3 or 4
 components) and the engine, for all B x N UAVs at once, as ``ResidualVecEnv`` does for
-SB3 (without its zeroing of passive attached UAVs: every live UAV reports normally).
+SB3 (without its zeroing of passive attached UAVs: every live UAV reports normally);
+``"shift"`` puts the shift layer of :mod:`swarm_env.envs.shift` there (4 components, and
+its ``SHIFT_FEATURES`` appended to each observation), as ``ShiftVecEnv`` does for SB3.
 ``"raw"`` (default): the learned action is the env's action.
 
 Backends. With ``backend="torch"`` (and ``device``/``dtype``, :mod:`swarm_env.sim.backends`)
@@ -68,7 +70,7 @@ except ImportError as exc:  # pragma: no cover - exercised only without the extr
                       f"(missing: {exc.name})") from exc
 
 from swarm_env.config import make_config
-from swarm_env.envs.residual import ResidualConsensus, settings_for_action_layer
+from swarm_env.envs.residual import build_action_layer, settings_for_action_layer
 from swarm_env.scenarios import EVAL_SEEDS, get_scenario
 from swarm_env.sim.engine import SwarmEngine, check_seed
 from swarm_env.sim.strikes import StrikeProcess
@@ -113,7 +115,7 @@ class SwarmTorchRLEnv(EnvBase):
         self.config = _env_config(scenario, kwargs)
         settings = settings_for_action_layer(action_layer, residual_scale)
         self.action_layer = action_layer
-        self.layer = None if settings is None else ResidualConsensus(self.config, settings)
+        self.layer = build_action_layer(self.config, settings)
         self.scenario = scenario
         self._overrides = dict(kwargs)
         if seeds is None and scenario is not None:
@@ -147,7 +149,10 @@ class SwarmTorchRLEnv(EnvBase):
     def _make_specs(self) -> None:
         B, N, e = self.num_swarms, self.num_uavs, self.engine
         act_dim = e.act_dim if self.layer is None else self.layer.action_dim
+        extra = 0 if self.layer is None else self.layer.num_features
         dev, clip = self.device, float(self.config.obs_clip)
+        if extra:  # the shift layer's features lie in [-10, 10]
+            clip = max(clip, 10.0)
         agents, swarm = (B, N), (B,)
 
         def flag(shape):
@@ -158,8 +163,8 @@ class SwarmTorchRLEnv(EnvBase):
 
         self.full_observation_spec = Composite(
             {GROUP: Composite(
-                observation=Bounded(-clip, clip, shape=(*agents, e.obs_dim), dtype=torch.float32,
-                                    device=dev),
+                observation=Bounded(-clip, clip, shape=(*agents, e.obs_dim + extra),
+                                    dtype=torch.float32, device=dev),
                 mask=flag(agents), shape=agents, device=dev),
              "state": Unbounded(shape=(B, e.state_dim), dtype=torch.float32, device=dev)},
             shape=swarm, device=dev)
@@ -243,7 +248,10 @@ class SwarmTorchRLEnv(EnvBase):
         if self._native:
             return (engine.backend.arrays.alive.clone(), engine.observations(host=False),
                     engine.global_state(host=False), engine.backend.clock_steps)
-        return (torch.from_numpy(engine.alive.copy()), torch.from_numpy(engine.observations()),
+        obs = engine.observations()
+        if self.layer is not None:
+            obs = self.layer.observe(engine.geometry, obs)
+        return (torch.from_numpy(engine.alive.copy()), torch.from_numpy(obs),
                 torch.from_numpy(engine.global_state()), torch.from_numpy(engine.steps))
 
     def _observe(self, rewards: torch.Tensor | None = None) -> TensorDictBase:

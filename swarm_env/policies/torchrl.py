@@ -26,7 +26,7 @@ except ImportError as exc:  # pragma: no cover - exercised only without the extr
                       f"(missing: {exc.name})") from exc
 
 from swarm_env.envs.pettingzoo import agent_indices
-from swarm_env.envs.residual import ResidualConsensus, settings_for_action_layer
+from swarm_env.envs.residual import build_action_layer, settings_for_action_layer
 from swarm_env.envs.torchrl import GROUP
 from swarm_env.policies.base import stack_observations
 
@@ -48,7 +48,7 @@ class TorchRLPolicy:
         self.device = torch.device(device)
         self.settings = settings_for_action_layer(action_layer, residual_scale)
         self.action_layer = action_layer
-        self._layer: ResidualConsensus | None = None
+        self._layer = None  # built for the env's config at the first act()
         in_keys = getattr(module, "in_keys", [(group, "observation")])
         self._keys = {k if isinstance(k, str) else tuple(k) for k in in_keys}
 
@@ -65,6 +65,12 @@ class TorchRLPolicy:
         obs = stack_observations(observations, agents)
         full = np.zeros((1, n, obs.shape[-1]), dtype=np.float32)
         full[0, live] = obs
+        config = env.unwrapped.config
+        if self.settings is not None:
+            if self._layer is None or self._layer.config is not config:
+                self._layer = build_action_layer(config, self.settings)
+            full = self._layer.observe(env.unwrapped.geometry.batched(), full)
+            full[0, np.setdiff1d(np.arange(n), live)] = 0.0
         mask = np.zeros((1, n), dtype=bool)
         mask[0, live] = True
         data = {(self.group, "observation"): torch.from_numpy(full),
@@ -75,8 +81,6 @@ class TorchRLPolicy:
         learned = np.clip(self.actions(td)[0], -1.0, 1.0)
         if self.settings is None:
             return dict(zip(agents, learned[live].astype(np.float32)))
-        config = env.unwrapped.config
-        self._layer = ResidualConsensus.cached(self._layer, config, self.settings)
         actions = self._layer(env.unwrapped.geometry, learned)
         return dict(zip(agents, actions[live].astype(np.float32)))
 
