@@ -109,6 +109,13 @@ def build_action_layer(config: EnvConfig, settings):
     return ShiftLayer(config, settings)
 
 
+def cached_action_layer(layer, config: EnvConfig, settings):
+    """``layer`` if it was built for ``config``, else :func:`build_action_layer`'s."""
+    if layer is not None and layer.config is config:
+        return layer
+    return build_action_layer(config, settings)
+
+
 def action_layer_from_json(path: str | Path):
     """The action layer a model was trained with, from the training config JSON beside it.
 
@@ -180,14 +187,6 @@ class ResidualConsensus:
                        base + self.settings.residual_scale * learned[..., :3])
         out[~geo.alive] = 0.0
         return np.clip(out, -1.0, 1.0)
-
-    @classmethod
-    def cached(cls, layer: ResidualConsensus | None, config: EnvConfig,
-               settings: ResidualSettings | None) -> ResidualConsensus:
-        """``layer`` if it was built for ``config``, else a new layer for it."""
-        if layer is not None and layer.config is config:
-            return layer
-        return cls(config, settings)
 
     def env_actions(self, env, agents: list[str], learned: np.ndarray) -> dict[str, np.ndarray]:
         """Env actions for ``agents`` of a swarm_env env from their learned actions (n, k)."""

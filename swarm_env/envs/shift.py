@@ -136,14 +136,6 @@ class ShiftLayer:
         self.max_speed = float(config.max_speed) if config.max_speed else 8.0
         self.num_features = len(SHIFT_FEATURES)
 
-    @classmethod
-    def cached(cls, layer: ShiftLayer | None, config: EnvConfig,
-               settings: ShiftSettings | None) -> ShiftLayer:
-        """``layer`` if it was built for ``config``, else a new layer for it."""
-        if layer is not None and layer.config is config:
-            return layer
-        return cls(config, settings)
-
     # ------------------------------------------------------------ who may act
     def surplus(self, geo: Geometry) -> np.ndarray:
         """Alive UAVs whose slot left the target shape, (B, N) bool."""

@@ -10,8 +10,7 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecEnvWrapper
 
-from swarm_env.envs.vec_env import SwarmVecEnv
-from swarm_env.sim.engine import real_array
+from swarm_env.envs.vec_env import SwarmVecEnv, learned_actions
 
 
 class ShiftVecEnv(VecEnvWrapper):
@@ -60,13 +59,10 @@ class ShiftVecEnv(VecEnvWrapper):
     def step_async(self, actions: np.ndarray) -> None:
         """Map learned actions (B * N, 4) through the shift layer and pass them on."""
         venv = self.venv
-        a = real_array(actions)
-        k = self.layer.action_dim
-        if a.shape not in ((venv.num_envs, k), (venv.num_swarms, venv.num_uavs, k)):
-            raise ValueError(f"actions must have shape ({venv.num_envs}, {k}), got {a.shape}")
+        learned = learned_actions(venv, actions, self.layer.action_dim)
         geo = venv.geometry
         self._passive = self.layer.passive(geo, self._cand)
-        env_actions = self.layer(geo, a.reshape(venv.num_swarms, venv.num_uavs, k), self._cand)
+        env_actions = self.layer(geo, learned, self._cand)
         venv.step_async(env_actions.reshape(venv.num_envs, -1))
 
     def step_wait(self):

@@ -61,6 +61,15 @@ from swarm_env.sim.engine import DEATH_CAUSES, MAX_SEED, SwarmEngine, check_seed
 from swarm_env.sim.geometry import Geometry
 
 
+def learned_actions(venv: SwarmVecEnv, actions, k: int) -> np.ndarray:
+    """Learned actions (B * N, k) or (B, N, k) of an action-layer wrapper as (B, N, k);
+    ValueError for another shape or a non-real dtype."""
+    a = real_array(actions)
+    if a.shape not in ((venv.num_envs, k), (venv.num_swarms, venv.num_uavs, k)):
+        raise ValueError(f"actions must have shape ({venv.num_envs}, {k}), got {a.shape}")
+    return a.reshape(venv.num_swarms, venv.num_uavs, k)
+
+
 class SwarmSlot:
     """What ``get_attr``/``env_method`` see at one index: UAV ``agent`` of swarm ``swarm``.
 
@@ -376,11 +385,7 @@ class ResidualVecEnv(VecEnvWrapper):
     def step_async(self, actions: np.ndarray) -> None:
         """Map learned actions (B * N, k) through the consensus layer and pass them on."""
         venv = self.venv
-        a = real_array(actions)
-        k = self.layer.action_dim
-        if a.shape not in ((venv.num_envs, k), (venv.num_swarms, venv.num_uavs, k)):
-            raise ValueError(f"actions must have shape ({venv.num_envs}, {k}), got {a.shape}")
-        learned = a.reshape(venv.num_swarms, venv.num_uavs, k)
+        learned = learned_actions(venv, actions, self.layer.action_dim)
         self._passive = self._passive_now()
         env_actions = self.layer(venv.geometry, learned)
         venv.step_async(env_actions.reshape(venv.num_envs, -1))

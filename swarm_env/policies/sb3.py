@@ -19,8 +19,12 @@ from pathlib import Path
 import numpy as np
 
 from swarm_env.envs.pettingzoo import agent_indices
-from swarm_env.envs.residual import ResidualConsensus, ResidualSettings, action_layer_from_json
-from swarm_env.envs.shift import ShiftLayer, ShiftSettings
+from swarm_env.envs.residual import (
+    ResidualSettings,
+    action_layer_from_json,
+    cached_action_layer,
+)
+from swarm_env.envs.shift import ShiftSettings
 from swarm_env.policies.base import stack_observations
 
 ALGORITHMS = ("A2C", "DDPG", "PPO", "SAC", "TD3")
@@ -127,7 +131,7 @@ class SB3Policy:
         if not agents:
             return {}
         if isinstance(self.residual, ShiftSettings):
-            self._layer = ShiftLayer.cached(self._layer, base.config, self.residual)
+            self._layer = cached_action_layer(self._layer, base.config, self.residual)
             index = agent_indices(env, agents)
             geo = base.geometry.batched()
             obs = stack_observations(observations, agents)
@@ -142,5 +146,5 @@ class SB3Policy:
                                  f"but the env's action_mode={base.config.action_mode!r} "
                                  f"takes {base.action_space(agents[0]).shape[0]}")
             return dict(zip(agents, learned))
-        self._layer = ResidualConsensus.cached(self._layer, base.config, self.residual)
+        self._layer = cached_action_layer(self._layer, base.config, self.residual)
         return self._layer.env_actions(env, agents, learned)
