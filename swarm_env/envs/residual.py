@@ -109,6 +109,18 @@ def build_action_layer(config: EnvConfig, settings):
     return ShiftLayer(config, settings)
 
 
+def layer_env_actions(layer, env, agents: list[str], learned: np.ndarray,
+                      cand=None) -> dict[str, np.ndarray]:
+    """Env actions for ``agents`` of a swarm_env env from their learned actions (n, k)
+    through an action layer (``cand``: the layer's candidates of the env's geometry)."""
+    base = env.unwrapped
+    index = agent_indices(env, agents)
+    full = np.zeros((1, len(base.possible_agents), layer.action_dim))
+    full[0, index] = learned
+    out = layer(base.geometry.batched(), full, cand)[0]
+    return {a: out[k] for a, k in zip(agents, index)}
+
+
 def cached_action_layer(layer, config: EnvConfig, settings):
     """``layer`` if it was built for ``config``, else :func:`build_action_layer`'s."""
     if layer is not None and layer.config is config:
@@ -152,6 +164,10 @@ class ResidualConsensus:
 
     num_features = 0  # the layer adds nothing to the observation
 
+    def candidates(self, geo: Geometry) -> None:
+        """Nothing to precompute per geometry (the shift layer's shift candidates go here)."""
+        return None
+
     def observe(self, geo: Geometry, obs: np.ndarray, cand=None) -> np.ndarray:
         """The env observations unchanged (the shift layer appends its features here)."""
         return obs
@@ -165,9 +181,10 @@ class ResidualConsensus:
             detached |= geo.slot_distance > self.settings.detach_radius * self.config.spacing
         return geo.alive & detached
 
-    def __call__(self, geo: Geometry, learned: np.ndarray) -> np.ndarray:
+    def __call__(self, geo: Geometry, learned: np.ndarray, cand=None) -> np.ndarray:
         """Env actions (B, N, 3) in [-1, 1] from a geometry view (B swarms, or one swarm's
-        view, then (N, 3)) and learned actions of the same leading shape."""
+        view, then (N, 3)) and learned actions of the same leading shape (``cand``: unused,
+        the layers share one call)."""
         if geo.alive.ndim == 1:  # one swarm's view (parallel_env().geometry)
             return self(geo.batched(), np.asarray(learned)[None])[0]
         cfg = self.config
@@ -187,15 +204,6 @@ class ResidualConsensus:
                        base + self.settings.residual_scale * learned[..., :3])
         out[~geo.alive] = 0.0
         return np.clip(out, -1.0, 1.0)
-
-    def env_actions(self, env, agents: list[str], learned: np.ndarray) -> dict[str, np.ndarray]:
-        """Env actions for ``agents`` of a swarm_env env from their learned actions (n, k)."""
-        base = env.unwrapped
-        index = agent_indices(env, agents)
-        full = np.zeros((1, len(base.possible_agents), self.action_dim))
-        full[0, index] = learned
-        out = self(base.geometry, full[0])
-        return {a: out[k] for a, k in zip(agents, index)}
 
     def _detached_command(self, geo: Geometry, u: np.ndarray) -> np.ndarray:
         """Normalised acceleration of detached UAVs from their learned actions (B, N, 3)."""

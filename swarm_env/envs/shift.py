@@ -299,15 +299,6 @@ class ShiftLayer:
         """Env observations (B, N, D) with the shift features appended, (B, N, D + K)."""
         return np.concatenate([obs, self.features(geo, cand)], axis=-1).astype(np.float32)
 
-    def env_actions(self, env, agents: list[str], learned: np.ndarray) -> dict[str, np.ndarray]:
-        """Env actions for ``agents`` of a swarm_env env from their learned actions (n, 4)."""
-        base = env.unwrapped
-        index = agent_indices(env, agents)
-        full = np.zeros((len(base.possible_agents), self.action_dim))
-        full[index] = learned
-        out = self(base.geometry, full)
-        return {a: out[k] for a, k in zip(agents, index)}
-
 
 class ScriptedShiftPolicy:
     """Rule policy through the shift layer: guidance alone for surplus UAVs, and an

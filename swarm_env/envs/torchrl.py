@@ -116,6 +116,7 @@ class SwarmTorchRLEnv(EnvBase):
         settings = settings_for_action_layer(action_layer, residual_scale)
         self.action_layer = action_layer
         self.layer = build_action_layer(self.config, settings)
+        self._cand = None  # the layer's candidates of the geometry last observed
         self.scenario = scenario
         self._overrides = dict(kwargs)
         if seeds is None and scenario is not None:
@@ -236,8 +237,8 @@ class SwarmTorchRLEnv(EnvBase):
                                       host=False)
         else:
             actions = action.detach().cpu().numpy()
-            if self.layer is not None:
-                actions = self.layer(self.engine.geometry, actions)
+            if self.layer is not None:  # on the geometry (and candidates) last observed
+                actions = self.layer(self.engine.geometry, actions, self._cand)
             result = self.engine.step(actions)
         return self._observe(torch.as_tensor(result.rewards))
 
@@ -250,7 +251,8 @@ class SwarmTorchRLEnv(EnvBase):
                     engine.global_state(host=False), engine.backend.clock_steps)
         obs = engine.observations()
         if self.layer is not None:
-            obs = self.layer.observe(engine.geometry, obs)
+            self._cand = self.layer.candidates(engine.geometry)
+            obs = self.layer.observe(engine.geometry, obs, self._cand)
         return (torch.from_numpy(engine.alive.copy()), torch.from_numpy(obs),
                 torch.from_numpy(engine.global_state()), torch.from_numpy(engine.steps))
 

@@ -400,4 +400,3 @@ class ResidualVecEnv(VecEnvWrapper):
                 infos[k]["terminal_observation"] = np.zeros_like(
                     infos[k]["terminal_observation"])
         return obs, rewards, dones, infos
-

@@ -76,12 +76,9 @@ def make_policy(method: str, config: EnvConfig, seed: int = 0, quick: bool = Fal
         return RandomPolicy(config, seed=seed)
     if method == "scripted":
         return ScriptedRepairPolicy(config)
-    if method == "shift-scripted":
+    if method in ("shift-scripted", "guidance"):  # guidance: the shift layer without shifts
         from swarm_env.envs.shift import ScriptedShiftPolicy
-        return ScriptedShiftPolicy(config)
-    if method == "guidance":  # the shift layer's guidance alone: the learned policy's floor
-        from swarm_env.envs.shift import ScriptedShiftPolicy
-        return ScriptedShiftPolicy(config, shifts=False)
+        return ScriptedShiftPolicy(config, shifts=method == "shift-scripted")
     if method == "sb3":
         if model is None:
             raise ValueError("method 'sb3' needs a model path")

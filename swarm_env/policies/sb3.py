@@ -23,6 +23,7 @@ from swarm_env.envs.residual import (
     ResidualSettings,
     action_layer_from_json,
     cached_action_layer,
+    layer_env_actions,
 )
 from swarm_env.envs.shift import ShiftSettings
 from swarm_env.policies.base import stack_observations
@@ -131,14 +132,15 @@ class SB3Policy:
         if not agents:
             return {}
         if isinstance(self.residual, ShiftSettings):
-            self._layer = cached_action_layer(self._layer, base.config, self.residual)
+            layer = self._layer = cached_action_layer(self._layer, base.config, self.residual)
             index = agent_indices(env, agents)
             geo = base.geometry.batched()
+            cand = layer.candidates(geo)
             obs = stack_observations(observations, agents)
             full = np.zeros((1, len(base.possible_agents), obs.shape[1]))
             full[0, index] = obs
-            learned = self(self._layer.observe(geo, full)[0, index])
-            return self._layer.env_actions(env, agents, learned)
+            learned = self(layer.observe(geo, full, cand)[0, index])
+            return layer_env_actions(layer, env, agents, learned, cand)
         learned = self(stack_observations(observations, agents))
         if self.residual is None:
             if base.action_space(agents[0]).shape[0] != self.act_shape[0]:
@@ -147,4 +149,4 @@ class SB3Policy:
                                  f"takes {base.action_space(agents[0]).shape[0]}")
             return dict(zip(agents, learned))
         self._layer = cached_action_layer(self._layer, base.config, self.residual)
-        return self._layer.env_actions(env, agents, learned)
+        return layer_env_actions(self._layer, env, agents, learned)

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from swarm_env.config import EnvConfig
-from swarm_env.envs.residual import ResidualSettings, cached_action_layer
+from swarm_env.envs.residual import ResidualSettings, cached_action_layer, layer_env_actions
 from swarm_env.policies.base import stack_observations
 from swarm_env.sim.observation import OBS_SLICES, VELOCITY_SCALE
 
@@ -76,4 +76,4 @@ class ScriptedRepairPolicy:
         if getattr(env, "layer", None) is not None:
             return dict(zip(agents, learned))
         self._layer = cached_action_layer(self._layer, env.unwrapped.config, self.settings)
-        return self._layer.env_actions(env, agents, learned)
+        return layer_env_actions(self._layer, env, agents, learned)

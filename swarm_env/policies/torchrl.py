@@ -26,7 +26,7 @@ except ImportError as exc:  # pragma: no cover - exercised only without the extr
                       f"(missing: {exc.name})") from exc
 
 from swarm_env.envs.pettingzoo import agent_indices
-from swarm_env.envs.residual import build_action_layer, settings_for_action_layer
+from swarm_env.envs.residual import cached_action_layer, settings_for_action_layer
 from swarm_env.envs.torchrl import GROUP
 from swarm_env.policies.base import stack_observations
 
@@ -65,14 +65,15 @@ class TorchRLPolicy:
         obs = stack_observations(observations, agents)
         full = np.zeros((1, n, obs.shape[-1]), dtype=np.float32)
         full[0, live] = obs
-        config = env.unwrapped.config
-        if self.settings is not None:
-            if self._layer is None or self._layer.config is not config:
-                self._layer = build_action_layer(config, self.settings)
-            full = self._layer.observe(env.unwrapped.geometry.batched(), full)
-            full[0, np.setdiff1d(np.arange(n), live)] = 0.0
         mask = np.zeros((1, n), dtype=bool)
         mask[0, live] = True
+        cand = None
+        if self.settings is not None:
+            self._layer = cached_action_layer(self._layer, env.unwrapped.config, self.settings)
+            geo = env.unwrapped.geometry.batched()
+            cand = self._layer.candidates(geo)
+            full = self._layer.observe(geo, full, cand)
+            full[~mask] = 0.0
         data = {(self.group, "observation"): torch.from_numpy(full),
                 (self.group, "mask"): torch.from_numpy(mask)}
         if "state" in self._keys:
@@ -81,7 +82,7 @@ class TorchRLPolicy:
         learned = np.clip(self.actions(td)[0], -1.0, 1.0)
         if self.settings is None:
             return dict(zip(agents, learned[live].astype(np.float32)))
-        actions = self._layer(env.unwrapped.geometry, learned)
+        actions = self._layer(geo, learned[None], cand)[0]
         return dict(zip(agents, actions[live].astype(np.float32)))
 
     def actions(self, td: TensorDict) -> np.ndarray:
