@@ -39,6 +39,19 @@ def _weight(text: str) -> tuple[str, float]:
         raise argparse.ArgumentTypeError(f"{value!r} is not a number") from None
 
 
+def _shift_setting(text: str) -> tuple[str, float]:
+    from swarm_env.envs.shift import ShiftSettings
+    names = [f.name for f in dataclasses.fields(ShiftSettings) if f.name != "consensus"]
+    name, sep, value = text.partition("=")
+    if not sep or name not in names:
+        raise argparse.ArgumentTypeError(
+            f"expected NAME=VALUE with NAME in {', '.join(names)}, got {text!r}")
+    try:
+        return name, float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{value!r} is not a number") from None
+
+
 def build_config(args: argparse.Namespace) -> TrainConfig:
     """A TrainConfig from the parsed command line."""
     d = TrainConfig()
@@ -55,6 +68,7 @@ def build_config(args: argparse.Namespace) -> TrainConfig:
     return TrainConfig(
         total_timesteps=args.timesteps, num_swarms=args.num_swarms, seed=args.seed,
         action_layer=args.action_layer, residual_scale=args.residual_scale,
+        shift_settings=dict(args.shift_setting or []),
         max_cycles=args.max_cycles, curriculum=curriculum,
         reward_weights={**d.reward_weights, **dict(args.reward_weight or [])}, n_steps=args.n_steps,
         batch_size=args.batch_size or args.n_steps * args.num_swarms * 36 // 8,
@@ -81,6 +95,10 @@ def main(argv=None):
     p.add_argument("--residual-scale", type=float, default=d.residual_scale,
                    help="residual range of attached UAVs, fraction of the limits "
                         "(default 0: they fly the consensus law alone)")
+    p.add_argument("--shift-setting", type=_shift_setting, action="append",
+                   metavar="NAME=VALUE",
+                   help="override a ShiftSettings field of --action-layer shift (e.g. "
+                        "separation_radius=3); repeatable; model.json keeps them all")
     p.add_argument("--uavs-per-strike", type=positive_int, default=4,
                    help="UAVs per strike in the second curriculum phase (default 4)")
     p.add_argument("--strike-rate", type=float, default=0.5,

@@ -105,6 +105,42 @@ def test_bad_shift_settings_name_the_field(kwargs, field):
         ShiftSettings(**kwargs).validate()
 
 
+def test_a_models_shift_settings_travel_in_its_json(tmp_path):
+    """A shift run's model.json keeps every ShiftSettings field, and what SB3Policy reads
+    from it is the layer the model was trained through, not today's defaults."""
+    import dataclasses
+    import json
+
+    from swarm_env.envs.residual import action_layer_from_json
+    from swarm_env.experiments.train_config import TrainConfig, save_config
+
+    config = TrainConfig(action_layer="shift", shift_settings={"separation_radius": 2.5,
+                                                               "consensus": {"a1": 2.0}})
+    path = tmp_path / "model.json"
+    save_config(path, config.validate(), versions={})
+    saved = json.loads(path.read_text())["train"]["shift_settings"]
+    assert set(saved) == {f.name for f in dataclasses.fields(ShiftSettings)}
+    restored = action_layer_from_json(path)
+    assert restored.separation_radius == 2.5 and restored.consensus.a1 == 2.0
+    assert restored.brake_accel == ShiftSettings().brake_accel
+    assert TrainConfig.from_json(json.loads(path.read_text())["train"]) == \
+        dataclasses.replace(config, shift_settings=saved)
+
+
+@pytest.mark.parametrize("settings, message", [
+    ({"separation_radius": -1.0}, "ShiftSettings.separation_radius"),
+    ({"separation": 3.0}, r"unknown ShiftSettings fields: \['separation'\]"),
+    ({"consensus": {"a9": 1.0}}, r"unknown ShiftSettings.consensus fields: \['a9'\]"),
+    ({"consensus": 1.0}, "ShiftSettings.consensus: expected a JSON object")])
+def test_bad_shift_settings_in_a_training_config_name_the_field(settings, message):
+    from swarm_env.experiments.train_config import TrainConfig
+
+    with pytest.raises(ValueError, match=message):
+        TrainConfig(action_layer="shift", shift_settings=settings).validate()
+    with pytest.raises(ValueError, match="TrainConfig.shift_settings must be empty"):
+        TrainConfig(action_layer="residual", shift_settings={"brake_accel": 3.0}).validate()
+
+
 def test_scripted_shift_policy_repairs_a_single_hole():
     from swarm_env.experiments.runner import run_scenario
 

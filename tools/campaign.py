@@ -349,7 +349,9 @@ def _scripts() -> dict[str, list[list[str]]]:
         "agents/train_ppo.py": [["--output", str(tmp / "run"), *a] for a in (
             ["--bogus"], ["--seed", "-1"], ["--timesteps", "0"],
             ["--resume", str(tmp / "missing.zip")], ["--resume", str(text_zip)],
-            ["--learning-rate", "nan"])] + [["--output", unwritable]],
+            ["--learning-rate", "nan"], ["--shift-setting", "nope=1"],
+            ["--action-layer", "shift", "--shift-setting", "brake_accel=-1"],
+            ["--shift-setting", "brake_accel=3"])] + [["--output", unwritable]],
         "agents/train_rllib.py": [["--bogus"], ["--iterations", "0"], ["--seed", "-1"],
                                   ["--evaluate", str(tmp / "missing")],
                                   ["--evaluate", str(text_zip)],

@@ -31,10 +31,7 @@ RULES = [("guidance only", {"shifts": False}), ("shift rule, margin 0 s", {"marg
 def _settings(parser: argparse.ArgumentParser, text: str) -> ShiftSettings:
     """The ShiftSettings of one --settings JSON object; a parser error naming it if bad."""
     try:
-        fields = json.loads(text)
-        if not isinstance(fields, dict):
-            raise ValueError("not a JSON object")
-        return ShiftSettings(**fields).validate()
+        return ShiftSettings.from_json(json.loads(text))
     except (ValueError, TypeError) as exc:
         parser.error(f"--settings {text!r}: {exc}")
 

@@ -78,20 +78,22 @@ class ResidualSettings(PlainFields):
         return self
 
 
-def settings_for_action_layer(name: str, residual_scale: float):
+def settings_for_action_layer(name: str, residual_scale: float,
+                              shift_settings: dict | None = None):
     """The layer's settings for action layer ``name`` (ACTION_LAYERS), None for ``raw``.
 
     ``residual``: surplus UAVs detach automatically; ``residual-detach``: a fourth action
     component detaches; ``residual_scale`` is the attached UAVs' residual range (fraction
     of the acceleration limits); ``shift``: :class:`swarm_env.envs.shift.ShiftSettings`
-    (guided surplus UAVs, formation UAVs may step into an adjacent hole).
+    from the fields in ``shift_settings`` (defaults where absent; guided surplus UAVs,
+    formation UAVs may step into an adjacent hole).
     """
     check_choice("TrainConfig", "action_layer", name, ACTION_LAYERS)
     if name == "raw":
         return None
     if name == "shift":
         from swarm_env.envs.shift import ShiftSettings
-        return ShiftSettings().validate()
+        return ShiftSettings.from_json(shift_settings or {})
     scale = check_real("TrainConfig", "residual_scale", residual_scale, low=0.0, high=1.0)
     detach = "action" if name == "residual-detach" else "auto"
     return ResidualSettings(residual_scale=scale, detach=detach).validate()
@@ -131,8 +133,9 @@ def cached_action_layer(layer, config: EnvConfig, settings):
 def action_layer_from_json(path: str | Path):
     """The action layer a model was trained with, from the training config JSON beside it.
 
-    Reads ``action_layer`` and ``residual_scale`` of the file's ``train`` block (or of the
-    whole file without one; the training defaults where absent). ValueError if unreadable.
+    Reads ``action_layer``, ``residual_scale`` and ``shift_settings`` of the file's ``train``
+    block (or of the whole file without one; the training defaults where absent).
+    ValueError if unreadable.
     """
     path = Path(path)
     try:
@@ -144,7 +147,8 @@ def action_layer_from_json(path: str | Path):
         raise ValueError(f"the training config {path} is not a JSON object with a 'train' "
                          f"block")
     return settings_for_action_layer(train.get("action_layer", DEFAULT_ACTION_LAYER),
-                                     train.get("residual_scale", DEFAULT_TRAINED_RESIDUAL_SCALE))
+                                     train.get("residual_scale", DEFAULT_TRAINED_RESIDUAL_SCALE),
+                                     train.get("shift_settings"))
 
 
 class ResidualConsensus:

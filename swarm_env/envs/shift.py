@@ -41,6 +41,7 @@ Batch-first over the geometry arrays ``(B, N, ...)``, numpy, no loop over UAVs o
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -92,6 +93,29 @@ class ShiftSettings(PlainFields):
         check_real(owner, "separation_speed", self.separation_speed, low=0.0)
         check_instance(owner, "consensus", self.consensus, ConsensusGains).validate()
         return self
+
+    def to_json(self) -> dict:
+        """Every field as a JSON-friendly dict (``consensus`` as a dict of gains)."""
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_json(cls, data) -> ShiftSettings:
+        """Validated settings from a dict of fields (defaults where absent, ``consensus``
+        a dict of ConsensusGains fields); ValueError naming an unknown or bad field."""
+        if not isinstance(data, dict):
+            raise ValueError(f"ShiftSettings: expected a JSON object of fields, got {data!r}")
+        data = dict(data)
+        for owner, known, fields in (("ShiftSettings", cls, data),
+                                     ("ShiftSettings.consensus", ConsensusGains,
+                                      data.get("consensus", {}))):
+            if not isinstance(fields, dict):
+                raise ValueError(f"{owner}: expected a JSON object of fields, got {fields!r}")
+            unknown = set(fields) - {f.name for f in dataclasses.fields(known)}
+            if unknown:
+                raise ValueError(f"unknown {owner} fields: {sorted(unknown)}")
+        if "consensus" in data:
+            data["consensus"] = ConsensusGains(**data["consensus"])
+        return cls(**data).validate()
 
 
 def flight_time(displacement: np.ndarray, formation_velocity: np.ndarray,

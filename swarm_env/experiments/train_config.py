@@ -92,6 +92,9 @@ class TrainConfig(PlainFields):
     seed: int = 0
     action_layer: str = DEFAULT_ACTION_LAYER
     residual_scale: float = DEFAULT_TRAINED_RESIDUAL_SCALE
+    # ShiftSettings fields of the shift layer (defaults where absent); the saved JSON of a
+    # shift run holds every field, so a model keeps its layer if the defaults change
+    shift_settings: dict = field(default_factory=dict)
     max_cycles: int = 300  # 30 s episodes
     curriculum: tuple[PhaseConfig, ...] = DEFAULT_CURRICULUM
     # every term <= 0, so that a repair UAV that arrives (and turns passive, reward 0) is
@@ -123,6 +126,11 @@ class TrainConfig(PlainFields):
             check_int(owner, name, getattr(self, name), low=0)
         check_choice(owner, "action_layer", self.action_layer, ACTION_LAYERS)
         check_real(owner, "residual_scale", self.residual_scale, low=0.0, high=1.0)
+        check_instance(owner, "shift_settings", self.shift_settings, dict)
+        if self.shift_settings and self.action_layer != "shift":
+            fail(owner, "shift_settings", "empty unless action_layer is 'shift'",
+                 self.shift_settings)
+        self.residual_settings()  # a bad shift setting raises, naming its field
         for name in ("learning_rate", "clip_range"):
             check_real(owner, name, getattr(self, name), low=0.0, low_open=True)
         for name in ("gamma", "gae_lambda"):
@@ -150,7 +158,8 @@ class TrainConfig(PlainFields):
     def residual_settings(self):
         """The action layer's settings (ResidualSettings, or ShiftSettings for ``shift``),
         None for raw acceleration actions."""
-        return settings_for_action_layer(self.action_layer, self.residual_scale)
+        return settings_for_action_layer(self.action_layer, self.residual_scale,
+                                         self.shift_settings)
 
     @property
     def rollout_size(self) -> int:
@@ -191,8 +200,11 @@ class TrainConfig(PlainFields):
         return kwargs
 
     def to_json(self) -> dict:
-        """JSON-friendly dict of the config."""
-        return dataclasses.asdict(self)
+        """JSON-friendly dict of the config (a shift run's ``shift_settings`` in full)."""
+        data = dataclasses.asdict(self)
+        if self.action_layer == "shift":
+            data["shift_settings"] = self.residual_settings().to_json()
+        return data
 
     @classmethod
     def from_json(cls, data: dict) -> TrainConfig:
