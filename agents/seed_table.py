@@ -5,7 +5,8 @@
 
 Each ``--learned`` report is one training seed's model (``--model``, method ``sb3``) on the
 same scenarios and held-out seeds as the ``--baselines`` report. Prints a markdown table per
-training seed (mean hole-seconds, restored episodes, collision events) and one across seeds:
+training seed (mean hole-seconds, its paired difference to CCC with a 95% interval,
+restored episodes, collision events; ``--labels`` names the columns) and one across seeds:
 mean and IQM with stratified-bootstrap 95% intervals, the probability that the learned
 policy leaves fewer hole-seconds than CCC on an episode, and the baselines.
 """
@@ -27,9 +28,14 @@ def main(argv=None) -> dict:
                    help="one evaluate.py --json report per training seed")
     p.add_argument("--baselines", required=True, metavar="JSON",
                    help="evaluate.py --json report of the baselines on the same seeds")
+    p.add_argument("--labels", nargs="+", metavar="NAME",
+                   help="column names of the --learned reports (default: seed 0, seed 1, ...)")
     p.add_argument("--json", help="write the report as JSON here")
     args = p.parse_args(argv)
-    report = seed_report([load_report(f) for f in args.learned], load_report(args.baselines))
+    if args.labels is not None and len(args.labels) != len(args.learned):
+        p.error(f"--labels: {len(args.labels)} names for {len(args.learned)} --learned reports")
+    report = seed_report([load_report(f) for f in args.learned], load_report(args.baselines),
+                         labels=args.labels)
     print(format_seed_report(report), end="")
     if args.json:
         Path(args.json).write_text(json.dumps(report, indent=2))

@@ -150,6 +150,31 @@ def test_scripted_shift_policy_repairs_a_single_hole():
     assert result.metrics["collision_events"] == 0
 
 
+def test_residual_cost_charges_surplus_uavs_only_and_leaves_the_flight_alone():
+    """ShiftSettings.residual_cost: a surplus UAV pays cost * |residual|^2 of reward per
+    step in ShiftVecEnv; no other slot pays, and the UAVs fly exactly as without it."""
+    pytest.importorskip("stable_baselines3")
+    from swarm_env.envs.shift_vec_env import ShiftVecEnv
+    from swarm_env.envs.vec_env import SwarmVecEnv
+
+    actions = np.zeros((72, 4))
+    actions[:, :3] = (0.5, -0.5, 0.5)
+    runs = []
+    for cost in (0.0, 0.4):
+        venv = ShiftVecEnv(SwarmVecEnv(num_swarms=2, seed=3, strikes=[(0.1, ["uav_15"])]),
+                           ShiftSettings(residual_cost=cost))
+        venv.reset()
+        for _ in range(3):
+            venv.step_async(actions)
+            _, rewards, _, _ = venv.step_wait()
+        surplus = venv.layer.surplus(venv.venv.geometry).reshape(-1)
+        runs.append((rewards, venv.venv.engine.state.copy(), surplus))
+    (free, state_free, surplus), (paid, state_paid, _) = runs
+    assert surplus.sum() == 2  # one per swarm: the UAV whose slot left the target shape
+    np.testing.assert_allclose(free - paid, np.where(surplus, 0.4 * 0.75, 0.0), atol=1e-12)
+    np.testing.assert_array_equal(state_free, state_paid)
+
+
 def test_shift_vec_env_appends_features_and_quiets_passive_slots():
     pytest.importorskip("stable_baselines3")
     from swarm_env.envs.shift_vec_env import ShiftVecEnv
@@ -195,3 +220,28 @@ def test_seed_table_cli_bad_file_is_one_line_error(tmp_path):
                           timeout=60)
     assert proc.returncode == 2
     assert proc.stderr.strip().count("\n") == 0 and "bad.json" in proc.stderr
+
+
+def test_seed_report_pairs_each_training_seed_with_ccc_on_the_same_seeds():
+    """Per training seed: the mean and the paired difference to CCC over the same
+    held-out seeds; across seeds: the probability of improvement over the pooled episodes."""
+    from swarm_env.experiments.seed_report import format_seed_report, seed_report
+
+    def report(method, holes):
+        return {"settings": {"scenarios": ["leading"], "methods": [method]},
+                "episodes": [{"method": method, "scenario": "leading", "seed": 10000 + k,
+                              "hole_seconds": h, "unrestored": 0, "collision_events": 0,
+                              "min_distance": 3.0} for k, h in enumerate(holes)]}
+
+    ccc = report("ccc", [54.0, 55.0, 56.0])
+    better, worse = report("sb3", [53.0, 54.5, 55.0]), report("sb3", [54.5, 55.5, 56.5])
+    out = seed_report([better, worse], ccc, labels=["a", "b"])
+    lead = out["scenarios"]["leading"]
+    assert [s["minus_ccc"]["mean"] for s in lead["per_seed"]] == pytest.approx([-5 / 6, 0.5])
+    assert lead["per_seed"][1]["minus_ccc"]["low"] == pytest.approx(0.5)  # a constant +0.5
+    # 9 learned-CCC pairs from `better` (6 wins, 1 tie) and 9 from `worse` (3 wins)
+    assert lead["p_fewer_hole_seconds_than_ccc"] == pytest.approx((6.5 + 3) / 18)
+    text = format_seed_report(out)
+    assert "| leading | 54.17 (-0.83 [" in text and "| a | b |" in text
+    with pytest.raises(ValueError, match="1 labels for 2"):
+        seed_report([better, worse], ccc, labels=["a"])

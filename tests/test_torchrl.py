@@ -205,17 +205,20 @@ def test_action_layer_matches_residual_parallel_env_and_the_adapter_applies_it()
 
 def test_shift_layer_observations_and_actions_match_the_layer_itself():
     """action_layer="shift": the observation is the env's plus the layer's features, the
-    4-component action goes through ShiftLayer, and the adapter plays the same layer."""
+    4-component action goes through ShiftLayer, the reward is the engine's less the
+    layer's residual cost, and the adapter plays the same layer."""
     from tensordict.nn import TensorDictModule
 
-    from swarm_env.envs.shift import SHIFT_FEATURES, ShiftLayer
+    from swarm_env.envs.shift import SHIFT_FEATURES, ShiftLayer, ShiftSettings
     from swarm_env.sim.engine import SwarmEngine
     kwargs = {"max_cycles": 20, "strikes": [(0.5, ["uav_15"])]}
-    env = SwarmTorchRLEnv(num_swarms=2, seed=5, action_layer="shift", **kwargs)
+    env = SwarmTorchRLEnv(num_swarms=2, seed=5, action_layer="shift",
+                          shift_settings={"residual_cost": 0.5}, **kwargs)
     check_env_specs(env)
     env.set_seed(5)
     td = env.reset()
-    layer = ShiftLayer(env.config)
+    layer = ShiftLayer(env.config, ShiftSettings(residual_cost=0.5))
+    charged = 0
     reference = SwarmEngine(env.config, 2)  # the same swarms, stepped through the layer here
     reference.reset(seeds=[5, 6])
     for step in range(8):
@@ -224,9 +227,13 @@ def test_shift_layer_observations_and_actions_match_the_layer_itself():
         expected_obs[~geo.alive] = 0.0  # dead UAVs: zero observation
         np.testing.assert_allclose(td["uav", "observation"].numpy(), expected_obs, atol=1e-6)
         a = np.random.default_rng(step).uniform(-1, 1, (2, 36, 4)).astype(np.float32)
-        reference.step(layer(geo, a))
+        cost = layer.penalty(geo, a)
+        charged += int((cost > 0).sum())
+        rewards = reference.step(layer(geo, a)).rewards - cost
         td = env.step(td.update({("uav", "action"): torch.from_numpy(a)}))["next"]
         np.testing.assert_allclose(env.engine.state, reference.state, atol=1e-9)
+        np.testing.assert_allclose(td["uav", "reward"][..., 0].numpy(), rewards, atol=1e-5)
+    assert charged >= 2  # the surplus UAV of each swarm paid for its residual
     assert td["uav", "observation"].shape[-1] == 55 + len(SHIFT_FEATURES)
     actor = TensorDictModule(torch.nn.Linear(55 + len(SHIFT_FEATURES), 4),
                              in_keys=[("uav", "observation")], out_keys=[("uav", "action")])

@@ -172,6 +172,10 @@ class ResidualConsensus:
         """Nothing to precompute per geometry (the shift layer's shift candidates go here)."""
         return None
 
+    def penalty(self, geo: Geometry, learned: np.ndarray) -> np.ndarray:
+        """Reward cost of the learned actions: none for this layer, zeros (B, N)."""
+        return np.zeros(geo.alive.shape)
+
     def observe(self, geo: Geometry, obs: np.ndarray, cand=None) -> np.ndarray:
         """The env observations unchanged (the shift layer appends its features here)."""
         return obs

@@ -15,7 +15,10 @@ A learned action has four components ``(ux, uy, uz, shift)`` in [-1, 1]:
   ``climb_distance`` spacings, to pass over the formation. A first-order velocity loop
   (``velocity_tau``) turns the desired velocity into an acceleration action. A guided UAV
   closer than ``separation_radius`` m to any other UAV also gets a push-off velocity away
-  from it (``separation``), the safety term that keeps repair flights apart.
+  from it (``separation``), the safety term that keeps repair flights apart. With
+  ``residual_cost`` > 0 the envs charge each surplus UAV ``residual_cost * |(ux, uy,
+  uz)|^2`` of reward per step (:meth:`ShiftLayer.penalty`): the guidance is the default
+  and a learned deviation from it has to pay for itself.
 - **Attached UAVs next to a vacancy**: a UAV in the formation whose own slot is a grid
   neighbour (4-adjacent) of a vacant target slot is *eligible*. With ``shift >
   shift_threshold`` it leaves the consensus graph and the guidance flies it into that slot
@@ -77,6 +80,7 @@ class ShiftSettings(PlainFields):
     velocity_tau: float = 0.2  # s, velocity-loop time constant of guided UAVs
     separation_radius: float = 3.0  # m: guided UAVs closer than this to a UAV are pushed off
     separation_speed: float = 4.0  # m/s of the push at zero distance (linear to 0 at radius)
+    residual_cost: float = 0.0  # reward per step, times |(ux, uy, uz)|^2, of a surplus UAV
     consensus: ConsensusGains = field(default_factory=ConsensusGains)
 
     def validate(self) -> ShiftSettings:
@@ -91,6 +95,7 @@ class ShiftSettings(PlainFields):
         check_real(owner, "cruise_climb", self.cruise_climb, low=0.0)
         check_real(owner, "separation_radius", self.separation_radius, low=0.0)
         check_real(owner, "separation_speed", self.separation_speed, low=0.0)
+        check_real(owner, "residual_cost", self.residual_cost, low=0.0)
         check_instance(owner, "consensus", self.consensus, ConsensusGains).validate()
         return self
 
@@ -318,6 +323,14 @@ class ShiftLayer:
         out = np.where(guided[..., None], accel / self.limits, base)
         out[~geo.alive] = 0.0
         return np.clip(out, -1.0, 1.0)
+
+    def penalty(self, geo: Geometry, learned: np.ndarray) -> np.ndarray:
+        """Reward cost (B, N) of the learned actions (B, N, 4) on ``geo``: ``residual_cost``
+        times the squared residual of each surplus UAV, 0 for everyone else; the envs
+        subtract it from the step's reward, so a deviation from the guidance has to pay."""
+        residual = np.clip(np.asarray(learned, dtype=float)[..., :3], -1.0, 1.0)
+        cost = self.settings.residual_cost * np.einsum("...k,...k->...", residual, residual)
+        return np.where(self.surplus(geo), cost, 0.0)
 
     def observe(self, geo: Geometry, obs: np.ndarray, cand: dict | None = None) -> np.ndarray:
         """Env observations (B, N, D) with the shift features appended, (B, N, D + K)."""

@@ -38,6 +38,7 @@ class ShiftVecEnv(VecEnvWrapper):
             np.concatenate([base.high, np.full(k, 10.0, np.float32)]), dtype=np.float32)
         self._passive = np.zeros((venv.num_swarms, venv.num_uavs), dtype=bool)
         self._cand: dict | None = None  # candidates of the geometry last observed
+        self._penalty = np.zeros(venv.num_envs)  # the layer's cost of the last actions
         super().__init__(venv, observation_space=observation_space,
                          action_space=self.layer.action_space)
 
@@ -62,12 +63,15 @@ class ShiftVecEnv(VecEnvWrapper):
         learned = learned_actions(venv, actions, self.layer.action_dim)
         geo = venv.geometry
         self._passive = self.layer.passive(geo, self._cand)
+        self._penalty = self.layer.penalty(geo, learned).reshape(-1)
         env_actions = self.layer(geo, learned, self._cand)
         venv.step_async(env_actions.reshape(venv.num_envs, -1))
 
     def step_wait(self):
-        """Step the wrapped env; append the shift features; quiet the passive slots."""
+        """Step the wrapped env; charge the layer's residual cost; append the shift
+        features; quiet the passive slots."""
         obs, rewards, dones, infos = self.venv.step_wait()
+        rewards = rewards - self._penalty
         rewards[self._passive.reshape(-1)] = 0.0
         k = self.layer.num_features
         for j in np.flatnonzero(dones):

@@ -44,7 +44,8 @@ consensus layer of :mod:`swarm_env.envs.residual` between the learned action (3 
 components) and the engine, for all B x N UAVs at once, as ``ResidualVecEnv`` does for
 SB3 (without its zeroing of passive attached UAVs: every live UAV reports normally);
 ``"shift"`` puts the shift layer of :mod:`swarm_env.envs.shift` there (4 components, and
-its ``SHIFT_FEATURES`` appended to each observation), as ``ShiftVecEnv`` does for SB3.
+its ``SHIFT_FEATURES`` appended to each observation), as ``ShiftVecEnv`` does for SB3;
+the layer's ``penalty`` (the shift layer's ``residual_cost``) comes off the reward.
 ``"raw"`` (default): the learned action is the env's action.
 
 Backends. With ``backend="torch"`` (and ``device``/``dtype``, :mod:`swarm_env.sim.backends`)
@@ -100,8 +101,9 @@ class SwarmTorchRLEnv(EnvBase):
     Arguments: every ``parallel_env`` keyword, plus ``num_swarms`` (B), ``scenario`` (a
     name of :mod:`swarm_env.scenarios`), ``seeds`` (episode seeds, a list), ``seed`` (for
     :meth:`set_seed`), ``device`` (where the tensors live, and with ``backend="torch"``
-    the engine too; default: the torch backend's device, else the CPU), ``action_layer`` and
-    ``residual_scale`` (module docstring).
+    the engine too; default: the torch backend's device, else the CPU), ``action_layer``,
+    ``residual_scale`` and ``shift_settings`` (ShiftSettings fields of the shift layer,
+    a dict; module docstring).
     """
 
     batch_locked = True
@@ -109,11 +111,11 @@ class SwarmTorchRLEnv(EnvBase):
     def __init__(self, num_swarms: int = 1, *, scenario: str | None = None,
                  seeds: Sequence[int] | None = None, seed: int | None = None,
                  device: str | torch.device | None = None, action_layer: str = "raw",
-                 residual_scale: float = 0.0, **kwargs):
+                 residual_scale: float = 0.0, shift_settings: dict | None = None, **kwargs):
         if kwargs.get("backend") == "torch" and device is not None:
             kwargs["device"] = device  # one device for the engine and the tensors
         self.config = _env_config(scenario, kwargs)
-        settings = settings_for_action_layer(action_layer, residual_scale)
+        settings = settings_for_action_layer(action_layer, residual_scale, shift_settings)
         self.action_layer = action_layer
         self.layer = build_action_layer(self.config, settings)
         self._cand = None  # the layer's candidates of the geometry last observed
@@ -237,9 +239,13 @@ class SwarmTorchRLEnv(EnvBase):
                                       host=False)
         else:
             actions = action.detach().cpu().numpy()
+            penalty = 0.0
             if self.layer is not None:  # on the geometry (and candidates) last observed
-                actions = self.layer(self.engine.geometry, actions, self._cand)
+                geo = self.engine.geometry
+                penalty = self.layer.penalty(geo, actions)
+                actions = self.layer(geo, actions, self._cand)
             result = self.engine.step(actions)
+            return self._observe(torch.as_tensor(result.rewards - penalty))
         return self._observe(torch.as_tensor(result.rewards))
 
     def _engine_tensors(self):

@@ -3,7 +3,9 @@
 Each learned JSON holds one training seed's model (method ``sb3``) on the same scenarios and
 held-out seeds; the baseline JSON holds the baselines (``ccc``, ...) on those seeds.
 :func:`seed_report` gives, per scenario: each training seed's mean hole-seconds, restored
-episodes, collision events and envelope losses; across training seeds the mean and the IQM
+episodes, collision events, envelope losses and its paired difference to the reference
+(CCC) over the same held-out seeds (mean and Student-t 95% interval); across training
+seeds the mean and the IQM
 of hole-seconds with stratified-bootstrap 95% intervals (``scores`` = training seeds x
 evaluation seeds, resampling training seeds within each evaluation seed, rliable style),
 and the probability that the learned policy leaves fewer hole-seconds than CCC on an
@@ -17,7 +19,12 @@ from pathlib import Path
 
 import numpy as np
 
-from swarm_env.experiments.stats import iqm, probability_of_improvement, stratified_bootstrap
+from swarm_env.experiments.stats import (
+    estimate,
+    iqm,
+    probability_of_improvement,
+    stratified_bootstrap,
+)
 
 
 def load_report(path: str | Path) -> dict:
@@ -46,11 +53,15 @@ def _episode_summary(rows: list[dict]) -> dict:
 
 
 def seed_report(learned: list[dict], baselines: dict, method: str = "sb3",
-                reference: str = "ccc") -> dict:
-    """Per-scenario per-seed results and across-seed statistics (module docstring)."""
+                reference: str = "ccc", labels: list[str] | None = None) -> dict:
+    """Per-scenario per-seed results and across-seed statistics (module docstring);
+    ``labels`` names the learned reports in the tables (default ``seed 0``, ``seed 1``...)."""
+    if labels is not None and len(labels) != len(learned):
+        raise ValueError(f"{len(labels)} labels for {len(learned)} learned reports")
     scenarios = list(learned[0]["settings"]["scenarios"])
     base_methods = [m for m in baselines["settings"]["methods"] if m != method]
-    out: dict = {"scenarios": {}, "training_seeds": len(learned), "reference": reference}
+    out: dict = {"scenarios": {}, "training_seeds": len(learned), "reference": reference,
+                 "labels": list(labels or [f"seed {k}" for k in range(len(learned))])}
     for scenario in scenarios:
         per_seed = [_rows(rep, method, scenario) for rep in learned]
         seeds = [r["seed"] for r in per_seed[0]]
@@ -71,6 +82,8 @@ def seed_report(learned: list[dict], baselines: dict, method: str = "sb3",
                 ref = [r["hole_seconds"] for r in rows]
                 entry["p_fewer_hole_seconds_than_" + reference] = probability_of_improvement(
                     np.tile(ref, len(learned)), scores.reshape(-1))
+                for summary, row in zip(entry["per_seed"], scores):
+                    summary["minus_" + reference] = estimate(row - np.asarray(ref))
         out["scenarios"][scenario] = entry
     return out
 
@@ -78,22 +91,31 @@ def seed_report(learned: list[dict], baselines: dict, method: str = "sb3",
 def format_seed_report(report: dict) -> str:
     """Markdown tables: per training seed, and across seeds next to the baselines."""
     ref = report["reference"]
-    lines = ["| scenario | " + " | ".join(f"seed {k}" for k in range(report["training_seeds"]))
-             + " |", "|---|" + "---|" * report["training_seeds"]]
+    labels = report["labels"]
+    lines = [f"Per training seed: mean hole-seconds, its paired difference to {ref} over the "
+             f"same seeds [95%], restored episodes, collision events.", "",
+             "| scenario | " + " | ".join(labels) + " |",
+             "|---|" + "---|" * report["training_seeds"]]
     for scenario, e in report["scenarios"].items():
-        cells = [f"{s['hole_seconds']:.1f} ({s['restored']}/{s['episodes']}, "
-                 f"{s['collision_events']} coll.)" for s in e["per_seed"]]
+        cells = []
+        for s in e["per_seed"]:
+            d = s.get("minus_" + ref)
+            diff = "" if d is None else (
+                f"{d['mean']:+.2f}" + ("" if d["low"] is None
+                                       else f" [{d['low']:+.2f}, {d['high']:+.2f}]") + "; ")
+            cells.append(f"{s['hole_seconds']:.2f} ({diff}{s['restored']}/{s['episodes']}, "
+                         f"{s['collision_events']} coll.)")
         lines.append(f"| {scenario} | " + " | ".join(cells) + " |")
     lines += ["", f"| scenario | learned mean [95%] | learned IQM [95%] | {ref} | "
               f"P(learned < {ref}) | baselines |", "|---|---|---|---|---|---|"]
     for scenario, e in report["scenarios"].items():
         mean, iq = e["mean"], e["iqm"]
         base = e["baselines"]
-        others = ", ".join(f"{k} {v['hole_seconds']:.1f}" for k, v in base.items() if k != ref)
-        refv = f"{base[ref]['hole_seconds']:.1f}" if ref in base else "-"
+        others = ", ".join(f"{k} {v['hole_seconds']:.2f}" for k, v in base.items() if k != ref)
+        refv = f"{base[ref]['hole_seconds']:.2f}" if ref in base else "-"
         p = e.get(f"p_fewer_hole_seconds_than_{ref}")
-        lines.append(f"| {scenario} | {mean[0]:.1f} [{mean[1]:.1f}, {mean[2]:.1f}] | "
-                     f"{iq[0]:.1f} [{iq[1]:.1f}, {iq[2]:.1f}] | {refv} | "
+        lines.append(f"| {scenario} | {mean[0]:.2f} [{mean[1]:.2f}, {mean[2]:.2f}] | "
+                     f"{iq[0]:.2f} [{iq[1]:.2f}, {iq[2]:.2f}] | {refv} | "
                      f"{'-' if p is None else f'{p:.2f}'} | {others} |")
     return "\n".join(lines) + "\n"
 

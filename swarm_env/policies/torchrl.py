@@ -36,17 +36,18 @@ class TorchRLPolicy:
 
     ``module``: a TensorDictModule reading ``(group, "observation")`` (and ``"state"``,
     ``(group, "mask")`` if it asks for them) and writing ``(group, "action")``.
-    ``action_layer``/``residual_scale``: the action layer the actor was trained through
-    (the env's arguments of the same names); its learned actions are mapped to env
-    actions here, so evaluate it on the plain env (no ``wrap``).
+    ``action_layer``/``residual_scale``/``shift_settings``: the action layer the actor was
+    trained through (the env's arguments of the same names); its learned actions are
+    mapped to env actions here, so evaluate it on the plain env (no ``wrap``).
     """
 
     def __init__(self, module, *, group: str = GROUP, device: str | torch.device = "cpu",
-                 action_layer: str = "raw", residual_scale: float = 0.0):
+                 action_layer: str = "raw", residual_scale: float = 0.0,
+                 shift_settings: dict | None = None):
         self.module = module
         self.group = group
         self.device = torch.device(device)
-        self.settings = settings_for_action_layer(action_layer, residual_scale)
+        self.settings = settings_for_action_layer(action_layer, residual_scale, shift_settings)
         self.action_layer = action_layer
         self._layer = None  # built for the env's config at the first act()
         in_keys = getattr(module, "in_keys", [(group, "observation")])
