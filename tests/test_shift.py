@@ -99,7 +99,8 @@ def test_one_shifter_per_vacancy():
 @pytest.mark.parametrize("kwargs, field", [
     ({"commit_radius": 0.0}, "commit_radius"), ({"shift_threshold": 2.0}, "shift_threshold"),
     ({"velocity_tau": -1.0}, "velocity_tau"), ({"cruise_climb": float("nan")}, "cruise_climb"),
-    ({"consensus": 3}, "consensus")])
+    ({"consensus": 3}, "consensus"), ({"residual_deadband": 1.0}, "residual_deadband"),
+    ({"residual_cost": -0.1}, "residual_cost")])
 def test_bad_shift_settings_name_the_field(kwargs, field):
     with pytest.raises(ValueError, match=field):
         ShiftSettings(**kwargs).validate()
@@ -173,6 +174,26 @@ def test_residual_cost_charges_surplus_uavs_only_and_leaves_the_flight_alone():
     assert surplus.sum() == 2  # one per swarm: the UAV whose slot left the target shape
     np.testing.assert_allclose(free - paid, np.where(surplus, 0.4 * 0.75, 0.0), atol=1e-12)
     np.testing.assert_array_equal(state_free, state_paid)
+
+
+def test_a_residual_inside_the_deadband_leaves_the_guidance_alone():
+    """residual_deadband: components within it do nothing (the layer's actions equal the
+    zero-residual ones), beyond it they are rescaled so that 1 is still the full range."""
+    env = swarm_env.parallel_env(strikes=[(0.1, ["uav_15"])])
+    env.reset(seed=3)
+    env.step({a: np.zeros(3) for a in env.agents})
+    geo = env.unwrapped.engine.geometry  # batched: one swarm
+    layer = ShiftLayer(env.unwrapped.config, ShiftSettings(residual_deadband=0.25))
+    learned = np.zeros((1, 36, 4))
+    learned[..., :3] = (0.2, -0.25, 0.1)
+    np.testing.assert_array_equal(layer(geo, learned), layer(geo, np.zeros((1, 36, 4))))
+    np.testing.assert_allclose(layer.residual(np.array([0.2, 0.625, -1.0, 0.9])),
+                               [0.0, 0.5, -1.0])
+    moved = 0.0  # the full range (either sign: the guidance may saturate one of them)
+    for sign in (1.0, -1.0):  # changes the surplus UAV's action, nobody else's
+        learned[..., :3] = sign
+        moved += np.abs(layer(geo, learned) - layer(geo, np.zeros((1, 36, 4)))).sum(axis=-1)[0]
+    assert np.flatnonzero(moved).tolist() == np.flatnonzero(layer.surplus(geo)[0]).tolist()
 
 
 def test_shift_vec_env_appends_features_and_quiets_passive_slots():

@@ -5,20 +5,22 @@ policy may act through it, and it reads only the env's :class:`~swarm_env.sim.ge
 Geometry` view (holes, owners, slots, the ``assigned`` matching), never a planner's state.
 A learned action has four components ``(ux, uy, uz, shift)`` in [-1, 1]:
 
-- **Surplus UAVs** (their slot left the target shape) leave the consensus graph and fly the
-  layer's *guidance* to the vacant slot ``assigned`` to them, plus a learned velocity
-  residual ``residual_speed * (ux, uy, uz)`` m/s. Guidance is time-optimal under the
-  world speed limit: it asks for the largest relative speed towards the slot whose world
-  speed stays within ``max_speed`` (the formation moves, so flying forward is slow and
-  backward fast), limited by a braking profile ``sqrt(2 brake_accel d)`` and a final
-  proportional approach; it climbs ``cruise_climb`` m while farther than
-  ``climb_distance`` spacings, to pass over the formation. A first-order velocity loop
-  (``velocity_tau``) turns the desired velocity into an acceleration action. A guided UAV
-  closer than ``separation_radius`` m to any other UAV also gets a push-off velocity away
-  from it (``separation``), the safety term that keeps repair flights apart. With
-  ``residual_cost`` > 0 the envs charge each surplus UAV ``residual_cost * |(ux, uy,
-  uz)|^2`` of reward per step (:meth:`ShiftLayer.penalty`): the guidance is the default
-  and a learned deviation from it has to pay for itself.
+- **Surplus UAVs** (their slot left the target shape) leave the consensus graph and fly
+  the layer's *guidance* to the vacant slot ``assigned`` to them, plus a learned velocity
+  residual ``residual_speed * (ux, uy, uz)`` m/s (components within ``residual_deadband``
+  of 0 are ignored, the rest rescaled to the full range: :meth:`ShiftLayer.residual`).
+  Guidance is time-optimal under the world speed limit: it asks for the largest relative
+  speed towards the slot whose world speed stays within ``max_speed`` (the formation
+  moves, so flying forward is slow and backward fast), limited by a braking profile
+  ``sqrt(2 brake_accel d)`` and a final proportional approach; it climbs ``cruise_climb``
+  m while farther than ``climb_distance`` spacings, to pass over the formation. A
+  first-order velocity loop (``velocity_tau``) turns the desired velocity into an
+  acceleration action. A guided UAV closer than ``separation_radius`` m to any other UAV
+  also gets a push-off velocity away from it (``separation``), the safety term that keeps
+  repair flights apart. With ``residual_cost`` > 0 the envs charge each surplus UAV
+  ``residual_cost`` times its squared effective residual of reward per step
+  (:meth:`ShiftLayer.penalty`): the guidance is the default and a learned deviation from
+  it has to pay for itself.
 - **Attached UAVs next to a vacancy**: a UAV in the formation whose own slot is a grid
   neighbour (4-adjacent) of a vacant target slot is *eligible*. With ``shift >
   shift_threshold`` it leaves the consensus graph and the guidance flies it into that slot
@@ -80,7 +82,8 @@ class ShiftSettings(PlainFields):
     velocity_tau: float = 0.2  # s, velocity-loop time constant of guided UAVs
     separation_radius: float = 3.0  # m: guided UAVs closer than this to a UAV are pushed off
     separation_speed: float = 4.0  # m/s of the push at zero distance (linear to 0 at radius)
-    residual_cost: float = 0.0  # reward per step, times |(ux, uy, uz)|^2, of a surplus UAV
+    residual_deadband: float = 0.0  # |u| of a residual component below which it is ignored
+    residual_cost: float = 0.0  # reward per step, times |effective residual|^2, of a surplus UAV
     consensus: ConsensusGains = field(default_factory=ConsensusGains)
 
     def validate(self) -> ShiftSettings:
@@ -95,6 +98,8 @@ class ShiftSettings(PlainFields):
         check_real(owner, "cruise_climb", self.cruise_climb, low=0.0)
         check_real(owner, "separation_radius", self.separation_radius, low=0.0)
         check_real(owner, "separation_speed", self.separation_speed, low=0.0)
+        check_real(owner, "residual_deadband", self.residual_deadband, low=0.0, high=1.0,
+                   high_open=True)
         check_real(owner, "residual_cost", self.residual_cost, low=0.0)
         check_instance(owner, "consensus", self.consensus, ConsensusGains).validate()
         return self
@@ -317,19 +322,28 @@ class ShiftLayer:
                                       st.consensus, self.drag) / self.limits
         goal = np.where(shifting, into, np.where(surplus, geo.assigned, -1))
         desired = self.guidance(geo, goal)
-        desired += np.where(surplus[..., None], st.residual_speed * learned[..., :3], 0.0)
+        desired += np.where(surplus[..., None], st.residual_speed * self.residual(learned), 0.0)
         desired += np.where(guided[..., None], self.separation(geo), 0.0)
         accel = (desired - geo.vel) / st.velocity_tau + self.drag * geo.vel
         out = np.where(guided[..., None], accel / self.limits, base)
         out[~geo.alive] = 0.0
         return np.clip(out, -1.0, 1.0)
 
+    def residual(self, learned: np.ndarray) -> np.ndarray:
+        """The effective velocity residual (..., 3) in [-1, 1] of learned actions (..., 4):
+        each component clipped, zero within ``residual_deadband`` of 0, and rescaled
+        beyond it, ``sign(u) (|u| - deadband) / (1 - deadband)``."""
+        u = np.clip(np.asarray(learned, dtype=float)[..., :3], -1.0, 1.0)
+        band = self.settings.residual_deadband
+        return np.sign(u) * np.maximum(np.abs(u) - band, 0.0) / (1.0 - band)
+
     def penalty(self, geo: Geometry, learned: np.ndarray) -> np.ndarray:
         """Reward cost (B, N) of the learned actions (B, N, 4) on ``geo``: ``residual_cost``
-        times the squared residual of each surplus UAV, 0 for everyone else; the envs
-        subtract it from the step's reward, so a deviation from the guidance has to pay."""
-        residual = np.clip(np.asarray(learned, dtype=float)[..., :3], -1.0, 1.0)
-        cost = self.settings.residual_cost * np.einsum("...k,...k->...", residual, residual)
+        times the squared effective residual of each surplus UAV, 0 for everyone else; the
+        envs subtract it from the step's reward, so a deviation from the guidance has to
+        pay."""
+        r = self.residual(learned)
+        cost = self.settings.residual_cost * np.einsum("...k,...k->...", r, r)
         return np.where(self.surplus(geo), cost, 0.0)
 
     def observe(self, geo: Geometry, obs: np.ndarray, cand: dict | None = None) -> np.ndarray:
