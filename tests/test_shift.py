@@ -163,7 +163,7 @@ def test_residual_cost_charges_surplus_uavs_only_and_leaves_the_flight_alone():
     runs = []
     for cost in (0.0, 0.4):
         venv = ShiftVecEnv(SwarmVecEnv(num_swarms=2, seed=3, strikes=[(0.1, ["uav_15"])]),
-                           ShiftSettings(residual_cost=cost))
+                           ShiftSettings(residual_cost=cost, residual_deadband=0.0))
         venv.reset()
         for _ in range(3):
             venv.step_async(actions)

@@ -17,7 +17,7 @@ A learned action has four components ``(ux, uy, uz, shift)`` in [-1, 1]:
   first-order velocity loop (``velocity_tau``) turns the desired velocity into an
   acceleration action. A guided UAV closer than ``separation_radius`` m to any other UAV
   also gets a push-off velocity away from it (``separation``), the safety term that keeps
-  repair flights apart. With ``residual_cost`` > 0 the envs charge each surplus UAV
+  repair flights apart. The envs charge each surplus UAV
   ``residual_cost`` times its squared effective residual of reward per step
   (:meth:`ShiftLayer.penalty`): the guidance is the default and a learned deviation from
   it has to pay for itself.
@@ -82,8 +82,11 @@ class ShiftSettings(PlainFields):
     velocity_tau: float = 0.2  # s, velocity-loop time constant of guided UAVs
     separation_radius: float = 3.0  # m: guided UAVs closer than this to a UAV are pushed off
     separation_speed: float = 4.0  # m/s of the push at zero distance (linear to 0 at radius)
-    residual_deadband: float = 0.0  # |u| of a residual component below which it is ignored
-    residual_cost: float = 0.0  # reward per step, times |effective residual|^2, of a surplus UAV
+    # a residual component within the band is ignored, and a surplus UAV pays cost x
+    # |effective residual|^2 of reward per step: PPO's small biases no longer move it off
+    # the time-optimal guidance, and a deviation has to pay for itself (docs/learning.md)
+    residual_deadband: float = 0.3
+    residual_cost: float = 0.1
     consensus: ConsensusGains = field(default_factory=ConsensusGains)
 
     def validate(self) -> ShiftSettings:
