@@ -47,6 +47,7 @@ Batch-first over the geometry arrays ``(B, N, ...)``, numpy, no loop over UAVs o
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -115,19 +116,19 @@ class ShiftSettings(PlainFields):
     def from_json(cls, data) -> ShiftSettings:
         """Validated settings from a dict of fields (defaults where absent, ``consensus``
         a dict of ConsensusGains fields); ValueError naming an unknown or bad field."""
-        if not isinstance(data, dict):
+        if not isinstance(data, Mapping):
             raise ValueError(f"ShiftSettings: expected a JSON object of fields, got {data!r}")
         data = dict(data)
         for owner, known, fields in (("ShiftSettings", cls, data),
                                      ("ShiftSettings.consensus", ConsensusGains,
                                       data.get("consensus", {}))):
-            if not isinstance(fields, dict):
+            if not isinstance(fields, Mapping):
                 raise ValueError(f"{owner}: expected a JSON object of fields, got {fields!r}")
             unknown = set(fields) - {f.name for f in dataclasses.fields(known)}
             if unknown:
                 raise ValueError(f"unknown {owner} fields: {sorted(unknown)}")
         if "consensus" in data:
-            data["consensus"] = ConsensusGains(**data["consensus"])
+            data["consensus"] = ConsensusGains(**dict(data["consensus"]))
         return cls(**data).validate()
 
 

@@ -116,7 +116,8 @@ def load_benchmarl_policy(checkpoint: str | Path, group: str = GROUP) -> TorchRL
     env_kwargs = dict(experiment.task.config.get("env", {}))
     return TorchRLPolicy(experiment.policy, group=group,
                          action_layer=env_kwargs.get("action_layer", "raw"),
-                         residual_scale=env_kwargs.get("residual_scale", 0.0))
+                         residual_scale=env_kwargs.get("residual_scale", 0.0),
+                         shift_settings=env_kwargs.get("shift_settings"))
 
 
 __all__ = ["TorchRLPolicy", "load_benchmarl_policy"]
