@@ -1,5 +1,6 @@
 """The shift action layer: guided surplus UAVs, formation UAVs stepping into an adjacent hole."""
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -110,7 +111,6 @@ def test_a_models_shift_settings_travel_in_its_json(tmp_path):
     """A shift run's model.json keeps every ShiftSettings field, and what SB3Policy reads
     from it is the layer the model was trained through, not today's defaults."""
     import dataclasses
-    import json
 
     from swarm_env.envs.residual import action_layer_from_json
     from swarm_env.experiments.train_config import TrainConfig, save_config
@@ -224,7 +224,9 @@ def test_shipped_shift_model_restores_every_hole_without_collision(scenario):
     from swarm_env.policies.sb3 import SB3Policy
 
     policy = SB3Policy(SHIPPED)
-    assert isinstance(policy.residual, Settings)  # read from shift_repair.json
+    assert isinstance(policy.residual, Settings)  # read from shift_repair.json, every field
+    saved = json.loads(SHIPPED.with_suffix(".json").read_text())["train"]["shift_settings"]
+    assert policy.residual == Settings.from_json(saved) and len(saved) == 14
     for seed in (10000, 10001):
         m = run_scenario(policy, scenario, seed).metrics
         assert m["unrestored_strikes"] == 0 and m["collision_events"] == 0, (seed, m)
