@@ -16,6 +16,7 @@ import argparse
 import dataclasses
 import sys
 
+from swarm_env.envs.shift import ShiftSettings
 from swarm_env.experiments.cli import positive_int, run_cli
 from swarm_env.experiments.cli import seed as seed_type
 from swarm_env.experiments.train_config import (
@@ -28,28 +29,21 @@ from swarm_env.experiments.train_config import (
 from swarm_env.sim.reward import REWARD_TERMS
 
 
-def _weight(text: str) -> tuple[str, float]:
-    name, sep, value = text.partition("=")
-    if not sep or name not in REWARD_TERMS:
-        raise argparse.ArgumentTypeError(
-            f"expected NAME=VALUE with NAME in {', '.join(REWARD_TERMS)}, got {text!r}")
-    try:
-        return name, float(value)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{value!r} is not a number") from None
+def _name_value(names: tuple[str, ...]):
+    """An argparse type for ``NAME=VALUE`` with NAME in ``names`` and a number VALUE."""
+    def parse(text: str) -> tuple[str, float]:
+        name, sep, value = text.partition("=")
+        if not sep or name not in names:
+            raise argparse.ArgumentTypeError(
+                f"expected NAME=VALUE with NAME in {', '.join(names)}, got {text!r}")
+        try:
+            return name, float(value)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{value!r} is not a number") from None
+    return parse
 
 
-def _shift_setting(text: str) -> tuple[str, float]:
-    from swarm_env.envs.shift import ShiftSettings
-    names = [f.name for f in dataclasses.fields(ShiftSettings) if f.name != "consensus"]
-    name, sep, value = text.partition("=")
-    if not sep or name not in names:
-        raise argparse.ArgumentTypeError(
-            f"expected NAME=VALUE with NAME in {', '.join(names)}, got {text!r}")
-    try:
-        return name, float(value)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{value!r} is not a number") from None
+SHIFT_SETTINGS = tuple(f.name for f in dataclasses.fields(ShiftSettings) if f.name != "consensus")
 
 
 def build_config(args: argparse.Namespace) -> TrainConfig:
@@ -95,7 +89,7 @@ def main(argv=None):
     p.add_argument("--residual-scale", type=float, default=d.residual_scale,
                    help="residual range of attached UAVs, fraction of the limits "
                         "(default 0: they fly the consensus law alone)")
-    p.add_argument("--shift-setting", type=_shift_setting, action="append",
+    p.add_argument("--shift-setting", type=_name_value(SHIFT_SETTINGS), action="append",
                    metavar="NAME=VALUE",
                    help="override a ShiftSettings field of --action-layer shift (e.g. "
                         "separation_radius=3); repeatable; model.json keeps them all")
@@ -112,7 +106,8 @@ def main(argv=None):
                    help="validation scenarios for model selection (default single several)")
     p.add_argument("--max-cycles", type=positive_int, default=d.max_cycles,
                    help=f"episode length in control steps (default {d.max_cycles})")
-    p.add_argument("--reward-weight", type=_weight, action="append", metavar="NAME=VALUE",
+    p.add_argument("--reward-weight", type=_name_value(REWARD_TERMS), action="append",
+                   metavar="NAME=VALUE",
                    help=f"override a reward weight ({', '.join(REWARD_TERMS)}); repeatable")
     p.add_argument("--seed", type=seed_type, default=d.seed, help="seed of the whole run (0)")
     p.add_argument("--resume", metavar="MODEL",

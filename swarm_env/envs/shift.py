@@ -17,10 +17,9 @@ A learned action has four components ``(ux, uy, uz, shift)`` in [-1, 1]:
   first-order velocity loop (``velocity_tau``) turns the desired velocity into an
   acceleration action. A guided UAV closer than ``separation_radius`` m to any other UAV
   also gets a push-off velocity away from it (``separation``), the safety term that keeps
-  repair flights apart. The envs charge each surplus UAV
-  ``residual_cost`` times its squared effective residual of reward per step
-  (:meth:`ShiftLayer.penalty`): the guidance is the default and a learned deviation from
-  it has to pay for itself.
+  repair flights apart. The envs charge each surplus UAV ``residual_cost`` times its
+  squared effective residual of reward per step (:meth:`ShiftLayer.penalty`): the guidance
+  is the default and a learned deviation from it has to pay for itself.
 - **Attached UAVs next to a vacancy**: a UAV in the formation whose own slot is a grid
   neighbour (4-adjacent) of a vacant target slot is *eligible*. With ``shift >
   shift_threshold`` it leaves the consensus graph and the guidance flies it into that slot

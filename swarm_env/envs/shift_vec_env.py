@@ -20,9 +20,10 @@ class ShiftVecEnv(VecEnvWrapper):
 
     *Passive* slots (attached UAVs with no vacant grid neighbour: their action has no
     effect) report zero observation and zero reward, like masked slots; surplus UAVs and
-    UAVs eligible to shift report normally. A ``terminal_observation`` carries the env's
-    observation with zero shift features (the geometry it belongs to is gone after the
-    auto-reset).
+    UAVs eligible to shift report normally, a surplus UAV's reward less the layer's
+    residual cost (:meth:`~swarm_env.envs.shift.ShiftLayer.penalty`). A
+    ``terminal_observation`` carries the env's observation with zero shift features (the
+    geometry it belongs to is gone after the auto-reset).
     """
 
     def __init__(self, venv: SwarmVecEnv, settings=None):
