@@ -32,8 +32,6 @@ def main(argv=None) -> dict:
                    help="column names of the --learned reports (default: seed 0, seed 1, ...)")
     p.add_argument("--json", help="write the report as JSON here")
     args = p.parse_args(argv)
-    if args.labels is not None and len(args.labels) != len(args.learned):
-        p.error(f"--labels: {len(args.labels)} names for {len(args.learned)} --learned reports")
     report = seed_report([load_report(f) for f in args.learned], load_report(args.baselines),
                          labels=args.labels)
     print(format_seed_report(report), end="")

@@ -21,6 +21,7 @@ import numpy as np
 
 from swarm_env.experiments.stats import (
     estimate,
+    format_estimate,
     iqm,
     probability_of_improvement,
     stratified_bootstrap,
@@ -100,9 +101,7 @@ def format_seed_report(report: dict) -> str:
         cells = []
         for s in e["per_seed"]:
             d = s.get("minus_" + ref)
-            diff = "" if d is None else (
-                f"{d['mean']:+.2f}" + ("" if d["low"] is None
-                                       else f" [{d['low']:+.2f}, {d['high']:+.2f}]") + "; ")
+            diff = "" if d is None else format_estimate(d, "{:+.2f}") + "; "
             cells.append(f"{s['hole_seconds']:.2f} ({diff}{s['restored']}/{s['episodes']}, "
                          f"{s['collision_events']} coll.)")
         lines.append(f"| {scenario} | " + " | ".join(cells) + " |")
