@@ -25,14 +25,14 @@ from __future__ import annotations
 import argparse
 import sys
 
-from swarm_env.experiments.cli import (
+from swarm_env.cli import (
     add_comparison_flags,
     check_comparison_flags,
     positive_int,
     run_cli,
 )
-from swarm_env.experiments.cli import seed as seed_type
-from swarm_env.experiments.comparison import EVALUATION_COLUMNS, run_and_report
+from swarm_env.cli import seed as seed_type
+from swarm_env.evaluation.comparison import EVALUATION_COLUMNS, run_and_report
 from swarm_env.scenarios import EVAL_SEEDS, SCENARIOS
 
 BASELINES = ("ccc", "no-repair", "random", "scripted", "shift-scripted", "guidance")

@@ -23,15 +23,15 @@ import argparse
 import os
 import sys
 
-from swarm_env.experiments.cli import check_output, positive_int, run_cli
-from swarm_env.experiments.cli import seed as seed_type
-from swarm_env.experiments.marl_benchmark import (
+from swarm_env.cli import check_output, positive_int, run_cli
+from swarm_env.cli import seed as seed_type
+from swarm_env.scenarios import EVAL_SEEDS, SCENARIOS
+from swarm_env.training.benchmarl.benchmark import (
     ALGORITHMS,
     DEFAULT_SEEDS,
     SUITE,
     BenchmarkSettings,
 )
-from swarm_env.scenarios import EVAL_SEEDS, SCENARIOS
 
 DEFAULT_FRAMES = BenchmarkSettings.frames
 
@@ -40,10 +40,10 @@ def run(settings: BenchmarkSettings, out: str, report: str | None = None,
         plots: str | None = None, progress: bool = True) -> dict:
     """Run (or resume) the benchmark of ``settings`` in ``out``; write the report files."""
     import swarm_env.benchmarl  # noqa: F401  (registers the BenchMARL task swarm/train)
-    from swarm_env.experiments.marl_benchmark import run_benchmark
+    from swarm_env.training.benchmarl.benchmark import run_benchmark
 
     results = run_benchmark(settings, out, progress=print if progress else None)
-    from swarm_env.experiments.marl_report import write_report
+    from swarm_env.training.benchmarl.report import write_report
     paths = write_report(results, out, report_path=report, plot_dir=plots)
     if progress:
         for path in paths:

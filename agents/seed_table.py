@@ -18,8 +18,8 @@ import json
 import sys
 from pathlib import Path
 
-from swarm_env.experiments.cli import run_cli
-from swarm_env.experiments.seed_report import format_seed_report, load_report, seed_report
+from swarm_env.cli import run_cli
+from swarm_env.evaluation.seed_report import format_seed_report, load_report, seed_report
 
 
 def main(argv=None) -> dict:

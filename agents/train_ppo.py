@@ -16,17 +16,17 @@ import argparse
 import dataclasses
 import sys
 
+from swarm_env.cli import positive_int, run_cli
+from swarm_env.cli import seed as seed_type
 from swarm_env.envs.shift import ShiftSettings
-from swarm_env.experiments.cli import positive_int, run_cli
-from swarm_env.experiments.cli import seed as seed_type
-from swarm_env.experiments.train_config import (
+from swarm_env.sim.reward import REWARD_TERMS
+from swarm_env.training.sb3.config import (
     ACTION_LAYERS,
     CURRICULA,
     DEFAULT_CURRICULUM,
     PhaseConfig,
     TrainConfig,
 )
-from swarm_env.sim.reward import REWARD_TERMS
 
 
 def _name_value(names: tuple[str, ...]):
@@ -131,7 +131,7 @@ def main(argv=None):
         config = build_config(args)
     except ValueError as exc:
         p.error(str(exc))
-    from swarm_env.experiments.training import ResumeError, train
+    from swarm_env.training.sb3.trainer import ResumeError, train
     try:
         path = train(config, args.output, resume=args.resume, progress=not args.no_progress,
                      verbose=args.verbose)

@@ -22,14 +22,14 @@ import math
 import sys
 from pathlib import Path
 
-from swarm_env.experiments.cli import (
+from swarm_env.cli import (
     non_negative_float,
     non_negative_int,
     positive_float,
     positive_int,
     run_cli,
 )
-from swarm_env.experiments.cli import seed as seed_type
+from swarm_env.cli import seed as seed_type
 from swarm_env.scenarios import EVAL_SEEDS
 
 TRAINING_ENV_DEFAULTS = {

@@ -29,14 +29,14 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from swarm_env.cli import check_output, positive_int, run_cli
+from swarm_env.cli import seed as seed_type
 from swarm_env.config import make_config
-from swarm_env.experiments.cli import check_output, positive_int, run_cli
-from swarm_env.experiments.cli import seed as seed_type
-from swarm_env.experiments.evaluation import strike_summary, summarize
-from swarm_env.experiments.reproduction import format_rows, paper_comparison
-from swarm_env.experiments.runner import evaluate
-from swarm_env.experiments.stats import format_estimate, format_number
-from swarm_env.experiments.video import VIDEO_SUFFIXES
+from swarm_env.evaluation.metrics import strike_summary, summarize
+from swarm_env.evaluation.reproduction import format_rows, paper_comparison
+from swarm_env.evaluation.runner import evaluate
+from swarm_env.evaluation.stats import format_estimate, format_number
+from swarm_env.evaluation.video import VIDEO_SUFFIXES
 from swarm_env.policies import CCCPolicy, CCCSettings
 from swarm_env.scenarios import EVAL_SEEDS, SCENARIOS, get_scenario
 
@@ -74,12 +74,12 @@ def run(scenario: str = "paper", episodes: int = 1, seed: int = EVAL_SEEDS[0],
         Path(json_path).write_text(json.dumps(report, indent=2, default=float))
         print(f"wrote {json_path}")
     if video:
-        from swarm_env.experiments.video import record_episode
+        from swarm_env.evaluation.video import record_episode
         first = results[0]
         policy = CCCPolicy(make_config(**first.env_kwargs))
         print(f"wrote {record_episode(policy, first.env_kwargs, first.seed, video)}")
     if plot_dir:
-        from swarm_env.experiments.plots import plot_episode
+        from swarm_env.evaluation.plots import plot_episode
         paths = plot_episode(results[0], plot_dir, prefix=f"{scenario}_")
         print(f"wrote {len(paths)} figures to {plot_dir}")
     return report

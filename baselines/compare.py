@@ -31,14 +31,14 @@ import sys
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-from swarm_env.experiments.cli import (  # noqa: E402
+from swarm_env.cli import (  # noqa: E402
     add_comparison_flags,
     check_comparison_flags,
     positive_int,
     run_cli,
 )
-from swarm_env.experiments.cli import seed as seed_type  # noqa: E402
-from swarm_env.experiments.comparison import (  # noqa: E402
+from swarm_env.cli import seed as seed_type  # noqa: E402
+from swarm_env.evaluation.comparison import (  # noqa: E402
     FIG13_SCENARIOS,
     METHODS,
     run_and_report,

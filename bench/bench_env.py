@@ -41,8 +41,8 @@ import numpy as np
 from pettingzoo.utils.wrappers import BaseParallelWrapper
 
 import swarm_env
+from swarm_env.cli import check_output, run_cli
 from swarm_env.config import MAX_CYCLES, make_config
-from swarm_env.experiments.cli import check_output, run_cli
 from swarm_env.sim import physics
 from swarm_env.sim.engine import SwarmEngine
 

@@ -4,7 +4,7 @@
     python bench/bench_marl.py --update-record      # ... to bench/RESULTS_MARL.md, the record
     python bench/bench_marl.py --quick              # a few seconds: smoke test, writes nothing
 
-Entries, the same BenchMARL MAPPO config (``swarm_env.experiments.marl_benchmark``'s
+Entries, the same BenchMARL MAPPO config (``swarm_env.training.benchmarl.benchmark``'s
 batch sizes, MLP and optimiser) and the same frames per batch on each:
 
 - ``native``: the BenchMARL task ``swarm/train`` (the batched engine as a TorchRL
@@ -35,7 +35,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_env import load, machine, versions  # noqa: E402
 
-from swarm_env.experiments.cli import check_output, positive_int, run_cli  # noqa: E402
+from swarm_env.cli import check_output, positive_int, run_cli  # noqa: E402
 
 RESULTS = Path(__file__).with_name("RESULTS_MARL.md")
 RUNS = Path(__file__).resolve().parents[1] / "runs" / "bench"
@@ -53,12 +53,12 @@ def make_experiment(entry: str, settings, folder: Path):
     from benchmarl.experiment import Experiment
 
     import swarm_env.benchmarl  # noqa: F401  (registers the BenchMARL task swarm/train)
-    from swarm_env.experiments.marl_benchmark import (
+    from swarm_env.training.benchmarl.benchmark import (
         algorithm_config,
         experiment_config,
         model_config,
     )
-    from swarm_env.experiments.marl_tasks import get_task
+    from swarm_env.training.benchmarl.tasks import get_task
 
     if entry == "native":
         task = get_task("train")
@@ -216,7 +216,7 @@ def main(argv=None) -> dict:
     """Run the bench (``--help``); returns the median seconds per entry."""
     import torch
 
-    from swarm_env.experiments.marl_benchmark import BenchmarkSettings
+    from swarm_env.training.benchmarl.benchmark import BenchmarkSettings
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="tiny batches, one repeat, no file")

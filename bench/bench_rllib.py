@@ -22,7 +22,7 @@ import numpy as np
 
 import swarm_env
 from swarm_env import rllib
-from swarm_env.experiments.cli import run_cli
+from swarm_env.cli import run_cli
 
 
 def best_rate(fn, steps: int, repeats: int) -> tuple[float, float]:

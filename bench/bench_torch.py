@@ -54,8 +54,8 @@ from bench_env import (  # noqa: E402
     versions,
 )
 
+from swarm_env.cli import check_output, run_cli  # noqa: E402
 from swarm_env.config import make_config  # noqa: E402
-from swarm_env.experiments.cli import check_output, run_cli  # noqa: E402
 from swarm_env.sim.engine import SwarmEngine  # noqa: E402
 
 N = 36

@@ -33,7 +33,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-from swarm_env.experiments.cli import run_cli  # noqa: E402
+from swarm_env.cli import run_cli  # noqa: E402
 from swarm_env.planning import (  # noqa: E402
     CollocationSettings,
     ReconfigurationProblem,

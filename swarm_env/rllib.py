@@ -2,7 +2,7 @@
 
 Needs the ``rllib`` extra (``pip install -e ".[rllib]"``); the core never imports Ray. The
 code lives in the layer it belongs to (:mod:`swarm_env.envs.rllib`,
-:mod:`swarm_env.experiments.rllib_training`, :mod:`swarm_env.policies.rllib`); this module
+:mod:`swarm_env.training.rllib.trainer`, :mod:`swarm_env.policies.rllib`); this module
 gathers their public names (each module's ``__all__``)::
 
     from swarm_env import rllib
@@ -17,9 +17,9 @@ RLlib checkpoints contain pickles: load only checkpoints from a source you trust
 
 from swarm_env.envs import rllib as _env
 from swarm_env.envs.rllib import *  # noqa: F403
-from swarm_env.experiments import rllib_training as _training
-from swarm_env.experiments.rllib_training import *  # noqa: F403
 from swarm_env.policies import rllib as _policy
 from swarm_env.policies.rllib import *  # noqa: F403
+from swarm_env.training.rllib import trainer as _training
+from swarm_env.training.rllib.trainer import *  # noqa: F403
 
 __all__ = sorted({*_env.__all__, *_training.__all__, *_policy.__all__})

@@ -1,9 +1,9 @@
 """The package's layers: imports point down, no circles, no oversized modules.
 
 Layers, bottom to top (docs/design.md): config -> sim -> control, planning -> envs,
-scenarios -> policies -> experiments. A module may import its own layer and the layers
-below, never above, lazily inside a function or not. The package faces that gather names
-from several layers (``swarm_env/__init__.py``, ``swarm_env/rllib.py``,
+scenarios -> policies -> evaluation -> training -> cli. A module may import its own layer
+and the layers below, never above, lazily inside a function or not. The package faces
+that gather names from several layers (``swarm_env/__init__.py``, ``swarm_env/rllib.py``,
 ``swarm_env/swarm_v0.py``) are exempt, and nothing inside the package imports them.
 """
 
@@ -23,7 +23,9 @@ LAYERS = {
     "swarm_env.control": 2, "swarm_env.planning": 2,
     "swarm_env.envs": 3, "swarm_env.scenarios": 3,
     "swarm_env.policies": 4,
-    "swarm_env.experiments": 5,
+    "swarm_env.evaluation": 5,
+    "swarm_env.training": 6,
+    "swarm_env.cli": 7,  # the scripts' helpers: nothing in the package imports them
 }
 FACES = {"swarm_env", "swarm_env.rllib", "swarm_env.swarm_v0", "swarm_env.torchrl",
          "swarm_env.benchmarl", "swarm_env.benchmarl.__main__"}
@@ -109,7 +111,7 @@ def test_no_module_is_oversized():
 
 
 @pytest.mark.parametrize("module", ["swarm_env.validation", "swarm_env.config",
-                                    "swarm_env.experiments.train_config"])
+                                    "swarm_env.training.sb3.config"])
 def test_lower_modules_import_without_stable_baselines3_or_torch(module):
     code = ("import sys\n"
             "for name in ('stable_baselines3', 'torch'):\n"

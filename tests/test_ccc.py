@@ -10,8 +10,8 @@ import pytest
 
 import swarm_env
 from swarm_env.config import make_config
-from swarm_env.experiments.evaluation import fill_time_bound, strike_summary
-from swarm_env.experiments.runner import run_scenario
+from swarm_env.evaluation.metrics import fill_time_bound, strike_summary
+from swarm_env.evaluation.runner import run_scenario
 from swarm_env.policies import CCCPolicy, NoRepairPolicy, RandomPolicy
 from swarm_env.scenarios import SCENARIOS, scenario_kwargs
 

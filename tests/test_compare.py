@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import swarm_env
-from swarm_env.experiments.comparison import METHODS, format_table, run_comparison
+from swarm_env.evaluation.comparison import METHODS, format_table, run_comparison
 from swarm_env.scenarios import scenario_kwargs
 from swarm_env.sim.observation import OBS_DIM
 

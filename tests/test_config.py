@@ -155,11 +155,11 @@ BOOL_INTS = [
 
 def _settings_cases():
     from swarm_env.control.nftsm import NFTSMGains
-    from swarm_env.experiments.train_config import PhaseConfig, TrainConfig
     from swarm_env.planning.collocation import CollocationSettings
     from swarm_env.planning.pso import PSOSettings
     from swarm_env.planning.rrt import RRTSettings
     from swarm_env.policies.ccc import CCCSettings
+    from swarm_env.training.sb3.config import PhaseConfig, TrainConfig
     return [
         (lambda v: NFTSMGains(q=v).validate(), "NFTSMGains.q"),
         (lambda v: PSOSettings(particles=v).validate(), "PSOSettings.particles"),

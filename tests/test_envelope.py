@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import swarm_env
-from swarm_env.experiments.runner import run_scenario
+from swarm_env.evaluation.runner import run_scenario
 from swarm_env.policies import CCCPolicy
 from swarm_env.scenarios import scenario_kwargs
 

@@ -7,9 +7,9 @@ import sys
 import numpy as np
 import pytest
 
-from swarm_env.experiments import stats
-from swarm_env.experiments.cli import run_cli
-from swarm_env.experiments.marl_benchmark import (
+from swarm_env.cli import run_cli
+from swarm_env.evaluation import stats
+from swarm_env.training.benchmarl.benchmark import (
     METRICS,
     BenchmarkSettings,
     reference_scores,
@@ -17,7 +17,7 @@ from swarm_env.experiments.marl_benchmark import (
     run_dir,
     train_and_evaluate,
 )
-from swarm_env.experiments.marl_report import (
+from swarm_env.training.benchmarl.report import (
     format_markdown,
     marl_eval_json,
     poi_interval,

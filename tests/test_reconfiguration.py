@@ -5,7 +5,7 @@ import pytest
 
 import swarm_env
 from swarm_env.config import make_config
-from swarm_env.experiments.runner import run_scenario
+from swarm_env.evaluation.runner import run_scenario
 from swarm_env.planning import PSOSettings, RRTSettings, plan_straight
 from swarm_env.policies.reconfiguration import (
     CollocationPolicy,

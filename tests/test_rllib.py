@@ -17,7 +17,7 @@ from ray.rllib.env.multi_agent_episode import MultiAgentEpisode
 
 import swarm_env
 from swarm_env import rllib
-from swarm_env.experiments import rllib_training
+from swarm_env.training.rllib import trainer as rllib_training
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL_ENV = ["--rows", "2", "--cols", "2", "--max-cycles", "40",

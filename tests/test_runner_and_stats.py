@@ -8,8 +8,8 @@ import pytest
 from scipy import stats as scipy_stats
 
 import swarm_env
-from swarm_env.experiments import stats
-from swarm_env.experiments.runner import evaluate, run_episode, run_scenario
+from swarm_env.evaluation import stats
+from swarm_env.evaluation.runner import evaluate, run_episode, run_scenario
 from swarm_env.policies import CCCPolicy
 from swarm_env.policies.base import Policy
 

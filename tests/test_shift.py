@@ -113,7 +113,7 @@ def test_a_models_shift_settings_travel_in_its_json(tmp_path):
     import dataclasses
 
     from swarm_env.envs.residual import action_layer_from_json
-    from swarm_env.experiments.train_config import TrainConfig, save_config
+    from swarm_env.training.sb3.config import TrainConfig, save_config
 
     config = TrainConfig(action_layer="shift", shift_settings={"separation_radius": 2.5,
                                                                "consensus": {"a1": 2.0}})
@@ -134,7 +134,7 @@ def test_a_models_shift_settings_travel_in_its_json(tmp_path):
     ({"consensus": {"a9": 1.0}}, r"unknown ShiftSettings.consensus fields: \['a9'\]"),
     ({"consensus": 1.0}, "ShiftSettings.consensus: expected a JSON object")])
 def test_bad_shift_settings_in_a_training_config_name_the_field(settings, message):
-    from swarm_env.experiments.train_config import TrainConfig
+    from swarm_env.training.sb3.config import TrainConfig
 
     with pytest.raises(ValueError, match=message):
         TrainConfig(action_layer="shift", shift_settings=settings).validate()
@@ -143,7 +143,7 @@ def test_bad_shift_settings_in_a_training_config_name_the_field(settings, messag
 
 
 def test_scripted_shift_policy_repairs_a_single_hole():
-    from swarm_env.experiments.runner import run_scenario
+    from swarm_env.evaluation.runner import run_scenario
 
     config = swarm_env.make_config(**swarm_env.scenarios.scenario_kwargs("single", 10000))
     result = run_scenario(ScriptedShiftPolicy(config), "single", 10000)
@@ -220,7 +220,7 @@ def test_shipped_shift_model_restores_every_hole_without_collision(scenario):
     """Regression guard: two held-out seeds of two scenarios, every hole filled, no collision."""
     pytest.importorskip("stable_baselines3")
     from swarm_env.envs.shift import ShiftSettings as Settings
-    from swarm_env.experiments.runner import run_scenario
+    from swarm_env.evaluation.runner import run_scenario
     from swarm_env.policies.sb3 import SB3Policy
 
     policy = SB3Policy(SHIPPED)
@@ -248,7 +248,7 @@ def test_seed_table_cli_bad_file_is_one_line_error(tmp_path):
 def test_seed_report_pairs_each_training_seed_with_ccc_on_the_same_seeds():
     """Per training seed: the mean and the paired difference to CCC over the same
     held-out seeds; across seeds: the probability of improvement over the pooled episodes."""
-    from swarm_env.experiments.seed_report import format_seed_report, seed_report
+    from swarm_env.evaluation.seed_report import format_seed_report, seed_report
 
     def report(method, holes):
         return {"settings": {"scenarios": ["leading"], "methods": [method]},

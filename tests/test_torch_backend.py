@@ -251,7 +251,7 @@ def test_float32_ccc_episode_metrics_on_the_scenario_suite(scenario, seed, steps
     """CCC through the one episode runner: float32 torch and the float64 reference give
     the same episode metrics within the bounds of docs/backends.md. Each episode runs
     until its (first) strike at 5 s is restored (CCC takes 9.3-14.6 s for these)."""
-    from swarm_env.experiments.runner import run_scenario
+    from swarm_env.evaluation.runner import run_scenario
     from swarm_env.policies import CCCPolicy
     from swarm_env.scenarios import scenario_kwargs
 

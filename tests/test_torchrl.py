@@ -16,10 +16,10 @@ from torchrl.envs.utils import check_env_specs  # noqa: E402
 
 import swarm_env  # noqa: E402
 from swarm_env.benchmarl import SwarmTask, TaskConfig  # noqa: E402
-from swarm_env.experiments.runner import run_episode  # noqa: E402
-from swarm_env.experiments.train_config import TrainConfig  # noqa: E402
+from swarm_env.evaluation.runner import run_episode  # noqa: E402
 from swarm_env.scenarios import SCENARIOS, scenario_kwargs  # noqa: E402
 from swarm_env.torchrl import SwarmTorchRLEnv, TorchRLPolicy, load_benchmarl_policy  # noqa: E402
+from swarm_env.training.sb3.config import TrainConfig  # noqa: E402
 
 STRIKE = {"strikes": [(0.1, ["uav_15"])]}  # fires on the first control step
 U15 = 14

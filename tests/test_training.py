@@ -10,10 +10,10 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from swarm_env.experiments.runner import run_scenario  # noqa: E402
-from swarm_env.experiments.train_config import PhaseConfig, TrainConfig, load_config  # noqa: E402
-from swarm_env.experiments.training import train  # noqa: E402
+from swarm_env.evaluation.runner import run_scenario  # noqa: E402
 from swarm_env.policies.sb3 import SB3Policy  # noqa: E402
+from swarm_env.training.sb3.config import PhaseConfig, TrainConfig, load_config  # noqa: E402
+from swarm_env.training.sb3.trainer import train  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -78,7 +78,7 @@ def test_resume_continues_the_curriculum_where_the_model_stopped(smoke_run, tmp_
     """A model past phase 0's end resumes in phase 1: phase 1's strikes, not phase 0's."""
     import dataclasses
 
-    from swarm_env.experiments import training
+    from swarm_env.training.sb3 import trainer as training
 
     out, path, config = smoke_run
     done = SB3Policy(path).model.num_timesteps  # 4608: two rollouts of 2304
@@ -187,7 +187,7 @@ SHIPPED = ROOT / "agents" / "models" / "ppo_repair.zip"
 
 def test_shipped_model_loads_and_beats_no_repair_on_fixed_seeds():
     """The model in agents/models repairs: fewer hole-seconds than the consensus law alone."""
-    from swarm_env.experiments.comparison import run_comparison
+    from swarm_env.evaluation.comparison import run_comparison
 
     policy = SB3Policy(SHIPPED)
     assert policy.residual is not None  # read from ppo_repair.json: the residual layer

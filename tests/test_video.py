@@ -5,7 +5,7 @@ import pytest
 
 import swarm_env
 from swarm_env.envs import render
-from swarm_env.experiments.video import record_episode
+from swarm_env.evaluation.video import record_episode
 from swarm_env.policies import CCCPolicy
 
 imageio = pytest.importorskip("imageio.v2")

@@ -17,10 +17,10 @@ import sys
 
 import numpy as np
 
+from swarm_env.cli import positive_int, run_cli
 from swarm_env.config import make_config
 from swarm_env.envs.shift import ScriptedShiftPolicy, ShiftSettings
-from swarm_env.experiments.cli import positive_int, run_cli
-from swarm_env.experiments.runner import run_scenario
+from swarm_env.evaluation.runner import run_scenario
 from swarm_env.scenarios import SCENARIOS, VALIDATION_SEEDS, get_scenario
 
 RULES = [("guidance only", {"shifts": False}), ("shift rule, margin 0 s", {"margin": 0.0}),

@@ -115,7 +115,7 @@ class SwarmTaskClass(TaskClass):
         return False
 
     def has_render(self, env: EnvBase) -> bool:
-        """False: BenchMARL's video logging is not wired (swarm_env.experiments.video is)."""
+        """False: BenchMARL's video logging is not wired (swarm_env.evaluation.video is)."""
         return False
 
     def max_steps(self, env: EnvBase) -> int:

@@ -7,7 +7,7 @@ Needs the ``rllib`` extra (``pip install -e ".[rllib]"``); the core never import
 - :class:`TimeLimitCallback` keeps time-outs bootstrapped (RLlib relabels them) and
   :class:`SwarmMetricsCallback` logs the env's episode metrics under ``env_runners/swarm/``.
 
-Training lives in :mod:`swarm_env.experiments.rllib_training`, the trained policy in
+Training lives in :mod:`swarm_env.training.rllib.trainer`, the trained policy in
 :mod:`swarm_env.policies.rllib`; :mod:`swarm_env.rllib` gathers all three.
 """
 

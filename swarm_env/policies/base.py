@@ -7,7 +7,7 @@ A policy is an object with two methods::
 
 - ``observations``: the live agents' observations, ``{agent: (obs_dim,) array}``, as
   ``parallel_env().reset()`` / ``.step()`` returned them (the episode runner
-  :func:`swarm_env.experiments.runner.run_episode` drops the final observations of agents
+  :func:`swarm_env.evaluation.runner.run_episode` drops the final observations of agents
   that just died).
 - ``env``: the PettingZoo parallel env (or a wrapper of it). Besides the observations a
   policy may read only the env's public interface: ``env.agents``, ``env.state()`` (the
@@ -19,7 +19,7 @@ A policy is an object with two methods::
   stochastic policy may use to draw its own random numbers reproducibly.
 
 CCC, the no-repair and random baselines, the scripted repair, the Fig. 13 planners, SB3
-and RLlib models all follow it, so :func:`~swarm_env.experiments.runner.run_episode`
+and RLlib models all follow it, so :func:`~swarm_env.evaluation.runner.run_episode`
 runs any of them on the same seeded strikes.
 """
 

@@ -1,7 +1,7 @@
 """A trained shared RLlib policy as a swarm policy, loaded without starting Ray.
 
 :func:`load_policy` reads the shared RLModule of a checkpoint written by
-:func:`swarm_env.experiments.rllib_training.train`; :class:`RLlibPolicy` follows the policy
+:func:`swarm_env.training.rllib.trainer.train`; :class:`RLlibPolicy` follows the policy
 protocol of :mod:`swarm_env.policies.base` (``reset(seed)``, ``act(observations, env)``,
 deterministic: the Gaussian's mean). Checkpoints contain pickles: load only checkpoints
 from a source you trust.

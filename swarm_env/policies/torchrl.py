@@ -4,7 +4,7 @@ Needs the ``marl`` extra. :class:`TorchRLPolicy` wraps any ``TensorDictModule`` 
 ``("uav", "observation")`` [..., N, obs_dim] to ``("uav", "action")`` [..., N, act_dim]
 (a BenchMARL ``experiment.policy``, say) and runs it deterministically (TorchRL's
 ``ExplorationType.DETERMINISTIC``: the mode of the action distribution), so that a
-trained actor plays :func:`swarm_env.experiments.runner.run_episode` exactly like CCC.
+trained actor plays :func:`swarm_env.evaluation.runner.run_episode` exactly like CCC.
 Dead UAVs are fed zero observations, as :class:`swarm_env.envs.torchrl.SwarmTorchRLEnv`
 gives them during training. :func:`load_benchmarl_policy` restores the actor of a
 BenchMARL checkpoint.

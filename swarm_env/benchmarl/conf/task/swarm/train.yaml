@@ -1,4 +1,4 @@
-# The training distribution: SB3's default TrainConfig (swarm_env.experiments.train_config),
+# The training distribution: SB3's default TrainConfig (swarm_env.training.sb3.config),
 # its final curriculum phase. tests/test_torchrl.py keeps the two equal.
 defaults:
   - swarm_train_config

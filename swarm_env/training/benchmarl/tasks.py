@@ -57,7 +57,7 @@ def get_task(name: str, config: dict | None = None):
         return task
     if name == "wrapped":  # the training distribution's env arguments, as the native task
         config = {**registered_task("swarm/train").get_task().config["env"], **config}
-        from swarm_env.experiments.marl_wrapped import WrappedSwarmClass
+        from swarm_env.training.benchmarl.wrapped import WrappedSwarmClass
         return WrappedSwarmClass("WRAPPED", config)
     from benchmarl.environments import VmasTask
     task = VmasTask.NAVIGATION.get_task()

@@ -11,7 +11,7 @@ command line.
 - :func:`evaluate_policy`: any policy (the protocol of :mod:`swarm_env.policies.base`:
   a loaded :class:`~swarm_env.policies.rllib.RLlibPolicy`, CCC, ...) on one episode per
   seed through the project's one episode runner; :func:`summarize` and
-  :func:`format_summary` report them with :mod:`swarm_env.experiments.stats`.
+  :func:`format_summary` report them with :mod:`swarm_env.evaluation.stats`.
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ try:
     from ray.rllib.core.rl_module.multi_rl_module import MultiRLModuleSpec
     from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 except ImportError as exc:  # pragma: no cover - exercised only without the extra
-    raise ImportError("swarm_env.experiments.rllib_training needs Ray RLlib: pip install -e "
+    raise ImportError("swarm_env.training.rllib.trainer needs Ray RLlib: pip install -e "
                       f"'.[rllib]' (missing: {exc.name})") from exc
 
 from swarm_env._version import __version__
@@ -48,8 +48,8 @@ from swarm_env.envs.rllib import (
     SwarmRLlibEnv,
     TimeLimitCallback,
 )
-from swarm_env.experiments import stats
-from swarm_env.experiments.runner import run_episode
+from swarm_env.evaluation import stats
+from swarm_env.evaluation.runner import run_episode
 from swarm_env.sim.jit import numba
 
 _RAY_WORKER_ENV = {"NUMBA_NUM_THREADS": "1"}
@@ -331,7 +331,7 @@ def _progress_line(iteration: int, m: Mapping[str, float]) -> str:
 def evaluate_policy(policy, env_kwargs: Mapping[str, Any] | None,
                     seeds: Iterable[int]) -> list[dict[str, Any]]:
     """Episode metrics of ``policy`` on one episode of ``parallel_env(**env_kwargs)`` per
-    seed, through :func:`swarm_env.experiments.runner.run_episode`."""
+    seed, through :func:`swarm_env.evaluation.runner.run_episode`."""
     env_kwargs = dict(env_kwargs or {})
     with single_numba_thread():
         return [run_episode(policy, env_kwargs, int(seed)).metrics for seed in seeds]
@@ -339,7 +339,7 @@ def evaluate_policy(policy, env_kwargs: Mapping[str, Any] | None,
 
 def summarize(episodes: Sequence[Mapping[str, Any]],
               names: Sequence[str] = EPISODE_METRICS) -> dict[str, dict]:
-    """:func:`swarm_env.experiments.stats.estimate` of each metric over the episodes."""
+    """:func:`swarm_env.evaluation.stats.estimate` of each metric over the episodes."""
     return stats.summarize(episodes, names)
 
 

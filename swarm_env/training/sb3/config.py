@@ -1,7 +1,7 @@
 """What defines a training run, apart from the trainer: imports without SB3 or torch.
 
 :class:`TrainConfig` (with its curriculum of :class:`PhaseConfig`) is what
-:func:`swarm_env.experiments.training.train` runs and what :func:`save_config` writes beside
+:func:`swarm_env.training.sb3.trainer.train` runs and what :func:`save_config` writes beside
 every model as JSON; :func:`load_config` reads it back. The action layer a model acts
 through is read from that JSON by :func:`swarm_env.envs.residual.action_layer_from_json`
 (what ``SB3Policy`` uses), so loading a policy needs nothing from this module.

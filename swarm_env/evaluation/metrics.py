@@ -1,7 +1,7 @@
 """Analysis of recorded episodes: post-strike numbers, repair tracking, convergence times.
 
-Episodes come from the one episode loop of :mod:`swarm_env.experiments.runner`; their
-summaries (mean and interval) from :mod:`swarm_env.experiments.stats`.
+Episodes come from the one episode loop of :mod:`swarm_env.evaluation.runner`; their
+summaries (mean and interval) from :mod:`swarm_env.evaluation.stats`.
 """
 
 from __future__ import annotations
@@ -9,8 +9,8 @@ from __future__ import annotations
 import numpy as np
 
 from swarm_env.control.repair import intercept_time
-from swarm_env.experiments import stats
-from swarm_env.experiments.runner import EpisodeResult
+from swarm_env.evaluation import stats
+from swarm_env.evaluation.runner import EpisodeResult
 
 
 def first_time_staying_below(times: np.ndarray, values: np.ndarray, limit: float,
@@ -89,5 +89,5 @@ SUMMARY_KEYS = ("hole_seconds", "hole_seconds_after_strike", "reconfiguration_ti
 
 
 def summarize(results: list[EpisodeResult]) -> dict[str, dict]:
-    """:func:`swarm_env.experiments.stats.estimate` of the main episode metrics."""
+    """:func:`swarm_env.evaluation.stats.estimate` of the main episode metrics."""
     return stats.summarize([r.metrics for r in results], SUMMARY_KEYS)

@@ -2,7 +2,7 @@
 
 ``run_comparison`` runs each method on each scenario for ``episodes`` seeds and returns a
 JSON-friendly report; ``format_table`` prints it;
-:func:`swarm_env.experiments.plots.plot_fig13` draws it.
+:func:`swarm_env.evaluation.plots.plot_fig13` draws it.
 Methods (``METHODS``): the paper's CCC, the whole-formation reassignment and its PSO, RRT
 and direct-collocation planners (:mod:`swarm_env.policies.reconfiguration`), the consensus
 law without repair, and any SB3 model (``model=PATH``).
@@ -32,8 +32,8 @@ from collections.abc import Callable, Iterable
 import numpy as np
 
 from swarm_env.config import EnvConfig, make_config
-from swarm_env.experiments import stats
-from swarm_env.experiments.runner import EpisodeResult, run_scenario
+from swarm_env.evaluation import stats
+from swarm_env.evaluation.runner import EpisodeResult, run_scenario
 from swarm_env.planning.pso import PSOSettings
 from swarm_env.planning.rrt import RRTSettings
 from swarm_env.policies.ccc import CCCPolicy, NoRepairPolicy, RandomPolicy
@@ -211,7 +211,7 @@ def run_comparison(methods: Iterable[str] = METHODS, scenarios: Iterable[str] = 
 
 def summarize_rows(rows: list[dict], methods: list[str],
                    scenarios: list[str]) -> dict[str, dict[str, dict]]:
-    """method -> scenario -> metric -> :func:`~swarm_env.experiments.stats.estimate`
+    """method -> scenario -> metric -> :func:`~swarm_env.evaluation.stats.estimate`
     (``mean``, ``low``, ``high``, ``n``), plus episode, strike and restoration counts."""
     out: dict[str, dict[str, dict]] = {}
     for method in methods:
@@ -248,7 +248,7 @@ def format_table(report: dict, columns=COLUMNS) -> str:
 
     ``columns``: (metric, title, format) triples, :data:`COLUMNS` (the Fig. 13 comparison)
     or :data:`EVALUATION_COLUMNS` (learned policies against the baselines). Intervals as
-    :func:`~swarm_env.experiments.stats.format_estimate` prints them (none below 3 episodes).
+    :func:`~swarm_env.evaluation.stats.format_estimate` prints them (none below 3 episodes).
     """
     lines = []
     header = f"{'scenario':<10}{'method':<17}" + "".join(f"{title:>22}" for _, title, _ in
@@ -304,7 +304,7 @@ def run_and_report(methods, scenarios, episodes: int, seed: int, *, quick: bool 
         Path(json_path).write_text(json.dumps(report, indent=2))
         print(f"wrote {json_path}")
     if plot_path:
-        from swarm_env.experiments.plots import plot_fig13
+        from swarm_env.evaluation.plots import plot_fig13
         print(f"wrote {plot_fig13(report, plot_path)}")
     if video_path:
         for path in record_methods(report["settings"]["methods"], scenarios[0], seed,
@@ -317,7 +317,7 @@ def record_methods(methods, scenario: str, seed: int, path, model: str | None = 
                    algo: str = "PPO", **options) -> list:
     """One video per method of ``scenario`` with ``seed`` (:func:`make_policy`'s names,
     ``sb3`` with ``model``), written to ``path`` with ``_<method>`` added; the paths."""
-    from swarm_env.experiments.video import method_video_path, record_scenario
+    from swarm_env.evaluation.video import method_video_path, record_scenario
 
     config = make_config(**get_scenario(scenario).env_kwargs(seed))
     return [record_scenario(make_policy(method, config, seed=seed, model=model, algo=algo),

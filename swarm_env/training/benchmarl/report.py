@@ -1,7 +1,7 @@
 """The MARL benchmark's report: marl-eval JSON, IQM / mean tables with stratified-bootstrap
 intervals over training seeds, probability of improvement over CCC, curves and plots.
 
-Input: the dict :func:`swarm_env.experiments.marl_benchmark.run_benchmark` returns
+Input: the dict :func:`swarm_env.training.benchmarl.benchmark.run_benchmark` returns
 (``settings``, ``references``, ``runs``). Scores:
 
 - a run's score on a scenario is the mean of its held-out episodes' metric;
@@ -24,8 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from swarm_env.experiments import stats
-from swarm_env.experiments.marl_benchmark import METRICS, REFERENCES
+from swarm_env.evaluation import stats
+from swarm_env.training.benchmarl.benchmark import METRICS, REFERENCES
 
 LOWER_IS_BETTER = {"hole_seconds": True, "hole_seconds_norm": True,
                    "restored_fraction": False, "collision_events": True}
@@ -236,7 +236,7 @@ def format_markdown(summary: dict, results: dict) -> str:
 def plot_report(summary: dict, plot_dir: str | Path) -> list[Path]:
     """``marl_scores.png`` (suite IQM with intervals, per-scenario hole-seconds) and
     ``marl_curves.png`` (sample-efficiency curves) in ``plot_dir``."""
-    from swarm_env.experiments.plots import _pyplot
+    from swarm_env.evaluation.plots import _pyplot
 
     plt = _pyplot()
     plot_dir = Path(plot_dir)

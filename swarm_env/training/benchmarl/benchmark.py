@@ -3,11 +3,11 @@ evaluated on the held-out seeds of the strike suite next to CCC, no-repair and s
 
 One *run* is one algorithm trained with one seed for ``frames`` env steps (BenchMARL
 counts a step of a batch of swarms as one frame per swarm; 36 agent-steps each) on a task
-of :mod:`swarm_env.experiments.marl_tasks` (``train``: the training distribution). Every
+of :mod:`swarm_env.training.benchmarl.tasks` (``train``: the training distribution). Every
 ``frames / curve_points`` frames a callback evaluates the current policy on
 ``curve_episodes`` held-out seeds per scenario (the sample-efficiency curve); at the end the
 final policy is evaluated on ``episodes`` held-out seeds (``EVAL_SEEDS``, from 10000) of
-every scenario of ``scenarios``, through :func:`swarm_env.experiments.runner.run_episode`,
+every scenario of ``scenarios``, through :func:`swarm_env.evaluation.runner.run_episode`,
 the loop every other policy of the project is scored with. The reference policies are
 evaluated once on the same seeds.
 
@@ -20,7 +20,7 @@ references are cached in ``out/references.json``.
 Per-episode metrics (``METRICS``): ``hole_seconds`` (slot-seconds of coverage holes from
 the first strike on, lower is better), ``restored_fraction`` (strikes restored by the end
 / strikes) and ``collision_events``: the env's episode metrics, as in
-``agents/evaluate.py``. :mod:`swarm_env.experiments.marl_report` turns the runs into the
+``agents/evaluate.py``. :mod:`swarm_env.training.benchmarl.report` turns the runs into the
 marl-eval JSON, the tables and the plots.
 """
 
@@ -44,9 +44,9 @@ from swarm_env.envs.residual import (
     DEFAULT_TRAINED_RESIDUAL_SCALE,
     settings_for_action_layer,
 )
-from swarm_env.experiments.marl_tasks import MARL_EXTRA, TASKS, get_task
-from swarm_env.experiments.runner import run_episode
+from swarm_env.evaluation.runner import run_episode
 from swarm_env.scenarios import EVAL_SEEDS, get_scenario
+from swarm_env.training.benchmarl.tasks import MARL_EXTRA, TASKS, get_task
 
 ALGORITHMS = ("mappo", "ippo", "masac")
 REFERENCES = ("ccc", "no-repair", "scripted")
@@ -250,7 +250,7 @@ def reference_scores(settings: BenchmarkSettings, out: str | Path | None = None,
     """``{reference: {scenario: {metric: [..]}}}`` of CCC, no-repair and scripted on the
     final evaluation's seeds, cached in ``out/references.json`` (recomputed when the seeds
     or scenarios differ)."""
-    from swarm_env.experiments.comparison import make_policy
+    from swarm_env.evaluation.comparison import make_policy
 
     path = Path(out) / "references.json" if out is not None else None
     key = {"scenarios": list(settings.scenarios), "seeds": settings.eval_seeds()}

@@ -24,10 +24,11 @@ import numpy as np
 try:
     from stable_baselines3.common.callbacks import BaseCallback
 except ImportError as exc:  # pragma: no cover - depends on the install
-    raise ImportError("swarm_env.experiments.training needs stable-baselines3: "
+    raise ImportError("swarm_env.training.sb3.trainer needs stable-baselines3: "
                       "pip install 'swarm-env[rl]'") from exc
 
-from swarm_env.experiments.train_config import (
+from swarm_env.scenarios import VALIDATION_SEEDS
+from swarm_env.training.sb3.config import (
     ACTION_LAYERS,
     DEFAULT_CURRICULUM,
     PhaseConfig,
@@ -35,7 +36,6 @@ from swarm_env.experiments.train_config import (
     load_config,
     save_config,
 )
-from swarm_env.scenarios import VALIDATION_SEEDS
 
 __all__ = ["ACTION_LAYERS", "DEFAULT_CURRICULUM", "PhaseConfig", "ResumeError", "TrainConfig",
            "load_config", "make_vec_env", "save_config", "train"]
@@ -106,7 +106,7 @@ class ValidationEvalCallback(BaseCallback):
 
     def evaluate(self) -> dict:
         """Run the validation evaluation now; return its row."""
-        from swarm_env.experiments.runner import run_scenario
+        from swarm_env.evaluation.runner import run_scenario
         from swarm_env.policies.sb3 import SB3Policy
 
         cfg = self.config
@@ -268,7 +268,7 @@ def train(config: TrainConfig, output: str | Path, resume: str | Path | None = N
         evaluator.evaluate()
     curve.save(out / "training_curve.json", wall_time=time.time() - start, phases=phases_run)
     try:
-        from swarm_env.experiments.plots import plot_training_curve
+        from swarm_env.evaluation.plots import plot_training_curve
         plot_training_curve(out)
     except ImportError:  # matplotlib is optional (the plot extra)
         pass

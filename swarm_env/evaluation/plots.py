@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from swarm_env.config import make_config
-from swarm_env.experiments.runner import EpisodeResult
+from swarm_env.evaluation.runner import EpisodeResult
 from swarm_env.sim.topology import slot_offsets
 
 
@@ -194,7 +194,7 @@ def _values(entries: list[dict], key: str, part: str) -> np.ndarray:
 
 def plot_fig13(report: dict, path: str | Path,
                title: str = "Fig. 13: reconfiguration time (mean, 95% interval)") -> Path:
-    """Fig. 13 style grouped bars of a comparison report (``experiments.comparison``) to a PNG.
+    """Fig. 13 style grouped bars of a comparison report (``evaluation.comparison``) to a PNG.
 
     Left: reconfiguration time (s) per scenario and method, mean with its 95% interval
     (the paper's Fig. 13); right: hole-seconds (log scale when they span more than 50x).

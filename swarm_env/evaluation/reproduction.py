@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from swarm_env.experiments.evaluation import (
+from swarm_env.evaluation.metrics import (
     EpisodeResult,
     fill_time_bound,
     first_time_staying_below,

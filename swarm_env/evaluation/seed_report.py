@@ -9,7 +9,7 @@ seeds the mean and the IQM
 of hole-seconds with stratified-bootstrap 95% intervals (``scores`` = training seeds x
 evaluation seeds, resampling training seeds within each evaluation seed, rliable style),
 and the probability that the learned policy leaves fewer hole-seconds than CCC on an
-episode (:func:`~swarm_env.experiments.stats.probability_of_improvement`).
+episode (:func:`~swarm_env.evaluation.stats.probability_of_improvement`).
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from swarm_env.experiments.stats import (
+from swarm_env.evaluation.stats import (
     estimate,
     format_estimate,
     iqm,

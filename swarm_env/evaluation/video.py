@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from pathlib import Path
 
-from swarm_env.experiments.runner import run_episode
+from swarm_env.evaluation.runner import run_episode
 from swarm_env.scenarios import get_scenario
 
 VIDEO_SUFFIXES = (".mp4", ".gif")
