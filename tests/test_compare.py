@@ -9,7 +9,10 @@ import numpy as np
 import pytest
 
 import swarm_env
+from swarm_env.config import make_config
 from swarm_env.evaluation.comparison import METHODS, format_table, run_comparison
+from swarm_env.policies import registry
+from swarm_env.policies.base import Policy
 from swarm_env.scenarios import scenario_kwargs
 from swarm_env.sim.observation import OBS_DIM
 
@@ -76,6 +79,36 @@ def test_run_comparison_summarises_with_intervals():
         run_comparison(["nope"], ["single"])
     with pytest.raises(ValueError, match="unknown scenario"):
         run_comparison(["ccc"], ["nope"])
+
+
+def test_the_registry_builds_every_method_seeded():
+    config = make_config()
+    for name in registry.POLICIES:
+        if name == "sb3":
+            with pytest.raises(ValueError, match="needs a model path"):
+                registry.make_policy(name, config)
+            continue
+        assert isinstance(registry.make_policy(name, config, seed=3), Policy), name
+    quick = registry.make_policy("pso", config, seed=7, quick=True).pso
+    assert (quick.seed, quick.particles, quick.iterations) == (7, 20, 20)
+    assert registry.make_policy("pso", config, seed=7).pso.particles > 20
+    assert registry.make_policy("rrt", config, seed=5).rrt.seed == 5
+    with pytest.raises(ValueError, match="choose from ccc, .* or sb3"):
+        registry.make_policy("nope", config)
+
+
+def test_a_registry_entry_is_all_a_new_method_needs(monkeypatch):
+    """One entry in POLICIES and the comparison runs it like any other method."""
+    built = []
+
+    def hover(config, *, seed, **_):
+        built.append(seed)
+        return registry.make_policy("no-repair", config)
+
+    monkeypatch.setitem(registry.POLICIES, "hover", hover)
+    report = run_comparison(["hover"], ["single"], episodes=1, seed=4, quick=True)
+    assert built == [4]
+    assert report["summary"]["hover"]["single"]["unrestored_total"] == 1  # it never repairs
 
 
 @pytest.mark.parametrize("args, message", [

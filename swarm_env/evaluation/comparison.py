@@ -5,7 +5,8 @@ JSON-friendly report; ``format_table`` prints it;
 :func:`swarm_env.evaluation.plots.plot_fig13` draws it.
 Methods (``METHODS``): the paper's CCC, the whole-formation reassignment and its PSO, RRT
 and direct-collocation planners (:mod:`swarm_env.policies.reconfiguration`), the consensus
-law without repair, and any SB3 model (``model=PATH``).
+law without repair, and any SB3 model (``model=PATH``); any other name of the policy
+registry (:mod:`swarm_env.policies.registry`) runs too.
 
 Per episode (all from the env's episode metrics or the recorded trace):
 
@@ -31,61 +32,19 @@ from collections.abc import Callable, Iterable
 
 import numpy as np
 
-from swarm_env.config import EnvConfig, make_config
+from swarm_env.config import make_config
 from swarm_env.evaluation import stats
 from swarm_env.evaluation.runner import EpisodeResult, run_scenario
 from swarm_env.planning.pso import PSOSettings
 from swarm_env.planning.rrt import RRTSettings
-from swarm_env.policies.ccc import CCCPolicy, NoRepairPolicy, RandomPolicy
-from swarm_env.policies.reconfiguration import (
-    CollocationPolicy,
-    PSOPolicy,
-    RRTPolicy,
-    WholeFormationPolicy,
-)
-from swarm_env.policies.scripted import ScriptedRepairPolicy
+from swarm_env.policies.registry import QUICK_PSO, check_policy_name, make_policy
 from swarm_env.scenarios import EVAL_SEEDS, get_scenario
 
 METHODS = ("ccc", "whole-formation", "pso", "rrt", "collocation", "no-repair")
-# baselines for learned policies (agents/evaluate.py)
-EXTRA_METHODS = ("random", "scripted", "shift-scripted", "guidance")
 FIG13_SCENARIOS = ("single", "several", "overload")  # the paper's three groups of bars
 METRICS = ("reconfiguration_time", "hole_seconds", "path_length", "energy", "min_distance",
            "planning_time", "collision_events", "unrestored", "coverage_mean")
-QUICK_PSO = PSOSettings(particles=20, iterations=20)
 QUICK_DURATION = 25.0  # s per episode in quick mode (strikes at 5 s)
-
-
-def make_policy(method: str, config: EnvConfig, seed: int = 0, quick: bool = False,
-                model: str | None = None, algo: str = "PPO"):
-    """The policy called ``method`` for an env built with ``config`` (seeded planners)."""
-    if method == "ccc":
-        return CCCPolicy(config)
-    if method == "no-repair":
-        return NoRepairPolicy(config)
-    if method == "whole-formation":
-        return WholeFormationPolicy(config)
-    if method == "pso":
-        base = QUICK_PSO if quick else PSOSettings()
-        return PSOPolicy(config, dataclasses.replace(base, seed=seed))
-    if method == "rrt":
-        return RRTPolicy(config, RRTSettings(seed=seed))
-    if method == "collocation":
-        return CollocationPolicy(config)
-    if method == "random":
-        return RandomPolicy(config, seed=seed)
-    if method == "scripted":
-        return ScriptedRepairPolicy(config)
-    if method in ("shift-scripted", "guidance"):  # guidance: the shift layer without shifts
-        from swarm_env.envs.shift import ScriptedShiftPolicy
-        return ScriptedShiftPolicy(config, shifts=method == "shift-scripted")
-    if method == "sb3":
-        if model is None:
-            raise ValueError("method 'sb3' needs a model path")
-        from swarm_env.policies.sb3 import SB3Policy
-        return SB3Policy(model, algo)
-    raise ValueError(f"unknown method {method!r}; choose from "
-                     f"{', '.join(METHODS + EXTRA_METHODS)} or sb3")
 
 
 class TimedPolicy:
@@ -172,9 +131,7 @@ def run_comparison(methods: Iterable[str] = METHODS, scenarios: Iterable[str] = 
     for name in scenarios:
         get_scenario(name)
     for name in methods:
-        if name not in METHODS + EXTRA_METHODS and name != "sb3":
-            raise ValueError(f"unknown method {name!r}; choose from "
-                             f"{', '.join(METHODS + EXTRA_METHODS)}")
+        check_policy_name(name)
     if model is not None and "sb3" not in methods:
         methods.append("sb3")
     if not isinstance(episodes, (int, np.integer)) or episodes < 1:
@@ -315,7 +272,7 @@ def run_and_report(methods, scenarios, episodes: int, seed: int, *, quick: bool 
 
 def record_methods(methods, scenario: str, seed: int, path, model: str | None = None,
                    algo: str = "PPO", **options) -> list:
-    """One video per method of ``scenario`` with ``seed`` (:func:`make_policy`'s names,
+    """One video per method of ``scenario`` with ``seed`` (the policy registry's names,
     ``sb3`` with ``model``), written to ``path`` with ``_<method>`` added; the paths."""
     from swarm_env.evaluation.video import method_video_path, record_scenario
 

@@ -250,7 +250,7 @@ def reference_scores(settings: BenchmarkSettings, out: str | Path | None = None,
     """``{reference: {scenario: {metric: [..]}}}`` of CCC, no-repair and scripted on the
     final evaluation's seeds, cached in ``out/references.json`` (recomputed when the seeds
     or scenarios differ)."""
-    from swarm_env.evaluation.comparison import make_policy
+    from swarm_env.policies.registry import make_policy
 
     path = Path(out) / "references.json" if out is not None else None
     key = {"scenarios": list(settings.scenarios), "seeds": settings.eval_seeds()}

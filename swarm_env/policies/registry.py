@@ -1,0 +1,92 @@
+"""Every policy by name: the one place that turns a method name into a policy.
+
+``POLICIES`` maps a name to a factory ``factory(config, *, seed, quick, model, algo)``
+that builds the policy for an env made with ``config`` (an :class:`~swarm_env.config.EnvConfig`):
+``seed`` seeds the planners and the random baseline, ``quick`` gives the PSO its small test
+budget (:data:`QUICK_PSO`), ``model`` and ``algo`` name an SB3 model file and its algorithm
+(method ``sb3``). :func:`make_policy` looks a name up; the Fig. 13 comparison
+(:mod:`swarm_env.evaluation.comparison`), ``agents/evaluate.py`` and the MARL benchmark's
+references all build their policies through it. Adding a policy is one entry here.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+
+from swarm_env.config import EnvConfig
+from swarm_env.planning.pso import PSOSettings
+from swarm_env.planning.rrt import RRTSettings
+from swarm_env.policies.ccc import CCCPolicy, NoRepairPolicy, RandomPolicy
+from swarm_env.policies.reconfiguration import (
+    CollocationPolicy,
+    PSOPolicy,
+    RRTPolicy,
+    WholeFormationPolicy,
+)
+from swarm_env.policies.scripted import ScriptedRepairPolicy
+
+QUICK_PSO = PSOSettings(particles=20, iterations=20)
+"""The PSO budget of quick (test) runs: 20 particles x 20 iterations."""
+
+PolicyFactory = Callable[..., object]
+"""``factory(config, *, seed, quick, model, algo)`` -> a policy (module docstring)."""
+
+
+def _pso(config: EnvConfig, *, seed: int, quick: bool, **_) -> PSOPolicy:
+    base = QUICK_PSO if quick else PSOSettings()
+    return PSOPolicy(config, dataclasses.replace(base, seed=seed))
+
+
+def _scripted_shift(shifts: bool) -> PolicyFactory:
+    def build(config: EnvConfig, **_):
+        from swarm_env.envs.shift import ScriptedShiftPolicy
+        return ScriptedShiftPolicy(config, shifts=shifts)
+    return build
+
+
+def _sb3(config: EnvConfig, *, model: str | None, algo: str, **_):
+    if model is None:
+        raise ValueError("method 'sb3' needs a model path")
+    from swarm_env.policies.sb3 import SB3Policy
+    return SB3Policy(model, algo)
+
+
+POLICIES: dict[str, PolicyFactory] = {
+    "ccc": lambda config, **_: CCCPolicy(config),
+    "whole-formation": lambda config, **_: WholeFormationPolicy(config),
+    "pso": _pso,
+    "rrt": lambda config, *, seed, **_: RRTPolicy(config, RRTSettings(seed=seed)),
+    "collocation": lambda config, **_: CollocationPolicy(config),
+    "no-repair": lambda config, **_: NoRepairPolicy(config),
+    "random": lambda config, *, seed, **_: RandomPolicy(config, seed=seed),
+    "scripted": lambda config, **_: ScriptedRepairPolicy(config),
+    "shift-scripted": _scripted_shift(shifts=True),
+    "guidance": _scripted_shift(shifts=False),  # the shift layer's guidance, no shifts
+    "sb3": _sb3,  # an SB3 model file (``model``), loaded with ``algo``
+}
+"""Policy name -> factory (module docstring), in the order the error messages list them."""
+
+
+def policy_names() -> str:
+    """The registered names as a reader's list: ``a, b, ... or z``."""
+    names = list(POLICIES)
+    return f"{', '.join(names[:-1])} or {names[-1]}"
+
+
+def check_policy_name(method: str) -> str:
+    """``method`` if it is registered; ValueError naming the registered methods if not."""
+    if method not in POLICIES:
+        raise ValueError(f"unknown method {method!r}; choose from {policy_names()}")
+    return method
+
+
+def make_policy(method: str, config: EnvConfig, seed: int = 0, quick: bool = False,
+                model: str | None = None, algo: str = "PPO"):
+    """The policy called ``method`` for an env built with ``config`` (seeded planners)."""
+    factory = POLICIES[check_policy_name(method)]
+    return factory(config, seed=seed, quick=quick, model=model, algo=algo)
+
+
+__all__ = ["POLICIES", "QUICK_PSO", "PolicyFactory", "check_policy_name", "make_policy",
+           "policy_names"]
