@@ -169,7 +169,7 @@ def evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
         episodes = rllib.evaluate_policy(policy, env_kwargs, seeds)
     except (TypeError, ValueError) as exc:
         parser.error(f"cannot evaluate with env arguments {json.dumps(env_kwargs)}: {exc}")
-    summary = rllib.summarize(episodes)
+    summary = rllib.summarize_episodes(episodes, rllib.EPISODE_METRICS)
     print(f"RLlib policy {args.evaluate}\nenv {json.dumps(env_kwargs)}\n"
           f"{len(seeds)} episodes, seeds {seeds[0]}..{seeds[-1]}\n")
     print(rllib.format_summary(summary))

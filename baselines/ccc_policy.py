@@ -32,7 +32,7 @@ from tqdm import tqdm
 from swarm_env.cli import check_output, positive_int, run_cli
 from swarm_env.cli import seed as seed_type
 from swarm_env.config import make_config
-from swarm_env.evaluation.metrics import strike_summary, summarize
+from swarm_env.evaluation.metrics import strike_summary, summarize_episodes
 from swarm_env.evaluation.reproduction import format_rows, paper_comparison
 from swarm_env.evaluation.runner import evaluate
 from swarm_env.evaluation.stats import format_estimate, format_number
@@ -63,7 +63,7 @@ def run(scenario: str = "paper", episodes: int = 1, seed: int = EVAL_SEEDS[0],
             "events": r.events,
             "post_strike": {k: v for k, v in strike_summary(r).items() if k != "strikes"},
         } for r in results],
-        "summary": summarize(results),
+        "summary": summarize_episodes(results),
     }
     if scenario == "paper":
         report["paper_comparison"] = paper_comparison(results[0])

@@ -20,9 +20,7 @@ from swarm_env.training.benchmarl.benchmark import (
 from swarm_env.training.benchmarl.report import (
     format_markdown,
     marl_eval_json,
-    poi_interval,
-    probability_of_improvement,
-    summarize,
+    summarize_benchmark,
     write_report,
 )
 
@@ -67,15 +65,16 @@ def test_iqm_bootstrap_and_probability_of_improvement_on_known_values():
     assert point == 4.5 and low <= point <= high
     dominated = np.array([[1.0, 1.0], [2.0, 2.0]])
     worse = np.array([[5.0, 6.0]])
-    assert probability_of_improvement(dominated, worse, lower_is_better=True) == 1.0
-    assert probability_of_improvement(dominated, worse, lower_is_better=False) == 0.0
-    assert probability_of_improvement(worse, worse) == 0.5
-    interval = poi_interval(dominated, worse)
+    assert stats.mean_probability_of_improvement(dominated, worse, lower_is_better=True) == 1.0
+    assert stats.mean_probability_of_improvement(dominated, worse,
+                                                 lower_is_better=False) == 0.0
+    assert stats.mean_probability_of_improvement(worse, worse) == 0.5
+    interval = stats.probability_of_improvement_interval(dominated, worse)
     assert interval["point"] == interval["low"] == interval["high"] == 1.0
 
 
 def test_summary_normalises_by_no_repair_and_compares_with_ccc():
-    summary = summarize(_results())
+    summary = summarize_benchmark(_results())
     mappo = summary["methods"]["mappo"]
     # hole-seconds / no-repair: 10/20, 12/20, 14/20 on both scenarios
     assert mappo["aggregate"]["hole_seconds_norm"]["mean"]["point"] == pytest.approx(0.6)

@@ -140,7 +140,8 @@ def test_evaluate_policy_is_the_plain_episode_loop():
     expected = env.episode_metrics()
     assert episode["hole_seconds"] == expected["hole_seconds"] > 0
     assert episode["uavs_lost"] == 1 and episode["length"] == 30
-    summary = rllib.summarize([episode, {**episode, "hole_seconds": 0.0}])
+    summary = rllib.summarize_episodes([episode, {**episode, "hole_seconds": 0.0}],
+                                       rllib.EPISODE_METRICS)
     assert summary["hole_seconds"]["mean"] == pytest.approx(expected["hole_seconds"] / 2)
     assert summary["reconfiguration_time_mean"]["n"] <= 2
 

@@ -6,6 +6,8 @@ summaries (mean and interval) from :mod:`swarm_env.evaluation.stats`.
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping
+
 import numpy as np
 
 from swarm_env.control.repair import intercept_time
@@ -88,6 +90,8 @@ SUMMARY_KEYS = ("hole_seconds", "hole_seconds_after_strike", "reconfiguration_ti
                 "coverage_final", "formation_error_pct", "energy")
 
 
-def summarize(results: list[EpisodeResult]) -> dict[str, dict]:
-    """:func:`swarm_env.evaluation.stats.estimate` of the main episode metrics."""
-    return stats.summarize([r.metrics for r in results], SUMMARY_KEYS)
+def summarize_episodes(episodes: Iterable[EpisodeResult | Mapping],
+                       keys: Iterable[str] = SUMMARY_KEYS) -> dict[str, dict]:
+    """:func:`swarm_env.evaluation.stats.estimate` of each episode metric in ``keys`` over
+    ``episodes`` (:class:`EpisodeResult` or the env's episode-metrics dicts)."""
+    return stats.summarize([getattr(e, "metrics", e) for e in episodes], keys)

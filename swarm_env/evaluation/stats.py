@@ -16,8 +16,9 @@ Rules:
 
 For learning curves over training seeds, :func:`iqm` (interquartile mean) and
 :func:`stratified_bootstrap` give rliable's point estimates and percentile intervals over
-runs, and :func:`probability_of_improvement` its P(X > Y); the tests check them against
-known values.
+runs, :func:`probability_of_improvement` its P(X > Y) and
+:func:`mean_probability_of_improvement` its average over tasks (with a bootstrap interval,
+:func:`probability_of_improvement_interval`); the tests check them against known values.
 """
 
 from __future__ import annotations
@@ -121,5 +122,35 @@ def probability_of_improvement(x: Sequence[float], y: Sequence[float]) -> float:
     return float((greater + 0.5 * ties) / (x.size * y.size))
 
 
+def mean_probability_of_improvement(x: np.ndarray, y: np.ndarray,
+                                    lower_is_better: bool = True) -> float:
+    """Mean over tasks (columns of the (runs, tasks) ``x`` and ``y``) of the
+    :func:`probability_of_improvement` that a run of ``x`` beats a run of ``y`` (rliable's
+    average probability of improvement); with ``lower_is_better`` a lower score wins."""
+    sign = -1.0 if lower_is_better else 1.0
+    return float(np.mean([probability_of_improvement(sign * x[:, k], sign * y[:, k])
+                          for k in range(x.shape[1])]))
+
+
+def probability_of_improvement_interval(x: np.ndarray, y: np.ndarray,
+                                        lower_is_better: bool = True, reps: int = 2000,
+                                        seed: int = 0) -> dict:
+    """:func:`mean_probability_of_improvement` of ``x`` over ``y`` with a stratified
+    bootstrap 95 % interval (the runs of each resampled within each task):
+    ``{"point", "low", "high"}``, the point alone (``low = high = None``) for one run."""
+    point = mean_probability_of_improvement(x, y, lower_is_better)
+    if x.shape[0] < 2:
+        return {"point": point, "low": None, "high": None}
+    rng = np.random.default_rng(seed)
+    reps_values = []
+    for _ in range(reps):
+        xi = np.take_along_axis(x, rng.integers(0, x.shape[0], size=x.shape), axis=0)
+        yi = np.take_along_axis(y, rng.integers(0, y.shape[0], size=y.shape), axis=0)
+        reps_values.append(mean_probability_of_improvement(xi, yi, lower_is_better))
+    low, high = np.quantile(reps_values, [0.025, 0.975])
+    return {"point": point, "low": float(low), "high": float(high)}
+
+
 __all__ = ["estimate", "finite_values", "format_estimate", "format_number", "iqm",
-           "probability_of_improvement", "stratified_bootstrap", "summarize"]
+           "mean_probability_of_improvement", "probability_of_improvement",
+           "probability_of_improvement_interval", "stratified_bootstrap", "summarize"]

@@ -7,7 +7,7 @@ of :mod:`swarm_env.training.benchmarl.tasks` (``train``: the training distributi
 ``frames / curve_points`` frames a callback evaluates the current policy on
 ``curve_episodes`` held-out seeds per scenario (the sample-efficiency curve); at the end the
 final policy is evaluated on ``episodes`` held-out seeds (``EVAL_SEEDS``, from 10000) of
-every scenario of ``scenarios``, through :func:`swarm_env.evaluation.runner.run_episode`,
+every scenario of ``scenarios``, through :func:`swarm_env.evaluation.runner.evaluate`,
 the loop every other policy of the project is scored with. The reference policies are
 evaluated once on the same seeds.
 
@@ -38,13 +38,12 @@ from pathlib import Path
 
 import numpy as np
 
-from swarm_env.config import make_config
 from swarm_env.envs.residual import (
     DEFAULT_ACTION_LAYER,
     DEFAULT_TRAINED_RESIDUAL_SCALE,
     settings_for_action_layer,
 )
-from swarm_env.evaluation.runner import run_episode
+from swarm_env.evaluation.runner import evaluate
 from swarm_env.scenarios import EVAL_SEEDS, get_scenario
 from swarm_env.training.benchmarl.tasks import MARL_EXTRA, TASKS, get_task
 
@@ -229,16 +228,14 @@ def episode_scores(metrics: dict) -> dict:
             "collision_events": float(metrics["collision_events"])}
 
 
-def evaluate_policy(make_policy: Callable, scenarios, seeds) -> dict:
+def suite_scores(make_policy: Callable, scenarios, seeds) -> dict:
     """``{scenario: {metric: [per-episode values]}}`` of the policy built by
-    ``make_policy(config, seed)`` on ``seeds`` of every scenario (the runner's loop)."""
+    ``make_policy(config, seed)`` on ``seeds`` of every scenario (the runner's
+    :func:`~swarm_env.evaluation.runner.evaluate`)."""
     out = {}
     for scenario in scenarios:
         values = {m: [] for m in METRICS}
-        for seed in seeds:
-            kwargs = get_scenario(scenario).env_kwargs(int(seed))
-            policy = make_policy(make_config(**kwargs), int(seed))
-            result = run_episode(policy, kwargs, int(seed), scenario=scenario)
+        for result in evaluate(make_policy, scenario, [int(seed) for seed in seeds]):
             for key, value in episode_scores(result.metrics).items():
                 values[key].append(value)
         out[scenario] = values
@@ -261,8 +258,8 @@ def reference_scores(settings: BenchmarkSettings, out: str | Path | None = None,
     scores = {}
     for name in REFERENCES:
         started = time.perf_counter()
-        scores[name] = evaluate_policy(lambda config, seed, n=name: make_policy(n, config, seed),
-                                       settings.scenarios, key["seeds"])
+        scores[name] = suite_scores(lambda config, seed, n=name: make_policy(n, config, seed),
+                                    settings.scenarios, key["seeds"])
         if progress:
             progress(f"reference {name}: {time.perf_counter() - started:.1f} s")
     if path is not None:
@@ -278,7 +275,7 @@ def _write_json(path: Path, data) -> None:
     os.replace(tmp, path)
 
 
-class CurveCallback(_Callback):
+class HeldOutCurveCallback(_Callback):
     """A BenchMARL callback: evaluates ``experiment.policy`` at ``settings.curve_frames()``
     and appends each point to the curve file (module doc)."""
 
@@ -298,8 +295,8 @@ class CurveCallback(_Callback):
             return
         started = time.perf_counter()
         policy = make_actor_policy(self.experiment.policy, self.settings)
-        scores = evaluate_policy(lambda config, seed: policy, self.settings.scenarios,
-                                 self.settings.eval_seeds(self.settings.curve_episodes))
+        scores = suite_scores(lambda config, seed: policy, self.settings.scenarios,
+                              self.settings.eval_seeds(self.settings.curve_episodes))
         path = Path(self.path)
         curve = json.loads(path.read_text()) if path.is_file() else []
         curve = [p for p in curve if p["frames"] != frames]
@@ -371,7 +368,7 @@ def train_and_evaluate(algorithm: str, seed: int, settings: BenchmarkSettings,
         experiment = Experiment.reload_from_file(str(checkpoint))
     else:
         task = make_task(settings)
-        callback = CurveCallback(settings, str(folder / "curve.json"))
+        callback = HeldOutCurveCallback(settings, str(folder / "curve.json"))
         experiment = Experiment(task=task, algorithm_config=algorithm_config(algorithm),
                                 model_config=model_config(settings), seed=int(seed),
                                 config=experiment_config(settings, folder),
@@ -380,8 +377,8 @@ def train_and_evaluate(algorithm: str, seed: int, settings: BenchmarkSettings,
     train_time = time.perf_counter() - started
     policy = make_actor_policy(experiment.policy, settings)
     eval_started = time.perf_counter()
-    scores = evaluate_policy(lambda config, s: policy, settings.scenarios,
-                             settings.eval_seeds())
+    scores = suite_scores(lambda config, s: policy, settings.scenarios,
+                          settings.eval_seeds())
     curve_path = folder / "curve.json"
     result = {
         "algorithm": algorithm, "seed": int(seed), "frames": int(experiment.total_frames),
@@ -427,8 +424,8 @@ def run_benchmark(settings: BenchmarkSettings, out: str | Path,
     return {"settings": settings.to_json(), "references": references, "runs": runs}
 
 
-__all__ = ["ALGORITHMS", "BenchmarkSettings", "CurveCallback", "DEFAULT_SEEDS",
+__all__ = ["ALGORITHMS", "BenchmarkSettings", "DEFAULT_SEEDS", "HeldOutCurveCallback",
            "MARL_EXTRA", "METRICS", "REFERENCES", "SUITE", "algorithm_config", "episode_scores",
-           "evaluate_policy", "experiment_config", "make_actor_policy", "make_task",
-           "model_config", "reference_scores", "run_benchmark", "run_dir", "training_returns",
+           "experiment_config", "make_actor_policy", "make_task", "model_config",
+           "reference_scores", "run_benchmark", "run_dir", "suite_scores", "training_returns",
            "train_and_evaluate"]

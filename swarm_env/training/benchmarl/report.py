@@ -68,32 +68,7 @@ def _bootstrap(scores: np.ndarray, statistic: Callable, seed: int = 0) -> dict:
     return {"point": point, "low": low, "high": high}
 
 
-def probability_of_improvement(x: np.ndarray, y: np.ndarray, lower_is_better: bool = True
-                               ) -> float:
-    """Mean over scenarios (columns) of P(a run of ``x`` beats a run of ``y``)."""
-    sign = -1.0 if lower_is_better else 1.0
-    return float(np.mean([stats.probability_of_improvement(sign * x[:, k], sign * y[:, k])
-                          for k in range(x.shape[1])]))
-
-
-def poi_interval(x: np.ndarray, y: np.ndarray, lower_is_better: bool = True,
-                 reps: int = 2000, seed: int = 0) -> dict:
-    """Probability of improvement of ``x`` over ``y`` with a stratified-bootstrap 95 %
-    interval (the runs of each resampled within each scenario)."""
-    point = probability_of_improvement(x, y, lower_is_better)
-    if x.shape[0] < 2:
-        return {"point": point, "low": None, "high": None}
-    rng = np.random.default_rng(seed)
-    reps_values = []
-    for _ in range(reps):
-        xi = np.take_along_axis(x, rng.integers(0, x.shape[0], size=x.shape), axis=0)
-        yi = np.take_along_axis(y, rng.integers(0, y.shape[0], size=y.shape), axis=0)
-        reps_values.append(probability_of_improvement(xi, yi, lower_is_better))
-    low, high = np.quantile(reps_values, [0.025, 0.975])
-    return {"point": point, "low": float(low), "high": float(high)}
-
-
-def summarize(results: dict) -> dict:
+def summarize_benchmark(results: dict) -> dict:
     """The report's numbers: per method the suite aggregates (IQM, mean with intervals),
     per-scenario IQM of hole-seconds, probability of improvement over CCC, wall times."""
     methods = list(results["runs"]) + [r for r in REFERENCES if r in results["references"]]
@@ -108,8 +83,8 @@ def summarize(results: dict) -> dict:
             entry["aggregate"][metric] = {"iqm": _bootstrap(x, stats.iqm),
                                           "mean": _bootstrap(x, np.mean)}
             if method != "ccc":
-                entry["poi_over_ccc"][metric] = poi_interval(x, ccc[metric],
-                                                             LOWER_IS_BETTER[metric])
+                entry["poi_over_ccc"][metric] = stats.probability_of_improvement_interval(
+                    x, ccc[metric], LOWER_IS_BETTER[metric])
         raw = score_matrix(results, method, "hole_seconds")
         entry["per_scenario"] = {s: _bootstrap(raw[:, [k]], stats.iqm)
                                  for k, s in enumerate(scenarios)}
@@ -300,7 +275,7 @@ def write_report(results: dict, out: str | Path, report_path: str | Path | None 
     """Write ``marl_eval.json``, ``report.json``, the markdown report and the plots;
     return their paths."""
     out = Path(out)
-    summary = summarize(results)
+    summary = summarize_benchmark(results)
     paths = [out / "marl_eval.json", out / "report.json",
              Path(report_path) if report_path else out / "report.md"]
     paths[0].write_text(json.dumps(marl_eval_json(results), indent=1))
@@ -313,5 +288,4 @@ def write_report(results: dict, out: str | Path, report_path: str | Path | None 
 
 
 __all__ = ["AGGREGATES", "LOWER_IS_BETTER", "curves", "format_markdown", "marl_eval_json",
-           "plot_report", "poi_interval", "probability_of_improvement", "score_matrix",
-           "summarize", "write_report"]
+           "plot_report", "score_matrix", "summarize_benchmark", "write_report"]

@@ -10,8 +10,9 @@ command line.
   (``address``), writing checkpoints, ``progress.jsonl`` and TensorBoard files.
 - :func:`evaluate_policy`: any policy (the protocol of :mod:`swarm_env.policies.base`:
   a loaded :class:`~swarm_env.policies.rllib.RLlibPolicy`, CCC, ...) on one episode per
-  seed through the project's one episode runner; :func:`summarize` and
-  :func:`format_summary` report them with :mod:`swarm_env.evaluation.stats`.
+  seed through the project's one episode runner;
+  :func:`~swarm_env.evaluation.metrics.summarize_episodes` and :func:`format_summary`
+  report them with :mod:`swarm_env.evaluation.stats`.
 """
 
 from __future__ import annotations
@@ -42,7 +43,6 @@ from swarm_env._version import __version__
 from swarm_env.envs.pettingzoo import parallel_env
 from swarm_env.envs.rllib import (
     ENV_CONFIG_FILE,
-    EPISODE_METRICS,
     POLICY_ID,
     SwarmMetricsCallback,
     SwarmRLlibEnv,
@@ -337,14 +337,9 @@ def evaluate_policy(policy, env_kwargs: Mapping[str, Any] | None,
         return [run_episode(policy, env_kwargs, int(seed)).metrics for seed in seeds]
 
 
-def summarize(episodes: Sequence[Mapping[str, Any]],
-              names: Sequence[str] = EPISODE_METRICS) -> dict[str, dict]:
-    """:func:`swarm_env.evaluation.stats.estimate` of each metric over the episodes."""
-    return stats.summarize(episodes, names)
-
-
 def format_summary(summary: Mapping[str, Mapping]) -> str:
-    """A text table of :func:`summarize`'s output (no interval below 3 episodes)."""
+    """A text table of :func:`~swarm_env.evaluation.metrics.summarize_episodes`'s output
+    (no interval below 3 episodes)."""
     lines = [f"{'metric':<26} {'mean [95% interval]':<34} {'n':>3}"]
     for name, s in summary.items():
         lines.append(f"{name:<26} {stats.format_estimate(s):<34} {s['n']:>3}")
@@ -353,4 +348,4 @@ def format_summary(summary: Mapping[str, Mapping]) -> str:
 
 __all__ = ["TrainingRun", "build_ppo_config", "evaluate_policy", "flatten_result",
            "format_summary", "ray_session", "save_checkpoint", "single_numba_thread",
-           "stop_algorithm", "summarize", "train"]
+           "stop_algorithm", "train"]
