@@ -104,3 +104,31 @@ def test_probability_of_improvement_counts_ties_half():
     x, y = np.arange(10.0), np.arange(10.0) + 0.5
     u = scipy_stats.mannwhitneyu(x, y).statistic
     assert stats.probability_of_improvement(x, y) == pytest.approx(u / 100)
+
+
+def test_mean_probability_of_improvement_averages_the_tasks_and_respects_the_direction():
+    runs = np.array([[1.0, 9.0], [2.0, 8.0]])  # task 0: lower than the reference, task 1 higher
+    reference = np.array([[5.0, 5.0]])
+    assert stats.mean_probability_of_improvement(runs, reference, lower_is_better=True) == 0.5
+    both_lower = np.array([[1.0, 1.0], [2.0, 2.0]])
+    assert stats.mean_probability_of_improvement(both_lower, reference) == 1.0
+    assert stats.mean_probability_of_improvement(both_lower, reference,
+                                                 lower_is_better=False) == 0.0
+    spread = stats.probability_of_improvement_interval(runs, reference, reps=200)
+    assert spread["low"] <= spread["point"] <= spread["high"]
+    assert stats.probability_of_improvement_interval(reference, runs)["low"] is None  # 1 run
+
+
+def test_the_shared_report_helpers_format_intervals_and_tables():
+    from swarm_env.evaluation.report import bootstrap_interval, format_interval, markdown_table
+
+    one_run = bootstrap_interval(np.array([[3.0, 5.0]]), np.mean)
+    assert one_run == {"point": 4.0, "low": None, "high": None}
+    runs = bootstrap_interval(np.array([[1.0, 10.0], [2.0, 20.0], [3.0, 30.0]]), np.mean)
+    assert runs["point"] == pytest.approx(11.0)
+    assert runs["low"] < runs["point"] < runs["high"]
+    assert format_interval(one_run, "{:.1f}") == "4.0"
+    assert format_interval((1.234, 1.0, float("nan")), "{:.2f}") == "1.23 [1.00, -]"
+    assert format_interval({"point": 0.5, "low": 0.25, "high": 0.75}, "{:.2f}") == \
+        "0.50 [0.25, 0.75]"
+    assert markdown_table(["a", "b"], [["1", "2"]]) == ["| a | b |", "|---|---|", "| 1 | 2 |"]

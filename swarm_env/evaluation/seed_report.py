@@ -9,7 +9,9 @@ seeds the mean and the IQM
 of hole-seconds with stratified-bootstrap 95% intervals (``scores`` = training seeds x
 evaluation seeds, resampling training seeds within each evaluation seed, rliable style),
 and the probability that the learned policy leaves fewer hole-seconds than CCC on an
-episode (:func:`~swarm_env.evaluation.stats.probability_of_improvement`).
+episode (:func:`~swarm_env.evaluation.stats.mean_probability_of_improvement` of the pooled
+episodes). The across-run helpers it shares with the MARL benchmark's report are in
+:mod:`swarm_env.evaluation.report`.
 """
 
 from __future__ import annotations
@@ -19,11 +21,12 @@ from pathlib import Path
 
 import numpy as np
 
+from swarm_env.evaluation.report import format_interval, markdown_table
 from swarm_env.evaluation.stats import (
     estimate,
     format_estimate,
     iqm,
-    probability_of_improvement,
+    mean_probability_of_improvement,
     stratified_bootstrap,
 )
 
@@ -81,8 +84,9 @@ def seed_report(learned: list[dict], baselines: dict, method: str = "sb3",
             entry["baselines"][name]["iqm"] = iqm([r["hole_seconds"] for r in rows])
             if name == reference:
                 ref = [r["hole_seconds"] for r in rows]
-                entry["p_fewer_hole_seconds_than_" + reference] = probability_of_improvement(
-                    np.tile(ref, len(learned)), scores.reshape(-1))
+                entry["p_fewer_hole_seconds_than_" + reference] = \
+                    mean_probability_of_improvement(scores.reshape(-1, 1),
+                                                    np.tile(ref, len(learned))[:, None])
                 for summary, row in zip(entry["per_seed"], scores):
                     summary["minus_" + reference] = estimate(row - np.asarray(ref))
         out["scenarios"][scenario] = entry
@@ -93,29 +97,29 @@ def format_seed_report(report: dict) -> str:
     """Markdown tables: per training seed, and across seeds next to the baselines."""
     ref = report["reference"]
     labels = report["labels"]
-    lines = [f"Per training seed: mean hole-seconds, its paired difference to {ref} over the "
-             f"same seeds [95%], restored episodes, collision events.", "",
-             "| scenario | " + " | ".join(labels) + " |",
-             "|---|" + "---|" * report["training_seeds"]]
+    rows = []
     for scenario, e in report["scenarios"].items():
-        cells = []
+        cells = [scenario]
         for s in e["per_seed"]:
             d = s.get("minus_" + ref)
             diff = "" if d is None else format_estimate(d, "{:+.2f}") + "; "
             cells.append(f"{s['hole_seconds']:.2f} ({diff}{s['restored']}/{s['episodes']}, "
                          f"{s['collision_events']} coll.)")
-        lines.append(f"| {scenario} | " + " | ".join(cells) + " |")
-    lines += ["", f"| scenario | learned mean [95%] | learned IQM [95%] | {ref} | "
-              f"P(learned < {ref}) | baselines |", "|---|---|---|---|---|---|"]
+        rows.append(cells)
+    lines = [f"Per training seed: mean hole-seconds, its paired difference to {ref} over the "
+             f"same seeds [95%], restored episodes, collision events.", ""]
+    lines += markdown_table(["scenario", *labels], rows)
+    rows = []
     for scenario, e in report["scenarios"].items():
-        mean, iq = e["mean"], e["iqm"]
         base = e["baselines"]
         others = ", ".join(f"{k} {v['hole_seconds']:.2f}" for k, v in base.items() if k != ref)
         refv = f"{base[ref]['hole_seconds']:.2f}" if ref in base else "-"
         p = e.get(f"p_fewer_hole_seconds_than_{ref}")
-        lines.append(f"| {scenario} | {mean[0]:.2f} [{mean[1]:.2f}, {mean[2]:.2f}] | "
-                     f"{iq[0]:.2f} [{iq[1]:.2f}, {iq[2]:.2f}] | {refv} | "
-                     f"{'-' if p is None else f'{p:.2f}'} | {others} |")
+        rows.append([scenario, format_interval(e["mean"], "{:.2f}"),
+                     format_interval(e["iqm"], "{:.2f}"), refv,
+                     "-" if p is None else f"{p:.2f}", others])
+    lines += [""] + markdown_table(["scenario", "learned mean [95%]", "learned IQM [95%]", ref,
+                                    f"P(learned < {ref})", "baselines"], rows)
     return "\n".join(lines) + "\n"
 
 

@@ -1,5 +1,6 @@
 """The MARL benchmark's report: marl-eval JSON, IQM / mean tables with stratified-bootstrap
-intervals over training seeds, probability of improvement over CCC, curves and plots.
+intervals over training seeds, probability of improvement over CCC, curves and plots
+(the across-run helpers it shares with the SB3 seed table: :mod:`swarm_env.evaluation.report`).
 
 Input: the dict :func:`swarm_env.training.benchmarl.benchmark.run_benchmark` returns
 (``settings``, ``references``, ``runs``). Scores:
@@ -19,12 +20,12 @@ Input: the dict :func:`swarm_env.training.benchmarl.benchmark.run_benchmark` ret
 from __future__ import annotations
 
 import json
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
 from swarm_env.evaluation import stats
+from swarm_env.evaluation.report import bootstrap_interval, format_interval, markdown_table
 from swarm_env.training.benchmarl.benchmark import METRICS, REFERENCES
 
 LOWER_IS_BETTER = {"hole_seconds": True, "hole_seconds_norm": True,
@@ -60,14 +61,6 @@ def score_matrix(results: dict, algorithm: str, metric: str) -> np.ndarray:
                      for s in sorted(runs, key=int)])
 
 
-def _bootstrap(scores: np.ndarray, statistic: Callable, seed: int = 0) -> dict:
-    """Point and 95 % stratified-bootstrap interval (a single run: the point alone)."""
-    if scores.shape[0] < 2:
-        return {"point": float(statistic(scores.reshape(-1))), "low": None, "high": None}
-    point, low, high = stats.stratified_bootstrap(scores, statistic, seed=seed)
-    return {"point": point, "low": low, "high": high}
-
-
 def summarize_benchmark(results: dict) -> dict:
     """The report's numbers: per method the suite aggregates (IQM, mean with intervals),
     per-scenario IQM of hole-seconds, probability of improvement over CCC, wall times."""
@@ -80,13 +73,13 @@ def summarize_benchmark(results: dict) -> dict:
         for metric in AGGREGATES:
             x = score_matrix(results, method, metric)
             entry["runs"] = int(x.shape[0])
-            entry["aggregate"][metric] = {"iqm": _bootstrap(x, stats.iqm),
-                                          "mean": _bootstrap(x, np.mean)}
+            entry["aggregate"][metric] = {"iqm": bootstrap_interval(x, stats.iqm),
+                                          "mean": bootstrap_interval(x, np.mean)}
             if method != "ccc":
                 entry["poi_over_ccc"][metric] = stats.probability_of_improvement_interval(
                     x, ccc[metric], LOWER_IS_BETTER[metric])
         raw = score_matrix(results, method, "hole_seconds")
-        entry["per_scenario"] = {s: _bootstrap(raw[:, [k]], stats.iqm)
+        entry["per_scenario"] = {s: bootstrap_interval(raw[:, [k]], stats.iqm)
                                  for k, s in enumerate(scenarios)}
         if method in results["runs"]:
             walls = [r["wall_time"] for r in results["runs"][method].values()]
@@ -121,7 +114,7 @@ def curves(results: dict) -> dict:
                                               base, episodes)))
                 points.setdefault(int(point["frames"]), []).append(value)
         out["algorithms"][algorithm] = [
-            {"frames": f, "n": len(v), **_bootstrap(np.asarray(v)[:, None], stats.iqm)}
+            {"frames": f, "n": len(v), **bootstrap_interval(np.asarray(v)[:, None], stats.iqm)}
             for f, v in sorted(points.items())]
     return out
 
@@ -151,14 +144,6 @@ def marl_eval_json(results: dict, env_name: str = "swarm") -> dict:
     return {env_name: tasks}
 
 
-def _fmt(entry: dict, fmt: str = "{:.3g}") -> str:
-    """``point [low, high]`` or the point alone."""
-    if entry["low"] is None:
-        return stats.format_number(entry["point"], fmt)
-    return (f"{stats.format_number(entry['point'], fmt)} [{stats.format_number(entry['low'], fmt)}"
-            f", {stats.format_number(entry['high'], fmt)}]")
-
-
 def format_markdown(summary: dict, results: dict) -> str:
     """The report as markdown tables."""
     settings = results["settings"]
@@ -168,29 +153,25 @@ def format_markdown(summary: dict, results: dict) -> str:
              f"{', '.join(settings['scenarios'])}. IQM and mean over (runs x scenarios), "
              "95 % stratified-bootstrap intervals over training seeds; references are "
              "deterministic (one run, no interval).", ""]
+    methods = summary["methods"]
     head = ["method", "runs"] + [f"{LABELS[m]} {s}" for m in AGGREGATES
                                  for s in ("IQM", "mean")]
-    lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for method, entry in summary["methods"].items():
-        cells = [method, str(entry["runs"])]
-        for m in AGGREGATES:
-            cells += [_fmt(entry["aggregate"][m]["iqm"]), _fmt(entry["aggregate"][m]["mean"])]
-        lines.append("| " + " | ".join(cells) + " |")
+    lines += markdown_table(head, ([method, str(e["runs"])]
+                                   + [format_interval(e["aggregate"][m][s]) for m in AGGREGATES
+                                      for s in ("iqm", "mean")]
+                                   for method, e in methods.items()))
     lines += ["", "Probability of improvement over CCC (per scenario P(run better than "
               "CCC), averaged over scenarios; 0.5 = a tie):", ""]
-    head = ["method"] + [LABELS[m] for m in AGGREGATES]
-    lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for method, entry in summary["methods"].items():
-        if entry["poi_over_ccc"]:
-            lines.append("| " + " | ".join([method] + [_fmt(entry["poi_over_ccc"][m], "{:.2f}")
-                                                    for m in AGGREGATES]) + " |")
+    lines += markdown_table(["method"] + [LABELS[m] for m in AGGREGATES],
+                            ([method] + [format_interval(e["poi_over_ccc"][m], "{:.2f}")
+                                         for m in AGGREGATES]
+                             for method, e in methods.items() if e["poi_over_ccc"]))
     lines += ["", "Hole-seconds (slot-seconds after the strike) per scenario, IQM over runs:",
               ""]
-    head = ["method"] + summary["scenarios"]
-    lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for method, entry in summary["methods"].items():
-        lines.append("| " + " | ".join([method] + [_fmt(entry["per_scenario"][s], "{:.1f}")
-                                                for s in summary["scenarios"]]) + " |")
+    lines += markdown_table(["method"] + summary["scenarios"],
+                            ([method] + [format_interval(e["per_scenario"][s], "{:.1f}")
+                                         for s in summary["scenarios"]]
+                             for method, e in methods.items()))
     walls = [(m, e) for m, e in summary["methods"].items() if "wall_time" in e]
     if walls:
         lines += ["", "Wall time per run (s, mean over seeds): training (BenchMARL "
