@@ -63,7 +63,9 @@ def _imports(path: Path, name: str) -> set[str]:
             continue
         found.update(n for n in names if n in MODULES)
     ancestors = {".".join(name.split(".")[:k]) for k in range(1, name.count(".") + 1)}
-    return found - {name} - ancestors  # importing a module initialises its ancestors anyway
+    # importing a module initialises its ancestors anyway; a face named outright
+    # (``import swarm_env``, ``from swarm_env import parallel_env``) still counts
+    return found - {name} - (ancestors - FACES)
 
 
 def _layer(module: str) -> int | None:

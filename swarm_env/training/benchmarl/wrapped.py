@@ -13,7 +13,7 @@ from pettingzoo.utils.wrappers import BaseParallelWrapper
 from torchrl.data import Composite
 from torchrl.envs import PettingZooWrapper
 
-import swarm_env
+from swarm_env.envs.pettingzoo import parallel_env
 
 
 class NoInfo(BaseParallelWrapper):
@@ -37,7 +37,7 @@ class NoInfo(BaseParallelWrapper):
 def wrapped_env(seed=None, device="cpu", **env_kwargs) -> PettingZooWrapper:
     """``PettingZooWrapper(NoInfo(parallel_env(**env_kwargs)))``: group ``uav``, masks for
     dead UAVs, the global state."""
-    return PettingZooWrapper(NoInfo(swarm_env.parallel_env(**env_kwargs)), use_mask=True,
+    return PettingZooWrapper(NoInfo(parallel_env(**env_kwargs)), use_mask=True,
                              return_state=True, categorical_actions=True, seed=seed,
                              device=device)
 
