@@ -20,13 +20,8 @@ from swarm_env.cli import positive_int, run_cli
 from swarm_env.cli import seed as seed_type
 from swarm_env.envs.shift import ShiftSettings
 from swarm_env.sim.reward import REWARD_TERMS
-from swarm_env.training.sb3.config import (
-    ACTION_LAYERS,
-    CURRICULA,
-    DEFAULT_CURRICULUM,
-    PhaseConfig,
-    TrainConfig,
-)
+from swarm_env.training.distribution import CURRICULA, DEFAULT_CURRICULUM, PhaseConfig
+from swarm_env.training.sb3.config import ACTION_LAYERS, TrainConfig
 
 
 def _name_value(names: tuple[str, ...]):

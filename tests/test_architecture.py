@@ -113,7 +113,9 @@ def test_no_module_is_oversized():
 
 
 @pytest.mark.parametrize("module", ["swarm_env.validation", "swarm_env.config",
-                                    "swarm_env.training.sb3.config"])
+                                    "swarm_env.training.distribution",
+                                    "swarm_env.training.sb3.config",
+                                    "swarm_env.training.benchmarl.tasks"])
 def test_lower_modules_import_without_stable_baselines3_or_torch(module):
     code = ("import sys\n"
             "for name in ('stable_baselines3', 'torch'):\n"

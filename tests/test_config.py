@@ -159,7 +159,8 @@ def _settings_cases():
     from swarm_env.planning.pso import PSOSettings
     from swarm_env.planning.rrt import RRTSettings
     from swarm_env.policies.ccc import CCCSettings
-    from swarm_env.training.sb3.config import PhaseConfig, TrainConfig
+    from swarm_env.training.distribution import PhaseConfig
+    from swarm_env.training.sb3.config import TrainConfig
     return [
         (lambda v: NFTSMGains(q=v).validate(), "NFTSMGains.q"),
         (lambda v: PSOSettings(particles=v).validate(), "PSOSettings.particles"),

@@ -12,7 +12,8 @@ pytest.importorskip("stable_baselines3")
 
 from swarm_env.evaluation.runner import run_scenario  # noqa: E402
 from swarm_env.policies.sb3 import SB3Policy  # noqa: E402
-from swarm_env.training.sb3.config import PhaseConfig, TrainConfig, load_config  # noqa: E402
+from swarm_env.training.distribution import PhaseConfig  # noqa: E402
+from swarm_env.training.sb3.config import TrainConfig, load_config  # noqa: E402
 from swarm_env.training.sb3.trainer import train  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]

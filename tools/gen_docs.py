@@ -1,10 +1,13 @@
-"""Write the docs' reference tables from the tables in the code, so they cannot drift.
+"""Write the docs' reference tables and the generated config files from the code, so they
+cannot drift.
 
-    python tools/gen_docs.py           # rewrite the generated blocks in docs/*.md
-    python tools/gen_docs.py --check   # exit 1 if a generated block is stale (the tests do)
+    python tools/gen_docs.py           # rewrite the stale generated blocks and files
+    python tools/gen_docs.py --check   # exit 1 if one is stale (the tests do)
 
 A generated block sits between ``<!-- generated: NAME -->`` and ``<!-- end generated -->``
-in a Markdown file; NAME is a key of :func:`tables`.
+in a Markdown file; NAME is a key of :func:`tables`. A generated file is written whole
+(:func:`generated_files`): the BenchMARL task ``swarm/train``'s yaml, from the training
+distribution.
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ from swarm_env.sim.observation import (  # noqa: E402
     STATE_UAV_LAYOUT,
 )
 from swarm_env.sim.reward import REWARD_DESCRIPTIONS, REWARD_TERMS  # noqa: E402
+from swarm_env.training.benchmarl.tasks import TRAIN_TASK_YAML, train_task_yaml  # noqa: E402
 
 BLOCK = re.compile(r"(<!-- generated: (\w+) -->\n)(.*?)(<!-- end generated -->)", re.S)
 
@@ -105,25 +109,39 @@ def render(text: str, generated: dict[str, str]) -> str:
     return BLOCK.sub(fill, text)
 
 
-def stale_files(paths=None) -> list[Path]:
-    """The Markdown files whose generated blocks differ from the code's tables."""
+def generated_files() -> dict[Path, str]:
+    """The files written whole from the code: path -> text."""
+    return {ROOT / TRAIN_TASK_YAML: train_task_yaml()}
+
+
+def current_texts() -> dict[Path, str]:
+    """Every Markdown file with generated blocks and every generated file: path -> the text
+    it should have."""
     generated = tables()
-    paths = paths or sorted((ROOT / "docs").glob("**/*.md"))
-    return [p for p in paths if render(p.read_text(), generated) != p.read_text()]
+    texts = {p: render(p.read_text(), generated)
+             for p in sorted((ROOT / "docs").glob("**/*.md"))}
+    return {**texts, **generated_files()}
+
+
+def stale_files(texts: dict[Path, str] | None = None) -> list[Path]:
+    """The files whose text differs from what the code generates (``texts``: from
+    :func:`current_texts`)."""
+    texts = current_texts() if texts is None else texts
+    return [p for p, text in texts.items() if not p.is_file() or p.read_text() != text]
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--check", action="store_true", help="only report stale files")
     args = parser.parse_args(argv)
-    stale = stale_files()
+    texts = current_texts()
+    stale = stale_files(texts)
     if args.check:
         for path in stale:
             print(f"stale: {path.relative_to(ROOT)} (run python tools/gen_docs.py)")
         return 1 if stale else 0
-    generated = tables()
     for path in stale:
-        path.write_text(render(path.read_text(), generated))
+        path.write_text(texts[path])
         print(f"updated {path.relative_to(ROOT)}")
     return 0
 

@@ -17,8 +17,9 @@ extension (``examples/extending/task`` in its repository)::
                             seed=0, config=ExperimentConfig.get_from_yaml())
     experiment.run()
 
-Tasks: ``TRAIN``, the training distribution (SB3's default :class:`TrainConfig`, its final
-curriculum phase: one strike of 4 interior UAVs, 30 s episodes, no coverage reward), and
+Tasks: ``TRAIN``, the training distribution (the final phase of the default curriculum of
+:mod:`swarm_env.training.distribution`, as SB3 trains: one strike of 4 interior UAVs, 30 s
+episodes, no coverage reward; its yaml is generated from there), and
 one per named scenario of :mod:`swarm_env.scenarios` (``PAPER``, ``SINGLE``, ...) played on
 its held-out seeds :data:`~swarm_env.scenarios.EVAL_SEEDS`. A task config
 (:class:`TaskConfig`, ``conf/task/swarm/<name>.yaml``) has ``scenario``, ``seeds`` and

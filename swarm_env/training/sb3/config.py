@@ -1,8 +1,9 @@
 """What defines a training run, apart from the trainer: imports without SB3 or torch.
 
-:class:`TrainConfig` (with its curriculum of :class:`PhaseConfig`) is what
-:func:`swarm_env.training.sb3.trainer.train` runs and what :func:`save_config` writes beside
-every model as JSON; :func:`load_config` reads it back. The action layer a model acts
+:class:`TrainConfig` (with its curriculum of phases from
+:mod:`swarm_env.training.distribution`) is what :func:`swarm_env.training.sb3.trainer.train`
+runs and what :func:`save_config` writes beside every model as JSON; :func:`load_config`
+reads it back. The action layer a model acts
 through is read from that JSON by :func:`swarm_env.envs.residual.action_layer_from_json`
 (what ``SB3Policy`` uses), so loading a policy needs nothing from this module.
 """
@@ -19,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from swarm_env.config import RANGES, TARGETING_MODES, make_config
+from swarm_env.config import make_config
 from swarm_env.envs.residual import (
     ACTION_LAYERS,
     DEFAULT_ACTION_LAYER,
@@ -27,6 +28,13 @@ from swarm_env.envs.residual import (
     settings_for_action_layer,
 )
 from swarm_env.scenarios import SCENARIOS
+from swarm_env.training.distribution import (
+    DEFAULT_CURRICULUM,
+    TRAINING_MAX_CYCLES,
+    TRAINING_REWARD_WEIGHTS,
+    PhaseConfig,
+    training_env_kwargs,
+)
 from swarm_env.validation import (
     PlainFields,
     check_choice,
@@ -37,50 +45,7 @@ from swarm_env.validation import (
     fail,
 )
 
-__all__ = ["ACTION_LAYERS", "CURRICULA", "DEFAULT_CURRICULUM", "SUITE_CURRICULUM",
-           "PhaseConfig", "TrainConfig", "library_versions", "load_config", "save_config"]
-
-
-@dataclass(frozen=True)
-class PhaseConfig(PlainFields):
-    """One curriculum phase: its share of the timesteps and its strike process."""
-
-    fraction: float
-    uavs_per_strike: int = 1
-    max_strikes: int = 1
-    strike_rate: float = 0.5  # strikes/s after start_time
-    start_time: float = 2.0  # s
-    targeting: str = "interior"
-
-    def strikes(self) -> dict:
-        """The ``strikes`` argument of the env for this phase."""
-        return {"rate": self.strike_rate, "uavs_per_strike": self.uavs_per_strike,
-                "max_strikes": self.max_strikes, "start_time": self.start_time,
-                "targeting": self.targeting}
-
-    def validate(self) -> PhaseConfig:
-        """Check the fields (the strike rules of StrikeConfig); return self."""
-        owner = "PhaseConfig"
-        check_real(owner, "fraction", self.fraction, low=0.0, high=1.0, low_open=True)
-        check_int(owner, "uavs_per_strike", self.uavs_per_strike, low=1)
-        check_int(owner, "max_strikes", self.max_strikes, low=0, optional=True)
-        check_real(owner, "strike_rate", self.strike_rate, **RANGES["StrikeConfig.rate"].bounds)
-        check_real(owner, "start_time", self.start_time,
-                   **RANGES["StrikeConfig.start_time"].bounds)
-        check_choice(owner, "targeting", self.targeting, TARGETING_MODES)
-        return self
-
-
-DEFAULT_CURRICULUM = (PhaseConfig(0.4, uavs_per_strike=2, max_strikes=1),
-                      PhaseConfig(0.6, uavs_per_strike=4, max_strikes=1))
-
-SUITE_CURRICULUM = (PhaseConfig(0.2, uavs_per_strike=2, max_strikes=1),
-                    PhaseConfig(0.2, uavs_per_strike=4, max_strikes=1, targeting="cluster"),
-                    PhaseConfig(0.2, uavs_per_strike=2, max_strikes=1, targeting="leading"),
-                    PhaseConfig(0.2, uavs_per_strike=8, max_strikes=1, targeting="random"),
-                    PhaseConfig(0.2, uavs_per_strike=3, max_strikes=1))
-"""The suite's strike patterns in turn: several, cluster, leading, overload, several."""
-CURRICULA = {"default": DEFAULT_CURRICULUM, "suite": SUITE_CURRICULUM}
+__all__ = ["ACTION_LAYERS", "TrainConfig", "library_versions", "load_config", "save_config"]
 
 
 @dataclass(frozen=True)
@@ -95,11 +60,9 @@ class TrainConfig(PlainFields):
     # ShiftSettings fields of the shift layer (defaults where absent); the saved JSON of a
     # shift run holds every field, so a model keeps its layer if the defaults change
     shift_settings: dict = field(default_factory=dict)
-    max_cycles: int = 300  # 30 s episodes
-    curriculum: tuple[PhaseConfig, ...] = DEFAULT_CURRICULUM
-    # every term <= 0, so that a repair UAV that arrives (and turns passive, reward 0) is
-    # better off arriving sooner: the shared +coverage term would reward staying surplus
-    reward_weights: dict = field(default_factory=lambda: {"coverage": 0.0})
+    max_cycles: int = TRAINING_MAX_CYCLES  # 30 s episodes
+    curriculum: tuple[PhaseConfig, ...] = DEFAULT_CURRICULUM  # swarm_env.training.distribution
+    reward_weights: dict = field(default_factory=lambda: dict(TRAINING_REWARD_WEIGHTS))
     n_steps: int = 64
     batch_size: int = 4608
     n_epochs: int = 5
@@ -193,9 +156,7 @@ class TrainConfig(PlainFields):
 
     def env_kwargs(self, phase: PhaseConfig) -> dict:
         """``parallel_env``/``SwarmVecEnv`` keyword arguments for a curriculum phase."""
-        kwargs = {"max_cycles": self.max_cycles, "strikes": phase.strikes()}
-        if self.reward_weights:
-            kwargs["reward_weights"] = dict(self.reward_weights)
+        kwargs = training_env_kwargs(phase, self.max_cycles, self.reward_weights)
         make_config(**kwargs)  # raises on bad values before any training starts
         return kwargs
 
