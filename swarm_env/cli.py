@@ -1,4 +1,5 @@
-"""Helpers shared by the command-line scripts in ``baselines/``, ``agents/`` and ``bench/``.
+"""Helpers shared by the command-line scripts in ``baselines/``, ``agents/``, ``bench/`` and
+``tools/`` (the package's top layer: no module of the package imports this one).
 
 The rule for every script: a user error (a bad flag, a bad value, a missing or corrupt
 file, an output path that cannot be written) is one line ``error: ...`` on stderr and exit

@@ -107,6 +107,20 @@ def test_no_import_circle():
             visit(node, [])
 
 
+def test_the_training_libraries_do_not_import_each_other():
+    """training/sb3, training/rllib and training/benchmarl share only training/distribution."""
+    libraries = ("sb3", "rllib", "benchmarl")
+
+    def library(module):
+        parts = module.split(".")
+        return parts[2] if parts[:2] == ["swarm_env", "training"] and len(parts) > 2 \
+            and parts[2] in libraries else None
+
+    crossing = {m: sorted(d for d in deps if library(d) not in (None, library(m)))
+                for m, deps in GRAPH.items() if library(m)}
+    assert {m: d for m, d in crossing.items() if d} == {}
+
+
 def test_no_module_is_oversized():
     sizes = {m: len(p.read_text().splitlines()) for m, p in MODULES.items()}
     assert {m: n for m, n in sizes.items() if n > MAX_LINES} == {}

@@ -17,13 +17,14 @@ import sys
 import time
 from pathlib import Path
 
+from swarm_env.training.distribution import PhaseConfig
 from swarm_env.training.sb3.callbacks import (
     EnvMetricsCallback,
     SummaryCallback,
     TrainingCurveCallback,
     ValidationEvalCallback,
 )
-from swarm_env.training.sb3.config import PhaseConfig, TrainConfig, save_config
+from swarm_env.training.sb3.config import TrainConfig, save_config
 
 __all__ = ["ResumeError", "make_vec_env", "train"]
 
