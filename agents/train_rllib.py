@@ -22,14 +22,14 @@ import math
 import sys
 from pathlib import Path
 
-from swarm_env.experiments.cli import (
+from swarm_env.cli import (
     non_negative_float,
     non_negative_int,
     positive_float,
     positive_int,
     run_cli,
 )
-from swarm_env.experiments.cli import seed as seed_type
+from swarm_env.cli import seed as seed_type
 from swarm_env.scenarios import EVAL_SEEDS
 
 TRAINING_ENV_DEFAULTS = {
@@ -169,7 +169,7 @@ def evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
         episodes = rllib.evaluate_policy(policy, env_kwargs, seeds)
     except (TypeError, ValueError) as exc:
         parser.error(f"cannot evaluate with env arguments {json.dumps(env_kwargs)}: {exc}")
-    summary = rllib.summarize(episodes)
+    summary = rllib.summarize_episodes(episodes, rllib.EPISODE_METRICS)
     print(f"RLlib policy {args.evaluate}\nenv {json.dumps(env_kwargs)}\n"
           f"{len(seeds)} episodes, seeds {seeds[0]}..{seeds[-1]}\n")
     print(rllib.format_summary(summary))

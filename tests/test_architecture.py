@@ -1,9 +1,9 @@
 """The package's layers: imports point down, no circles, no oversized modules.
 
 Layers, bottom to top (docs/design.md): config -> sim -> control, planning -> envs,
-scenarios -> policies -> experiments. A module may import its own layer and the layers
-below, never above, lazily inside a function or not. The package faces that gather names
-from several layers (``swarm_env/__init__.py``, ``swarm_env/rllib.py``,
+scenarios -> policies -> evaluation -> training -> cli. A module may import its own layer
+and the layers below, never above, lazily inside a function or not. The package faces
+that gather names from several layers (``swarm_env/__init__.py``, ``swarm_env/rllib.py``,
 ``swarm_env/swarm_v0.py``) are exempt, and nothing inside the package imports them.
 """
 
@@ -23,7 +23,9 @@ LAYERS = {
     "swarm_env.control": 2, "swarm_env.planning": 2,
     "swarm_env.envs": 3, "swarm_env.scenarios": 3,
     "swarm_env.policies": 4,
-    "swarm_env.experiments": 5,
+    "swarm_env.evaluation": 5,
+    "swarm_env.training": 6,
+    "swarm_env.cli": 7,  # the scripts' helpers: nothing in the package imports them
 }
 FACES = {"swarm_env", "swarm_env.rllib", "swarm_env.swarm_v0", "swarm_env.torchrl",
          "swarm_env.benchmarl", "swarm_env.benchmarl.__main__"}
@@ -61,7 +63,9 @@ def _imports(path: Path, name: str) -> set[str]:
             continue
         found.update(n for n in names if n in MODULES)
     ancestors = {".".join(name.split(".")[:k]) for k in range(1, name.count(".") + 1)}
-    return found - {name} - ancestors  # importing a module initialises its ancestors anyway
+    # importing a module initialises its ancestors anyway; a face named outright
+    # (``import swarm_env``, ``from swarm_env import parallel_env``) still counts
+    return found - {name} - (ancestors - FACES)
 
 
 def _layer(module: str) -> int | None:
@@ -103,13 +107,29 @@ def test_no_import_circle():
             visit(node, [])
 
 
+def test_the_training_libraries_do_not_import_each_other():
+    """training/sb3, training/rllib and training/benchmarl share only training/distribution."""
+    libraries = ("sb3", "rllib", "benchmarl")
+
+    def library(module):
+        parts = module.split(".")
+        return parts[2] if parts[:2] == ["swarm_env", "training"] and len(parts) > 2 \
+            and parts[2] in libraries else None
+
+    crossing = {m: sorted(d for d in deps if library(d) not in (None, library(m)))
+                for m, deps in GRAPH.items() if library(m)}
+    assert {m: d for m, d in crossing.items() if d} == {}
+
+
 def test_no_module_is_oversized():
     sizes = {m: len(p.read_text().splitlines()) for m, p in MODULES.items()}
     assert {m: n for m, n in sizes.items() if n > MAX_LINES} == {}
 
 
 @pytest.mark.parametrize("module", ["swarm_env.validation", "swarm_env.config",
-                                    "swarm_env.experiments.train_config"])
+                                    "swarm_env.training.distribution",
+                                    "swarm_env.training.sb3.config",
+                                    "swarm_env.training.benchmarl.tasks"])
 def test_lower_modules_import_without_stable_baselines3_or_torch(module):
     code = ("import sys\n"
             "for name in ('stable_baselines3', 'torch'):\n"

@@ -17,7 +17,7 @@ from ray.rllib.env.multi_agent_episode import MultiAgentEpisode
 
 import swarm_env
 from swarm_env import rllib
-from swarm_env.experiments import rllib_training
+from swarm_env.training.rllib import trainer as rllib_training
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL_ENV = ["--rows", "2", "--cols", "2", "--max-cycles", "40",
@@ -140,7 +140,8 @@ def test_evaluate_policy_is_the_plain_episode_loop():
     expected = env.episode_metrics()
     assert episode["hole_seconds"] == expected["hole_seconds"] > 0
     assert episode["uavs_lost"] == 1 and episode["length"] == 30
-    summary = rllib.summarize([episode, {**episode, "hole_seconds": 0.0}])
+    summary = rllib.summarize_episodes([episode, {**episode, "hole_seconds": 0.0}],
+                                       rllib.EPISODE_METRICS)
     assert summary["hole_seconds"]["mean"] == pytest.approx(expected["hole_seconds"] / 2)
     assert summary["reconfiguration_time_mean"]["n"] <= 2
 

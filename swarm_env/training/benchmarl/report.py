@@ -1,7 +1,8 @@
 """The MARL benchmark's report: marl-eval JSON, IQM / mean tables with stratified-bootstrap
-intervals over training seeds, probability of improvement over CCC, curves and plots.
+intervals over training seeds, probability of improvement over CCC, curves and plots
+(the across-run helpers it shares with the SB3 seed table: :mod:`swarm_env.evaluation.report`).
 
-Input: the dict :func:`swarm_env.experiments.marl_benchmark.run_benchmark` returns
+Input: the dict :func:`swarm_env.training.benchmarl.benchmark.run_benchmark` returns
 (``settings``, ``references``, ``runs``). Scores:
 
 - a run's score on a scenario is the mean of its held-out episodes' metric;
@@ -19,13 +20,13 @@ Input: the dict :func:`swarm_env.experiments.marl_benchmark.run_benchmark` retur
 from __future__ import annotations
 
 import json
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
-from swarm_env.experiments import stats
-from swarm_env.experiments.marl_benchmark import METRICS, REFERENCES
+from swarm_env.evaluation import stats
+from swarm_env.evaluation.report import bootstrap_interval, format_interval, markdown_table
+from swarm_env.training.benchmarl.benchmark import METRICS, REFERENCES
 
 LOWER_IS_BETTER = {"hole_seconds": True, "hole_seconds_norm": True,
                    "restored_fraction": False, "collision_events": True}
@@ -60,40 +61,7 @@ def score_matrix(results: dict, algorithm: str, metric: str) -> np.ndarray:
                      for s in sorted(runs, key=int)])
 
 
-def _bootstrap(scores: np.ndarray, statistic: Callable, seed: int = 0) -> dict:
-    """Point and 95 % stratified-bootstrap interval (a single run: the point alone)."""
-    if scores.shape[0] < 2:
-        return {"point": float(statistic(scores.reshape(-1))), "low": None, "high": None}
-    point, low, high = stats.stratified_bootstrap(scores, statistic, seed=seed)
-    return {"point": point, "low": low, "high": high}
-
-
-def probability_of_improvement(x: np.ndarray, y: np.ndarray, lower_is_better: bool = True
-                               ) -> float:
-    """Mean over scenarios (columns) of P(a run of ``x`` beats a run of ``y``)."""
-    sign = -1.0 if lower_is_better else 1.0
-    return float(np.mean([stats.probability_of_improvement(sign * x[:, k], sign * y[:, k])
-                          for k in range(x.shape[1])]))
-
-
-def poi_interval(x: np.ndarray, y: np.ndarray, lower_is_better: bool = True,
-                 reps: int = 2000, seed: int = 0) -> dict:
-    """Probability of improvement of ``x`` over ``y`` with a stratified-bootstrap 95 %
-    interval (the runs of each resampled within each scenario)."""
-    point = probability_of_improvement(x, y, lower_is_better)
-    if x.shape[0] < 2:
-        return {"point": point, "low": None, "high": None}
-    rng = np.random.default_rng(seed)
-    reps_values = []
-    for _ in range(reps):
-        xi = np.take_along_axis(x, rng.integers(0, x.shape[0], size=x.shape), axis=0)
-        yi = np.take_along_axis(y, rng.integers(0, y.shape[0], size=y.shape), axis=0)
-        reps_values.append(probability_of_improvement(xi, yi, lower_is_better))
-    low, high = np.quantile(reps_values, [0.025, 0.975])
-    return {"point": point, "low": float(low), "high": float(high)}
-
-
-def summarize(results: dict) -> dict:
+def summarize_benchmark(results: dict) -> dict:
     """The report's numbers: per method the suite aggregates (IQM, mean with intervals),
     per-scenario IQM of hole-seconds, probability of improvement over CCC, wall times."""
     methods = list(results["runs"]) + [r for r in REFERENCES if r in results["references"]]
@@ -105,13 +73,13 @@ def summarize(results: dict) -> dict:
         for metric in AGGREGATES:
             x = score_matrix(results, method, metric)
             entry["runs"] = int(x.shape[0])
-            entry["aggregate"][metric] = {"iqm": _bootstrap(x, stats.iqm),
-                                          "mean": _bootstrap(x, np.mean)}
+            entry["aggregate"][metric] = {"iqm": bootstrap_interval(x, stats.iqm),
+                                          "mean": bootstrap_interval(x, np.mean)}
             if method != "ccc":
-                entry["poi_over_ccc"][metric] = poi_interval(x, ccc[metric],
-                                                             LOWER_IS_BETTER[metric])
+                entry["poi_over_ccc"][metric] = stats.probability_of_improvement_interval(
+                    x, ccc[metric], LOWER_IS_BETTER[metric])
         raw = score_matrix(results, method, "hole_seconds")
-        entry["per_scenario"] = {s: _bootstrap(raw[:, [k]], stats.iqm)
+        entry["per_scenario"] = {s: bootstrap_interval(raw[:, [k]], stats.iqm)
                                  for k, s in enumerate(scenarios)}
         if method in results["runs"]:
             walls = [r["wall_time"] for r in results["runs"][method].values()]
@@ -146,7 +114,7 @@ def curves(results: dict) -> dict:
                                               base, episodes)))
                 points.setdefault(int(point["frames"]), []).append(value)
         out["algorithms"][algorithm] = [
-            {"frames": f, "n": len(v), **_bootstrap(np.asarray(v)[:, None], stats.iqm)}
+            {"frames": f, "n": len(v), **bootstrap_interval(np.asarray(v)[:, None], stats.iqm)}
             for f, v in sorted(points.items())]
     return out
 
@@ -176,14 +144,6 @@ def marl_eval_json(results: dict, env_name: str = "swarm") -> dict:
     return {env_name: tasks}
 
 
-def _fmt(entry: dict, fmt: str = "{:.3g}") -> str:
-    """``point [low, high]`` or the point alone."""
-    if entry["low"] is None:
-        return stats.format_number(entry["point"], fmt)
-    return (f"{stats.format_number(entry['point'], fmt)} [{stats.format_number(entry['low'], fmt)}"
-            f", {stats.format_number(entry['high'], fmt)}]")
-
-
 def format_markdown(summary: dict, results: dict) -> str:
     """The report as markdown tables."""
     settings = results["settings"]
@@ -193,29 +153,25 @@ def format_markdown(summary: dict, results: dict) -> str:
              f"{', '.join(settings['scenarios'])}. IQM and mean over (runs x scenarios), "
              "95 % stratified-bootstrap intervals over training seeds; references are "
              "deterministic (one run, no interval).", ""]
+    methods = summary["methods"]
     head = ["method", "runs"] + [f"{LABELS[m]} {s}" for m in AGGREGATES
                                  for s in ("IQM", "mean")]
-    lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for method, entry in summary["methods"].items():
-        cells = [method, str(entry["runs"])]
-        for m in AGGREGATES:
-            cells += [_fmt(entry["aggregate"][m]["iqm"]), _fmt(entry["aggregate"][m]["mean"])]
-        lines.append("| " + " | ".join(cells) + " |")
+    lines += markdown_table(head, ([method, str(e["runs"])]
+                                   + [format_interval(e["aggregate"][m][s]) for m in AGGREGATES
+                                      for s in ("iqm", "mean")]
+                                   for method, e in methods.items()))
     lines += ["", "Probability of improvement over CCC (per scenario P(run better than "
               "CCC), averaged over scenarios; 0.5 = a tie):", ""]
-    head = ["method"] + [LABELS[m] for m in AGGREGATES]
-    lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for method, entry in summary["methods"].items():
-        if entry["poi_over_ccc"]:
-            lines.append("| " + " | ".join([method] + [_fmt(entry["poi_over_ccc"][m], "{:.2f}")
-                                                    for m in AGGREGATES]) + " |")
+    lines += markdown_table(["method"] + [LABELS[m] for m in AGGREGATES],
+                            ([method] + [format_interval(e["poi_over_ccc"][m], "{:.2f}")
+                                         for m in AGGREGATES]
+                             for method, e in methods.items() if e["poi_over_ccc"]))
     lines += ["", "Hole-seconds (slot-seconds after the strike) per scenario, IQM over runs:",
               ""]
-    head = ["method"] + summary["scenarios"]
-    lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for method, entry in summary["methods"].items():
-        lines.append("| " + " | ".join([method] + [_fmt(entry["per_scenario"][s], "{:.1f}")
-                                                for s in summary["scenarios"]]) + " |")
+    lines += markdown_table(["method"] + summary["scenarios"],
+                            ([method] + [format_interval(e["per_scenario"][s], "{:.1f}")
+                                         for s in summary["scenarios"]]
+                             for method, e in methods.items()))
     walls = [(m, e) for m, e in summary["methods"].items() if "wall_time" in e]
     if walls:
         lines += ["", "Wall time per run (s, mean over seeds): training (BenchMARL "
@@ -236,7 +192,7 @@ def format_markdown(summary: dict, results: dict) -> str:
 def plot_report(summary: dict, plot_dir: str | Path) -> list[Path]:
     """``marl_scores.png`` (suite IQM with intervals, per-scenario hole-seconds) and
     ``marl_curves.png`` (sample-efficiency curves) in ``plot_dir``."""
-    from swarm_env.experiments.plots import _pyplot
+    from swarm_env.evaluation.plots import _pyplot
 
     plt = _pyplot()
     plot_dir = Path(plot_dir)
@@ -300,7 +256,7 @@ def write_report(results: dict, out: str | Path, report_path: str | Path | None 
     """Write ``marl_eval.json``, ``report.json``, the markdown report and the plots;
     return their paths."""
     out = Path(out)
-    summary = summarize(results)
+    summary = summarize_benchmark(results)
     paths = [out / "marl_eval.json", out / "report.json",
              Path(report_path) if report_path else out / "report.md"]
     paths[0].write_text(json.dumps(marl_eval_json(results), indent=1))
@@ -313,5 +269,4 @@ def write_report(results: dict, out: str | Path, report_path: str | Path | None 
 
 
 __all__ = ["AGGREGATES", "LOWER_IS_BETTER", "curves", "format_markdown", "marl_eval_json",
-           "plot_report", "poi_interval", "probability_of_improvement", "score_matrix",
-           "summarize", "write_report"]
+           "plot_report", "score_matrix", "summarize_benchmark", "write_report"]

@@ -10,8 +10,9 @@ command line.
   (``address``), writing checkpoints, ``progress.jsonl`` and TensorBoard files.
 - :func:`evaluate_policy`: any policy (the protocol of :mod:`swarm_env.policies.base`:
   a loaded :class:`~swarm_env.policies.rllib.RLlibPolicy`, CCC, ...) on one episode per
-  seed through the project's one episode runner; :func:`summarize` and
-  :func:`format_summary` report them with :mod:`swarm_env.experiments.stats`.
+  seed through the project's one episode runner;
+  :func:`~swarm_env.evaluation.metrics.summarize_episodes` and :func:`format_summary`
+  report them with :mod:`swarm_env.evaluation.stats`.
 """
 
 from __future__ import annotations
@@ -35,21 +36,20 @@ try:
     from ray.rllib.core.rl_module.multi_rl_module import MultiRLModuleSpec
     from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 except ImportError as exc:  # pragma: no cover - exercised only without the extra
-    raise ImportError("swarm_env.experiments.rllib_training needs Ray RLlib: pip install -e "
+    raise ImportError("swarm_env.training.rllib.trainer needs Ray RLlib: pip install -e "
                       f"'.[rllib]' (missing: {exc.name})") from exc
 
 from swarm_env._version import __version__
 from swarm_env.envs.pettingzoo import parallel_env
 from swarm_env.envs.rllib import (
     ENV_CONFIG_FILE,
-    EPISODE_METRICS,
     POLICY_ID,
     SwarmMetricsCallback,
     SwarmRLlibEnv,
     TimeLimitCallback,
 )
-from swarm_env.experiments import stats
-from swarm_env.experiments.runner import run_episode
+from swarm_env.evaluation import stats
+from swarm_env.evaluation.runner import run_episode
 from swarm_env.sim.jit import numba
 
 _RAY_WORKER_ENV = {"NUMBA_NUM_THREADS": "1"}
@@ -331,20 +331,15 @@ def _progress_line(iteration: int, m: Mapping[str, float]) -> str:
 def evaluate_policy(policy, env_kwargs: Mapping[str, Any] | None,
                     seeds: Iterable[int]) -> list[dict[str, Any]]:
     """Episode metrics of ``policy`` on one episode of ``parallel_env(**env_kwargs)`` per
-    seed, through :func:`swarm_env.experiments.runner.run_episode`."""
+    seed, through :func:`swarm_env.evaluation.runner.run_episode`."""
     env_kwargs = dict(env_kwargs or {})
     with single_numba_thread():
         return [run_episode(policy, env_kwargs, int(seed)).metrics for seed in seeds]
 
 
-def summarize(episodes: Sequence[Mapping[str, Any]],
-              names: Sequence[str] = EPISODE_METRICS) -> dict[str, dict]:
-    """:func:`swarm_env.experiments.stats.estimate` of each metric over the episodes."""
-    return stats.summarize(episodes, names)
-
-
 def format_summary(summary: Mapping[str, Mapping]) -> str:
-    """A text table of :func:`summarize`'s output (no interval below 3 episodes)."""
+    """A text table of :func:`~swarm_env.evaluation.metrics.summarize_episodes`'s output
+    (no interval below 3 episodes)."""
     lines = [f"{'metric':<26} {'mean [95% interval]':<34} {'n':>3}"]
     for name, s in summary.items():
         lines.append(f"{name:<26} {stats.format_estimate(s):<34} {s['n']:>3}")
@@ -353,4 +348,4 @@ def format_summary(summary: Mapping[str, Mapping]) -> str:
 
 __all__ = ["TrainingRun", "build_ppo_config", "evaluate_policy", "flatten_result",
            "format_summary", "ray_session", "save_checkpoint", "single_numba_thread",
-           "stop_algorithm", "summarize", "train"]
+           "stop_algorithm", "train"]

@@ -1,4 +1,5 @@
-"""Helpers shared by the command-line scripts in ``baselines/``, ``agents/`` and ``bench/``.
+"""Helpers shared by the command-line scripts in ``baselines/``, ``agents/``, ``bench/`` and
+``tools/`` (the package's top layer: no module of the package imports this one).
 
 The rule for every script: a user error (a bad flag, a bad value, a missing or corrupt
 file, an output path that cannot be written) is one line ``error: ...`` on stderr and exit
@@ -19,7 +20,7 @@ import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
-from swarm_env.experiments.video import VIDEO_SUFFIXES
+from swarm_env.evaluation.video import VIDEO_SUFFIXES
 from swarm_env.policies.sb3 import ALGORITHMS
 from swarm_env.sim.engine import MAX_SEED
 from swarm_env.validation import describe_range, in_range

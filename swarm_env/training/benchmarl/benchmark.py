@@ -3,11 +3,11 @@ evaluated on the held-out seeds of the strike suite next to CCC, no-repair and s
 
 One *run* is one algorithm trained with one seed for ``frames`` env steps (BenchMARL
 counts a step of a batch of swarms as one frame per swarm; 36 agent-steps each) on a task
-of :mod:`swarm_env.experiments.marl_tasks` (``train``: the training distribution). Every
+of :mod:`swarm_env.training.benchmarl.tasks` (``train``: the training distribution). Every
 ``frames / curve_points`` frames a callback evaluates the current policy on
 ``curve_episodes`` held-out seeds per scenario (the sample-efficiency curve); at the end the
 final policy is evaluated on ``episodes`` held-out seeds (``EVAL_SEEDS``, from 10000) of
-every scenario of ``scenarios``, through :func:`swarm_env.experiments.runner.run_episode`,
+every scenario of ``scenarios``, through :func:`swarm_env.evaluation.runner.evaluate`,
 the loop every other policy of the project is scored with. The reference policies are
 evaluated once on the same seeds.
 
@@ -20,7 +20,7 @@ references are cached in ``out/references.json``.
 Per-episode metrics (``METRICS``): ``hole_seconds`` (slot-seconds of coverage holes from
 the first strike on, lower is better), ``restored_fraction`` (strikes restored by the end
 / strikes) and ``collision_events``: the env's episode metrics, as in
-``agents/evaluate.py``. :mod:`swarm_env.experiments.marl_report` turns the runs into the
+``agents/evaluate.py``. :mod:`swarm_env.training.benchmarl.report` turns the runs into the
 marl-eval JSON, the tables and the plots.
 """
 
@@ -38,15 +38,14 @@ from pathlib import Path
 
 import numpy as np
 
-from swarm_env.config import make_config
 from swarm_env.envs.residual import (
     DEFAULT_ACTION_LAYER,
     DEFAULT_TRAINED_RESIDUAL_SCALE,
     settings_for_action_layer,
 )
-from swarm_env.experiments.marl_tasks import MARL_EXTRA, TASKS, get_task
-from swarm_env.experiments.runner import run_episode
+from swarm_env.evaluation.runner import evaluate
 from swarm_env.scenarios import EVAL_SEEDS, get_scenario
+from swarm_env.training.benchmarl.tasks import MARL_EXTRA, TASKS, get_task
 
 ALGORITHMS = ("mappo", "ippo", "masac")
 REFERENCES = ("ccc", "no-repair", "scripted")
@@ -229,16 +228,14 @@ def episode_scores(metrics: dict) -> dict:
             "collision_events": float(metrics["collision_events"])}
 
 
-def evaluate_policy(make_policy: Callable, scenarios, seeds) -> dict:
+def suite_scores(make_policy: Callable, scenarios, seeds) -> dict:
     """``{scenario: {metric: [per-episode values]}}`` of the policy built by
-    ``make_policy(config, seed)`` on ``seeds`` of every scenario (the runner's loop)."""
+    ``make_policy(config, seed)`` on ``seeds`` of every scenario (the runner's
+    :func:`~swarm_env.evaluation.runner.evaluate`)."""
     out = {}
     for scenario in scenarios:
         values = {m: [] for m in METRICS}
-        for seed in seeds:
-            kwargs = get_scenario(scenario).env_kwargs(int(seed))
-            policy = make_policy(make_config(**kwargs), int(seed))
-            result = run_episode(policy, kwargs, int(seed), scenario=scenario)
+        for result in evaluate(make_policy, scenario, [int(seed) for seed in seeds]):
             for key, value in episode_scores(result.metrics).items():
                 values[key].append(value)
         out[scenario] = values
@@ -250,7 +247,7 @@ def reference_scores(settings: BenchmarkSettings, out: str | Path | None = None,
     """``{reference: {scenario: {metric: [..]}}}`` of CCC, no-repair and scripted on the
     final evaluation's seeds, cached in ``out/references.json`` (recomputed when the seeds
     or scenarios differ)."""
-    from swarm_env.experiments.comparison import make_policy
+    from swarm_env.policies.registry import make_policy
 
     path = Path(out) / "references.json" if out is not None else None
     key = {"scenarios": list(settings.scenarios), "seeds": settings.eval_seeds()}
@@ -261,8 +258,8 @@ def reference_scores(settings: BenchmarkSettings, out: str | Path | None = None,
     scores = {}
     for name in REFERENCES:
         started = time.perf_counter()
-        scores[name] = evaluate_policy(lambda config, seed, n=name: make_policy(n, config, seed),
-                                       settings.scenarios, key["seeds"])
+        scores[name] = suite_scores(lambda config, seed, n=name: make_policy(n, config, seed),
+                                    settings.scenarios, key["seeds"])
         if progress:
             progress(f"reference {name}: {time.perf_counter() - started:.1f} s")
     if path is not None:
@@ -278,7 +275,7 @@ def _write_json(path: Path, data) -> None:
     os.replace(tmp, path)
 
 
-class CurveCallback(_Callback):
+class HeldOutCurveCallback(_Callback):
     """A BenchMARL callback: evaluates ``experiment.policy`` at ``settings.curve_frames()``
     and appends each point to the curve file (module doc)."""
 
@@ -298,8 +295,8 @@ class CurveCallback(_Callback):
             return
         started = time.perf_counter()
         policy = make_actor_policy(self.experiment.policy, self.settings)
-        scores = evaluate_policy(lambda config, seed: policy, self.settings.scenarios,
-                                 self.settings.eval_seeds(self.settings.curve_episodes))
+        scores = suite_scores(lambda config, seed: policy, self.settings.scenarios,
+                              self.settings.eval_seeds(self.settings.curve_episodes))
         path = Path(self.path)
         curve = json.loads(path.read_text()) if path.is_file() else []
         curve = [p for p in curve if p["frames"] != frames]
@@ -371,7 +368,7 @@ def train_and_evaluate(algorithm: str, seed: int, settings: BenchmarkSettings,
         experiment = Experiment.reload_from_file(str(checkpoint))
     else:
         task = make_task(settings)
-        callback = CurveCallback(settings, str(folder / "curve.json"))
+        callback = HeldOutCurveCallback(settings, str(folder / "curve.json"))
         experiment = Experiment(task=task, algorithm_config=algorithm_config(algorithm),
                                 model_config=model_config(settings), seed=int(seed),
                                 config=experiment_config(settings, folder),
@@ -380,8 +377,8 @@ def train_and_evaluate(algorithm: str, seed: int, settings: BenchmarkSettings,
     train_time = time.perf_counter() - started
     policy = make_actor_policy(experiment.policy, settings)
     eval_started = time.perf_counter()
-    scores = evaluate_policy(lambda config, s: policy, settings.scenarios,
-                             settings.eval_seeds())
+    scores = suite_scores(lambda config, s: policy, settings.scenarios,
+                          settings.eval_seeds())
     curve_path = folder / "curve.json"
     result = {
         "algorithm": algorithm, "seed": int(seed), "frames": int(experiment.total_frames),
@@ -427,8 +424,8 @@ def run_benchmark(settings: BenchmarkSettings, out: str | Path,
     return {"settings": settings.to_json(), "references": references, "runs": runs}
 
 
-__all__ = ["ALGORITHMS", "BenchmarkSettings", "CurveCallback", "DEFAULT_SEEDS",
+__all__ = ["ALGORITHMS", "BenchmarkSettings", "DEFAULT_SEEDS", "HeldOutCurveCallback",
            "MARL_EXTRA", "METRICS", "REFERENCES", "SUITE", "algorithm_config", "episode_scores",
-           "evaluate_policy", "experiment_config", "make_actor_policy", "make_task",
-           "model_config", "reference_scores", "run_benchmark", "run_dir", "training_returns",
+           "experiment_config", "make_actor_policy", "make_task", "model_config",
+           "reference_scores", "run_benchmark", "run_dir", "suite_scores", "training_returns",
            "train_and_evaluate"]
