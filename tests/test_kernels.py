@@ -4,11 +4,13 @@ import numpy as np
 import pytest
 
 from swarm_env.config import make_config
-from swarm_env.sim.backends import numba_backend, numba_kernels
+from swarm_env.sim.backends import numba_available
+from swarm_env.sim.backends.numba import backend as numba_backend
+from swarm_env.sim.backends.numba import kernels as numba_kernels
 from swarm_env.sim.engine import SwarmEngine
 from swarm_env.sim.reward import REWARD_TERMS
 
-pytestmark = pytest.mark.skipif(not numba_backend.numba_available(), reason="numba not installed")
+pytestmark = pytest.mark.skipif(not numba_available(), reason="numba not installed")
 
 B = 4
 PARALLEL_B = numba_backend.PARALLEL_FROM  # enough swarms for the parallel kernels
@@ -168,3 +170,8 @@ def test_compiled_names_carry_the_source_stamp_and_the_parallel_flag():
             f"_observe_driver_{'parallel' if parallel else 'serial'}_{stamp}"
     here = jit.Path(jit.__file__).parent
     assert all((here / name).exists() for name in jit.SOURCES)
+    # every module of the numba backend is compiled code: its source must salt the names
+    package = here / "backends" / "numba"
+    compiled = {p.relative_to(here).as_posix() for p in package.glob("*.py")
+                if p.name != "__init__.py"}
+    assert compiled <= set(jit.SOURCES)

@@ -23,8 +23,8 @@ except ImportError:  # pragma: no cover - exercised only where numba is missing
 
 # Every module whose functions or constants end up inside compiled code.
 SOURCES = ("dynamics.py", "coverage.py", "observation.py", "reward.py", "geometry.py",
-           "physics.py", "jit.py", "backends/numba_kernels.py", "backends/numba_geometry.py",
-           "backends/numba_backend.py")
+           "physics.py", "jit.py", "backends/numba/kernels.py", "backends/numba/geometry.py",
+           "backends/numba/backend.py")
 
 
 @functools.cache

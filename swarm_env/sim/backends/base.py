@@ -13,13 +13,13 @@ strike log, episode metrics as Python numbers) and leaves every array operation 
    accumulators and the restoration flags;
 
 plus :meth:`Backend.reset` of some swarms, :meth:`Backend.observe` and
-:meth:`Backend.global_state`. Three implementations: :mod:`.numpy_backend` (the readable,
-vectorised reference), :mod:`.numba_backend` (compiled kernels, one pass over memory
-per step) and :mod:`.torch_backend` (tensors on a CPU or GPU, ``backend="torch"``). They
+:meth:`Backend.global_state`. Three implementations: :mod:`.numpy` (the readable,
+vectorised reference), :mod:`.numba` (compiled kernels, one pass over memory
+per step) and :mod:`.torch` (tensors on a CPU or GPU, ``backend="torch"``). They
 fill the same arrays with the same numbers to float rounding (``tests/test_kernels.py``,
 ``tests/test_torch_backend.py``). A new backend subclasses :class:`Backend`, allocates its
 arrays in :meth:`Backend.allocate` (and its scratch in ``_allocate_scratch``) and
-implements the abstract methods; the engine does not change. :mod:`.torch_backend` does so
+implements the abstract methods; the engine does not change. :mod:`.torch` does so
 with tensors on a device: there :meth:`Backend.to_host`, :meth:`Backend.host_view`,
 :meth:`Backend.host_metrics` and :attr:`Backend.view` are where arrays leave the device.
 """

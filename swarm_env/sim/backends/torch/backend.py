@@ -5,9 +5,9 @@
 (bool and int64 where the reference has them; per-UAV floats in ``dtype``; the episode
 accumulators and clocks, which are per swarm, in float64); a step is a fixed sequence of
 vectorised operations over all swarms, with no Python loop over swarms or UAVs
-(:mod:`.torch_step`). The physics is ``dynamics.py``'s own code run on tensors
-(:mod:`.torch_ops`); the geometry, observations and rewards mirror the reference functions
-(:mod:`.torch_geometry`, :mod:`.torch_outputs`). float64 matches :mod:`.numpy_backend` to
+(:mod:`.step`). The physics is ``dynamics.py``'s own code run on tensors
+(:mod:`.ops`); the geometry, observations and rewards mirror the reference functions
+(:mod:`.geometry`, :mod:`.outputs`). float64 matches :mod:`swarm_env.sim.backends.numpy` to
 rounding (``tests/test_torch_backend.py``). :meth:`TorchBackend.compile` compiles the
 stages with ``torch.compile``.
 
@@ -18,7 +18,7 @@ per step is what the engine asks for: whether the actions are finite (one bool),
 death causes of the step and the alive mask ((B, N) bytes each), one bool per rare event
 (a slot takeover, a topology change, repairs due) and, for the swarms a strike hits, their
 alive mask, slots and positions. Host arrays handed in (actions, initial states) are
-copied to the device. Host views and copies: :mod:`.torch_host`.
+copied to the device. Host views and copies: :mod:`.host`.
 """
 
 from __future__ import annotations
@@ -28,7 +28,6 @@ import math
 import numpy as np
 import torch
 
-from swarm_env.sim.backends import torch_geometry as tg
 from swarm_env.sim.backends.base import (
     STRUCK,
     Accumulators,
@@ -37,9 +36,10 @@ from swarm_env.sim.backends.base import (
     StepOutput,
     SwarmArrays,
 )
-from swarm_env.sim.backends.torch_host import HostAccess
-from swarm_env.sim.backends.torch_ops import DTYPES, device_of
-from swarm_env.sim.backends.torch_step import STAGES, Stages
+from swarm_env.sim.backends.torch import geometry as tg
+from swarm_env.sim.backends.torch.host import HostAccess
+from swarm_env.sim.backends.torch.ops import DTYPES, device_of
+from swarm_env.sim.backends.torch.step import STAGES, Stages
 from swarm_env.sim.geometry import GEOMETRY_FIELDS, Geometry
 
 _FLOAT64_FIELDS = {"time"}  # geometry fields kept in float64 whatever the dtype
@@ -110,7 +110,7 @@ class TorchBackend(HostAccess, Backend):
         self.repair_before = torch.zeros((B, N), dtype=f, device=dev)
 
     def compile(self, mode: str | None = None, stages=STAGES, dynamic: bool = False) -> None:
-        """Compile the step's ``stages`` (:mod:`.torch_step`) with ``torch.compile(mode=...)``
+        """Compile the step's ``stages`` (:mod:`.step`) with ``torch.compile(mode=...)``
         (``"reduce-overhead"``: CUDA graphs on a GPU). Each stage compiles on its first
         call (seconds to minutes) and then runs as fused kernels; calls on a subset of the
         swarms (after resets) stay eager. ``dynamic=True`` compiles once for any B (one

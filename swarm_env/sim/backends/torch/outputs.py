@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import torch
 
-from swarm_env.sim.backends.torch_geometry import gather_rows
-from swarm_env.sim.backends.torch_ops import repair_potential
+from swarm_env.sim.backends.torch.geometry import gather_rows
+from swarm_env.sim.backends.torch.ops import repair_potential
 from swarm_env.sim.observation import (
     OBSERVATION_LAYOUT,
     ORIGIN_SCALE,

@@ -1,8 +1,9 @@
 """Geometry kernels of the numba backend: formation frame, slot takeovers, topology, coverage.
 
-For one swarm ``b`` each function computes what :mod:`.numpy_backend` computes for all
-swarms at once (the mirrored function is named in its docstring); see
-:mod:`.numba_kernels` for the shared conventions and the constants layout ``C_*``.
+For one swarm ``b`` each function computes what the numpy reference
+(:mod:`swarm_env.sim.backends.numpy`) computes for all swarms at once (the mirrored
+function is named in its docstring); see
+:mod:`.kernels` for the shared conventions and the constants layout ``C_*``.
 """
 
 from __future__ import annotations
@@ -10,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from swarm_env.sim import coverage
-from swarm_env.sim.backends.numba_kernels import (
+from swarm_env.sim.backends.numba.kernels import (
     C_ALTITUDE,
     C_COLS,
     C_COMM,

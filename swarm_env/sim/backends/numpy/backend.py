@@ -4,7 +4,7 @@ Every quantity is computed over all swarms at once from the functions of
 :mod:`swarm_env.sim.coverage`, :mod:`swarm_env.sim.topology`,
 :mod:`swarm_env.sim.observation` and :mod:`swarm_env.sim.reward`; the physics is
 :func:`swarm_env.sim.physics.integrate` with the numpy integrator. This is the definition
-that the compiled backend (:mod:`.numba_backend`) is tested against.
+that the compiled backend (:mod:`swarm_env.sim.backends.numba`) is tested against.
 """
 
 from __future__ import annotations

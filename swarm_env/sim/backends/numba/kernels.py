@@ -1,10 +1,11 @@
 """Per-swarm kernels of the numba backend: the numpy reference as loops over UAVs.
 
-Each function here computes, for one swarm ``b``, what :mod:`.numpy_backend` computes for
-all swarms at once (the function it mirrors is named in its docstring); the drivers of
-:mod:`.numba_backend` run them inside one ``prange`` loop over swarms, so one control step
-of B swarms is one pass over memory instead of a few hundred numpy calls (at B = 1 those
-calls cost 20x the physics). Written in numba's subset of Python and compiled on first use.
+Each function here computes, for one swarm ``b``, what the numpy reference
+(:mod:`swarm_env.sim.backends.numpy`) computes for all swarms at once (the function it
+mirrors is named in its docstring); the drivers of :mod:`.backend` run them inside one
+``prange`` loop over swarms, so one control step of B swarms is one pass over memory
+instead of a few hundred numpy calls (at B = 1 those calls cost 20x the physics). Written
+in numba's subset of Python and compiled on first use.
 
 Formulas that read the same on arrays and scalars are shared, not copied: the footprint
 overlap (:func:`swarm_env.sim.coverage.interval_overlap`), the slot takeover
@@ -20,7 +21,7 @@ they can decide something.
 
 ``g`` is the backend's :class:`~swarm_env.sim.geometry.Geometry` and ``c`` the packed
 constants whose layout is the ``C_*`` indices below. The geometry kernels (frame, slot
-takeovers, topology, coverage) are in :mod:`.numba_geometry`.
+takeovers, topology, coverage) are in :mod:`.geometry`.
 """
 
 from __future__ import annotations
@@ -39,7 +40,7 @@ _repair_potential = reward.repair_potential
 HELPERS = ("_desired_attitude", "_govern_speed", "_repair_potential")
 
 
-# Layout of the packed float64 constants vector (numba_backend.pack_constants).
+# Layout of the packed float64 constants vector (backend.pack_constants).
 (C_ROWS, C_COLS, C_SPACING, C_ALTITUDE, C_FILL_RADIUS, C_FILL_TOL, C_SIDE, C_SCALES,
  C_SAFE, C_COMM, C_DT, C_RESTORED, C_OBS_CLIP, C_FVX, C_FVY, C_MODE, C_ACCEL_XY,
  C_ACCEL_Z, C_GRAVITY, C_TORQUE, C_MAX_SPEED, C_GROUND, C_ENVELOPE, C_WEIGHTS) = range(24)
@@ -57,7 +58,7 @@ NEIGHBOUR_BLOCK = 7
 
 if REWARD_TERMS != ("coverage", "holes", "formation", "collision", "connectivity", "effort",
                     "repair"):
-    raise RuntimeError("reward terms changed: update numba_kernels.rewards")
+    raise RuntimeError("reward terms changed: update swarm_env.sim.backends.numba.kernels.rewards")
 
 
 def _clip(x, low, high):

@@ -1,13 +1,14 @@
 """The numba backend: the per-step work as compiled kernels, one ``prange`` loop over swarms.
 
-The drivers below run the per-swarm kernels of :mod:`.numba_kernels` and
-:mod:`.numba_geometry` for every swarm; the physics is the fused compiled integrator of
-:mod:`swarm_env.sim.physics`. Every driver exists twice from one source: a
-``parallel=True`` build for many swarms (from ``PARALLEL_FROM`` on) and a serial build for
-a few, where starting threads costs more than the work. Kernels are compiled on first use
-and cached on disk (:func:`swarm_env.sim.jit.njit_cached`; ``NUMBA_CACHE_DIR`` moves the
-cache). ``tests/test_kernels.py`` checks that this backend and :mod:`.numpy_backend` give
-the same trajectories, observations, rewards and metrics.
+The drivers below run the per-swarm kernels of :mod:`.kernels` and :mod:`.geometry` for
+every swarm; the physics is the fused compiled integrator of :mod:`swarm_env.sim.physics`.
+Every driver exists twice from one source: a ``parallel=True`` build for many swarms (from
+``PARALLEL_FROM`` on) and a serial build for a few, where starting threads costs more than
+the work. Kernels are compiled on first use and cached on disk
+(:func:`swarm_env.sim.jit.njit_cached`; ``NUMBA_CACHE_DIR`` moves the cache).
+``tests/test_kernels.py`` checks that this backend and the numpy reference
+(:mod:`swarm_env.sim.backends.numpy`) give the same trajectories, observations, rewards and
+metrics.
 """
 
 from __future__ import annotations
@@ -15,10 +16,10 @@ from __future__ import annotations
 import numpy as np
 
 from swarm_env.sim import dynamics
-from swarm_env.sim.backends import numba_kernels as nk
 from swarm_env.sim.backends.base import Backend, StepOutput
-from swarm_env.sim.backends.numba_geometry import refresh, update_origin
-from swarm_env.sim.backends.numba_kernels import (
+from swarm_env.sim.backends.numba import kernels as nk
+from swarm_env.sim.backends.numba.geometry import refresh, update_origin
+from swarm_env.sim.backends.numba.kernels import (
     accumulate,
     envelope,
     observe,
@@ -33,13 +34,8 @@ from swarm_env.sim.reward import REWARD_TERMS
 PARALLEL_FROM = 32
 
 
-def numba_available() -> bool:
-    """Whether the compiled backend can be used."""
-    return numba is not None
-
-
 def pack_constants(config) -> np.ndarray:
-    """Float64 vector of the config values the kernels read (layout: ``numba_kernels.C_*``)."""
+    """Float64 vector of the config values the kernels read (layout: ``kernels.C_*``)."""
     c = np.zeros(nk.NUM_CONSTANTS)
     c[nk.C_ROWS], c[nk.C_COLS] = config.rows, config.cols
     c[nk.C_SPACING], c[nk.C_ALTITUDE] = config.spacing, config.altitude
@@ -64,7 +60,7 @@ def pack_constants(config) -> np.ndarray:
 
 
 def observation_layout() -> np.ndarray:
-    """Start index of each block of ``numba_kernels.OBS_BLOCKS`` in the observation, int64."""
+    """Start index of each block of ``kernels.OBS_BLOCKS`` in the observation, int64."""
     starts = np.array([OBS_SLICES[name].start for name in nk.OBS_BLOCKS], dtype=np.int64)
     nbr = [OBS_SLICES[f"neighbour_{d}"].start for d in ("+x", "-x", "+y", "-y")]
     if np.any(np.diff(nbr) != nk.NEIGHBOUR_BLOCK) or OBS_SLICES["nearest_hole"].stop != \
@@ -187,4 +183,4 @@ class NumbaBackend(Backend):
         return out
 
 
-__all__ = ["PARALLEL_FROM", "NumbaBackend", "driver", "numba_available", "pack_constants"]
+__all__ = ["PARALLEL_FROM", "NumbaBackend", "driver", "observation_layout", "pack_constants"]

@@ -2,7 +2,7 @@
 
 :class:`Stages` holds a config's constants and splits one control step into pure
 functions of tensors with shapes fixed by B and N: no host synchronisation, no in-place
-writes to their inputs, no data-dependent shapes. The backend (:mod:`.torch_backend`)
+writes to their inputs, no data-dependent shapes. The backend (:mod:`.backend`)
 calls them in order, writes their results into its persistent tensors and runs the rare,
 data-dependent parts in between (slot takeovers, connectivity and cut vertices, the
 surplus matching). So ``torch.compile`` can compile each stage once per batch size
@@ -20,10 +20,10 @@ import torch
 
 from swarm_env.sim import coverage as cov
 from swarm_env.sim import dynamics, topology
-from swarm_env.sim.backends import torch_geometry as tg
-from swarm_env.sim.backends import torch_outputs as to
 from swarm_env.sim.backends.base import CRASHED, OUT_OF_BOUNDS
-from swarm_env.sim.backends.torch_ops import desired_attitude, govern_speed, rk4_substep
+from swarm_env.sim.backends.torch import geometry as tg
+from swarm_env.sim.backends.torch import outputs as to
+from swarm_env.sim.backends.torch.ops import desired_attitude, govern_speed, rk4_substep
 
 Tensor = torch.Tensor
 
@@ -77,7 +77,7 @@ class Stages:
 
     def substep(self, state, cmd, t, phase_cos, phase_sin):
         """One RK4 step of ``sim_dt`` from times ``t`` (B, 1): ``dynamics._rk4_substep``
-        itself on tensors (:mod:`.torch_ops`); the new (B, N, 12) state and the integral of
+        itself on tensors (:mod:`.ops`); the new (B, N, 12) state and the integral of
         |U|^2. The stage that ``torch.compile`` fuses (once, then called ``substeps``
         times per control step)."""
         cfg = self.config

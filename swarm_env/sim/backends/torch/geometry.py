@@ -18,7 +18,7 @@ import math
 
 import torch
 
-from swarm_env.sim.backends.torch_ops import interval_overlap
+from swarm_env.sim.backends.torch.ops import interval_overlap
 
 Tensor = torch.Tensor
 

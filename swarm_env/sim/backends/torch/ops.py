@@ -10,7 +10,7 @@ of its module's globals in which ``np`` is :data:`TORCH_AS_NUMPY`, a namespace o
 few names implemented with torch, and in which the helpers call each other's rebound
 copies (as :func:`swarm_env.sim.physics._get_numba_kernel` wires the compiled ones). So
 the torch physics has no twin: a change in ``dynamics.py`` reaches all three backends
-(:meth:`swarm_env.sim.backends.torch_step.Stages.physics` is the substep loop of
+(:meth:`swarm_env.sim.backends.torch.step.Stages.physics` is the substep loop of
 ``physics.integrate``). ``torch.compile`` traces through the rebound code as through any
 Python, so the compiled physics is the same source again.
 
