@@ -19,7 +19,8 @@ from swarm_env.control import (
     sig,
 )
 from swarm_env.control.repair import bottleneck_assignment
-from swarm_env.sim.topology import laplacian, slot_offsets, uav_adjacency
+from swarm_env.sim.links import uav_links
+from swarm_env.sim.topology import laplacian, slot_offsets
 
 
 def test_planner_reproduces_eq_33():
@@ -165,7 +166,7 @@ def test_consensus_is_at_rest_on_a_moving_formation():
     offsets = np.column_stack([slot_offsets(6, 6, 10.0), np.zeros(36)])
     pos = offsets + [3.0, 4.0, 100.0]
     vel = np.tile([4.0, 4.0, 0.0], (36, 1))
-    lap = laplacian(uav_adjacency(np.arange(36), np.ones(36, bool), 6, 6))
+    lap = laplacian(uav_links(np.arange(36), np.ones(36, bool), 6, 6))
     acc = consensus_acceleration(pos, vel, offsets, lap, np.array([4.0, 4.0]), 100.0,
                                  ConsensusGains())
     np.testing.assert_allclose(acc, 0.0, atol=1e-12)

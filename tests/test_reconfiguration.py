@@ -66,12 +66,12 @@ def test_repeated_strikes_are_replanned_and_restored():
     assert len(policy.plans) == 3
 
 
-def test_the_policy_acts_from_the_state_vector_alone():
+def test_the_policy_acts_from_the_state_vector_and_the_links_alone():
     env = swarm_env.parallel_env(**scenario_kwargs("single", 10_000, max_cycles=80))
     env.reset(seed=10_000)
     policy = WholeFormationPolicy.for_env(env)
     while env.agents:
-        actions = policy(env.state())
+        actions = policy(env.state(), env.geometry.adjacency)
         assert actions.shape == (36, 3) and np.isfinite(actions).all()
         assert np.abs(actions).max() <= 1.0
         env.step({a: actions[int(a.split("_")[1]) - 1] for a in env.agents})

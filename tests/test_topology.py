@@ -3,12 +3,12 @@
 import numpy as np
 import pytest
 
-from swarm_env.sim import topology
+from swarm_env.sim import links, topology
 
 
 def full_grid(rows=6, cols=6):
     n = rows * cols
-    return topology.uav_adjacency(np.arange(n), np.ones(n, bool), rows, cols)
+    return links.uav_links(np.arange(n), np.ones(n, bool), rows, cols)
 
 
 def test_6x6_grid_has_60_links_and_degrees_2_3_4():
@@ -34,15 +34,15 @@ def test_connectivity_after_removals():
     alive = np.ones(n, bool)
     assert topology.is_connected(full_grid(), alive)
     alive[25] = False  # one interior UAV lost: still connected
-    adj = topology.uav_adjacency(np.arange(n), alive, 6, 6)
+    adj = links.uav_links(np.arange(n), alive, 6, 6)
     assert topology.is_connected(adj, alive)
     column = np.ones(n, bool)
     column[np.arange(6) * 6 + 2] = False  # a whole column gone: split in two
-    adj = topology.uav_adjacency(np.arange(n), column, 6, 6)
+    adj = links.uav_links(np.arange(n), column, 6, 6)
     assert not topology.is_connected(adj, column)
     corner = np.ones(n, bool)
     corner[[1, 6]] = False  # both neighbours of UAV 1 gone: UAV 1 isolated
-    adj = topology.uav_adjacency(np.arange(n), corner, 6, 6)
+    adj = links.uav_links(np.arange(n), corner, 6, 6)
     assert not topology.is_connected(adj, corner)
 
 
@@ -51,7 +51,7 @@ def test_batched_connectivity_and_laplacian():
     alive = np.ones((3, n), bool)
     alive[1, np.arange(6) * 6 + 2] = False
     slots = np.tile(np.arange(n), (3, 1))
-    adj = topology.uav_adjacency(slots, alive, 6, 6)
+    adj = links.uav_links(slots, alive, 6, 6)
     np.testing.assert_array_equal(topology.is_connected(adj, alive), [True, False, True])
     np.testing.assert_allclose(topology.laplacian(adj).sum(axis=-1), 0.0)
 
@@ -59,7 +59,7 @@ def test_batched_connectivity_and_laplacian():
 def test_cut_vertices_of_a_path_and_a_grid():
     alive = np.zeros(36, bool)
     alive[:6] = True  # the first row is a path of 6 UAVs
-    adj = topology.uav_adjacency(np.arange(36), alive, 6, 6)
+    adj = links.uav_links(np.arange(36), alive, 6, 6)
     np.testing.assert_array_equal(np.flatnonzero(topology.cut_vertices(adj, alive)),
                                   [1, 2, 3, 4])
     full = np.ones(36, bool)
@@ -71,6 +71,6 @@ def test_comm_radius_limits_links():
     pos[:, 0] = 10.0 * (np.arange(36) % 6)
     pos[:, 1] = 10.0 * (np.arange(36) // 6)
     pos[0, :2] = (-5.0, -5.0)  # UAV 1 drifted 11.2 m from UAV 2 and UAV 7
-    adj = topology.uav_adjacency(np.arange(36), np.ones(36, bool), 6, 6, pos, comm_radius=11.0)
+    adj = links.uav_links(np.arange(36), np.ones(36, bool), 6, 6, pos, comm_radius=11.0)
     assert not adj[0].any()
     assert adj.sum() // 2 == 58

@@ -41,6 +41,7 @@ from swarm_env.control.consensus import ConsensusGains, consensus_acceleration
 from swarm_env.envs.pettingzoo import agent_indices, parallel_env
 from swarm_env.sim import topology
 from swarm_env.sim.geometry import Geometry
+from swarm_env.sim.links import member_links
 from swarm_env.validation import PlainFields, check_choice, check_instance, check_real
 
 DETACH_MODES = ("auto", "action")
@@ -202,8 +203,7 @@ class ResidualConsensus:
                              f"got shape {learned.shape}")
         detached = self.detached(geo, learned)
         attached = geo.alive & ~detached
-        adjacency = topology.uav_adjacency(geo.slot_of, attached, cfg.rows, cfg.cols,
-                                           geo.pos, cfg.comm_radius)
+        adjacency = member_links(geo.adjacency, attached)  # the sim's links, attached UAVs
         base = consensus_acceleration(geo.pos, geo.vel, self.offsets[geo.slot_of],
                                       topology.laplacian(adjacency),
                                       np.asarray(cfg.formation_velocity), cfg.altitude,

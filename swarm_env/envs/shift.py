@@ -57,6 +57,7 @@ from swarm_env.control.consensus import ConsensusGains, consensus_acceleration
 from swarm_env.envs.pettingzoo import agent_indices
 from swarm_env.sim import topology
 from swarm_env.sim.geometry import Geometry
+from swarm_env.sim.links import member_links
 from swarm_env.validation import PlainFields, check_instance, check_real
 
 SHIFT_FEATURES = ("is_surplus", "is_eligible", "vacancy_dx", "vacancy_dy",
@@ -318,8 +319,7 @@ class ShiftLayer:
         shifting, into = self.shifting(geo, learned[..., 3], cand)
         guided = surplus | shifting
         attached = geo.alive & ~guided
-        adjacency = topology.uav_adjacency(geo.slot_of, attached, cfg.rows, cfg.cols,
-                                           geo.pos, cfg.comm_radius)
+        adjacency = member_links(geo.adjacency, attached)  # the sim's links, attached UAVs
         base = consensus_acceleration(geo.pos, geo.vel, self.offsets[geo.slot_of],
                                       topology.laplacian(adjacency), self.w, cfg.altitude,
                                       st.consensus, self.drag) / self.limits

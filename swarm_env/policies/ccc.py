@@ -1,10 +1,11 @@
 """The paper's continuous coverage control (CCC) as a policy over the env's public interface.
 
 Every control step the policy reads ``env.state()`` (decoded with the env's documented
-layout) and returns ``acceleration`` actions for the live agents:
+layout) and the sim's communication links (``env.unwrapped.geometry.adjacency``, the rule of
+:mod:`swarm_env.sim.links`) and returns ``acceleration`` actions for the live agents:
 
 1. UAVs in formation follow the consensus law of eq. 13 over the Laplacian of the current
-   4-connected topology (repairing UAVs are taken out of the graph while they fly).
+   links (repairing UAVs are taken out of the graph while they fly).
 2. When a target slot is *vacant* (its owner was struck), the surplus UAVs on the trailing
    edge are assigned to the vacant slots minimising the longest repair time (eq. 14-15),
    never taking a UAV whose departure would disconnect the formation (if some surplus
@@ -23,8 +24,8 @@ layout) and returns ``acceleration`` actions for the live agents:
    ``events`` (and a warning) and falls back to consensus reassignment, which moves the
    surplus UAV's formation offset E_d to the hole without a speed bound.
 
-Only ``env.config`` (the arguments the user built the env with) and ``env.state()`` are
-used, so a learned policy can get exactly the same information.
+Only ``env.config`` (the arguments the user built the env with), ``env.state()`` and the
+geometry's links are used, so a learned policy can get exactly the same information.
 """
 
 from __future__ import annotations
@@ -47,6 +48,7 @@ from swarm_env.control.repair import (
 )
 from swarm_env.policies.tracking import TrackingPolicy
 from swarm_env.sim import topology
+from swarm_env.sim.links import member_links
 from swarm_env.validation import PlainFields, check_bool, check_instance, check_int, check_real
 
 
@@ -83,9 +85,10 @@ class CCCPolicy(TrackingPolicy):
     """Consensus + NFTSM continuous coverage control (see the module docstring).
 
     Build it from the env's config (``CCCPolicy(env.config)``, or ``CCCPolicy.for_env``),
-    call :meth:`reset` at every episode start and :meth:`act` (or ``policy(env.state())``)
-    every step (the protocol of :mod:`swarm_env.policies.base`). ``plans`` holds the
-    active repairs, ``history`` every plan made, ``events`` what the planner decided and why.
+    call :meth:`reset` at every episode start and :meth:`act` (or ``policy(env.state(),
+    env.unwrapped.geometry.adjacency)``) every step (the protocol of
+    :mod:`swarm_env.policies.base`). ``plans`` holds the active repairs, ``history`` every
+    plan made, ``events`` what the planner decided and why.
     """
 
     def __init__(self, config: EnvConfig, settings: CCCSettings | None = None):
@@ -105,11 +108,13 @@ class CCCPolicy(TrackingPolicy):
         self._warned = False
 
     # ------------------------------------------------------------------ acting
-    def __call__(self, state: np.ndarray) -> np.ndarray:
-        """Normalised actions (N, 3) for every UAV (zero rows for dead ones) from a state."""
+    def __call__(self, state: np.ndarray, links: np.ndarray) -> np.ndarray:
+        """Normalised actions (N, 3) for every UAV (zero rows for dead ones) from a state
+        and the sim's communication links (N, N) bool (``env.unwrapped.geometry.adjacency``)."""
         s, t = self._decode(state)
+        links = np.asarray(links, dtype=bool)
         self._update_plans(t, s)
-        self._plan_vacancies(t, s)
+        self._plan_vacancies(t, s, links)
         goal = s["slot"].copy()
         for uav, target_slot in self._reassigned.items():
             goal[uav] = target_slot
@@ -119,7 +124,7 @@ class CCCPolicy(TrackingPolicy):
             refs[:, k] = plan.reference(t)
             if t > plan.t_start + plan.duration:  # ride on the actual slot after arrival
                 refs[0, k] = self._slot_world(s, plan.slot)
-        return self.tracker.actions(s, goal, tracked, *refs)
+        return self.tracker.actions(s, links, goal, tracked, *refs)
 
     def _slot_world(self, s: dict, slot: int | np.ndarray) -> np.ndarray:
         """World position(s) (m) of slot(s) in the current formation frame."""
@@ -163,7 +168,7 @@ class CCCPolicy(TrackingPolicy):
         if not self.plans:
             self._overload = False
 
-    def _plan_vacancies(self, t: float, s: dict) -> None:
+    def _plan_vacancies(self, t: float, s: dict, links: np.ndarray) -> None:
         if not self.settings.repair:
             return
         alive, slot, target = s["alive"], s["slot"], s["target"]
@@ -183,8 +188,7 @@ class CCCPolicy(TrackingPolicy):
         moving = np.zeros(n, dtype=bool)
         moving[list(self.plans)] = True
         nodes = alive & ~moving
-        adjacency = topology.uav_adjacency(slot, nodes, self.config.rows, self.config.cols,
-                                           s["position"], self.config.comm_radius)
+        adjacency = member_links(links, nodes)  # the sim's links without the repair UAVs
         if not topology.is_connected(adjacency, nodes):
             self._plan_overload(t, s, reason="the communication graph is split")
             return

@@ -16,16 +16,17 @@ from each other only in the planner:
 3. Movers track their time-parametrised references with the paper's NFTSM law (eq. 17-18);
    after a reference ends they ride on their slot until the env hands it to them and they
    have settled, then rejoin the formation. Everyone else follows the consensus law
-   (eq. 13) over the topology without the movers, exactly as in :class:`CCCPolicy`.
+   (eq. 13) over the sim's links without the movers, exactly as in :class:`CCCPolicy`.
    References live in the frame of the UAVs that stay: its origin is the mean of
    ``p_i - E_i`` over them (the planned frame ``origin + v_f t`` when everyone moves), so
    a whole-formation move does not drag the frame its movers fly in.
 
-Planners: :func:`~swarm_env.planning.straight.plan_straight` (synchronised straight
-lines, :class:`WholeFormationPolicy`), PSO (:class:`PSOPolicy`), RRT (:class:`RRTPolicy`)
-and direct collocation (:class:`CollocationPolicy`). Only ``env.config`` and
-``env.state()`` are used. A new strike while movers fly re-plans from where everyone is
-(the new references start at rest in the frame, so a flying mover brakes into them).
+Planners: :func:`~swarm_env.planning.straight.plan_straight` (synchronised straight lines,
+:class:`WholeFormationPolicy`), PSO (:class:`PSOPolicy`), RRT (:class:`RRTPolicy`) and
+direct collocation (:class:`CollocationPolicy`). Only ``env.config``, ``env.state()`` and
+the geometry's communication links are used. A new strike while movers fly re-plans from
+where everyone is (the new references start at rest in the frame, so a flying mover brakes
+into them).
 """
 
 from __future__ import annotations
@@ -176,8 +177,9 @@ class ReconfigurationPolicy(TrackingPolicy):
         self._origin0 = np.zeros(2)
 
     # ------------------------------------------------------------------ acting
-    def __call__(self, state: np.ndarray) -> np.ndarray:
-        """Normalised actions (N, 3) for every UAV (zero rows for dead ones) from a state."""
+    def __call__(self, state: np.ndarray, links: np.ndarray) -> np.ndarray:
+        """Normalised actions (N, 3) for every UAV (zero rows for dead ones) from a state
+        and the sim's communication links (N, N) bool (``env.unwrapped.geometry.adjacency``)."""
         s, t = self._decode(state)
         if self._alive is not None and np.any(s["alive"] != self._alive):
             self._plan(t, s)
@@ -186,7 +188,7 @@ class ReconfigurationPolicy(TrackingPolicy):
         moving = self._moving()
         tracked = np.flatnonzero(moving)
         refs = self._references(t, s, moving) if tracked.size else np.zeros((3, 0, 3))
-        return self.tracker.actions(s, s["slot"], tracked, *refs)
+        return self.tracker.actions(s, np.asarray(links, dtype=bool), s["slot"], tracked, *refs)
 
     def _moving(self) -> np.ndarray:
         """(N,) bool: the movers still tracking their plan."""

@@ -1,11 +1,12 @@
 """The execution layer every planning policy shares: consensus in formation, NFTSM in flight.
 
-UAVs in formation follow the consensus law of eq. 13 over the topology of the UAVs in
-formation (UAVs flying a plan are taken out of the graph); UAVs flying a plan track their
-world references with the NFTSM law of eq. 17-18. The result is the env's normalised
-``acceleration`` action. :class:`~swarm_env.policies.CCCPolicy` and the comparison
-policies of :mod:`swarm_env.policies.reconfiguration` both act through it, so they differ
-only in what they plan.
+UAVs in formation follow the consensus law of eq. 13 over the sim's communication links
+among the UAVs in formation (:mod:`swarm_env.sim.links`; UAVs flying a plan are taken out
+of the graph); UAVs flying a plan track their world references with the NFTSM law of
+eq. 17-18. The result is the env's normalised ``acceleration`` action.
+:class:`~swarm_env.policies.CCCPolicy` and the comparison policies of
+:mod:`swarm_env.policies.reconfiguration` both act through it, so they differ only in what
+they plan.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from swarm_env.config import EnvConfig
 from swarm_env.control.consensus import ConsensusGains, consensus_acceleration
 from swarm_env.control.nftsm import NFTSMGains, nftsm_acceleration
 from swarm_env.sim import topology
+from swarm_env.sim.links import planned_links
 from swarm_env.sim.observation import decode_state
 
 
@@ -38,11 +40,14 @@ class FormationTracker:
         self.drag = np.array(config.quad.linear_drag)
         self.agent_index = {f"uav_{k + 1}": k for k in range(n)}
 
-    def actions(self, s: dict, formation_slots: np.ndarray, tracked: np.ndarray,
-                ref_pos: np.ndarray, ref_vel: np.ndarray, ref_acc: np.ndarray) -> np.ndarray:
+    def actions(self, s: dict, links: np.ndarray, formation_slots: np.ndarray,
+                tracked: np.ndarray, ref_pos: np.ndarray, ref_vel: np.ndarray,
+                ref_acc: np.ndarray) -> np.ndarray:
         """Normalised actions (N, 3) (zero rows for dead UAVs) from a decoded state ``s``.
 
-        ``formation_slots`` (N,) the slot whose offset E_d each UAV in formation holds;
+        ``links`` (N, N) bool the sim's communication links (``geometry.adjacency``);
+        ``formation_slots`` (N,) the slot whose offset E_d each UAV in formation holds (a
+        slot other than its own gives it that slot's links: :func:`links.planned_links`);
         ``tracked`` (K,) indices of the UAVs flying a plan, with world references
         ``ref_pos`` (K, 3) m, ``ref_vel`` (K, 3) m/s and ``ref_acc`` (K, 3) m/s^2.
         """
@@ -51,8 +56,8 @@ class FormationTracker:
         tracked = np.asarray(tracked, dtype=int)
         in_formation = alive.copy()
         in_formation[tracked] = False
-        adjacency = topology.uav_adjacency(formation_slots, in_formation, cfg.rows, cfg.cols,
-                                           pos, cfg.comm_radius)
+        adjacency = planned_links(links, s["slot"], formation_slots, in_formation, cfg.rows,
+                                  cfg.cols, pos, cfg.comm_radius)
         acc = consensus_acceleration(pos, vel, self.offsets[formation_slots],
                                      topology.laplacian(adjacency), s["formation_velocity"],
                                      cfg.altitude, self.consensus, self.drag)
@@ -72,7 +77,8 @@ class TrackingPolicy:
     """Base of the policies that plan from ``env.state()`` and fly through a tracker.
 
     Subclasses set up ``self.tracker`` with :meth:`_init_tracking` and implement
-    ``reset(seed=None)`` and ``__call__(state) -> (N, 3)`` actions; :meth:`act` (the
+    ``reset(seed=None)`` and ``__call__(state, links) -> (N, 3)`` actions (``links``: the
+    geometry's (N, N) communication links); :meth:`act` (the
     policy protocol of :mod:`swarm_env.policies.base`) and :meth:`for_env` come from here.
     """
 
@@ -90,10 +96,11 @@ class TrackingPolicy:
         return cls(env.unwrapped.config, *args, **kwargs)
 
     def act(self, observations, env) -> dict[str, np.ndarray]:
-        """Actions for the env's live agents, planned from ``env.state()`` (the global
-        state holds everything these planners read; the per-agent observations are not
-        needed)."""
-        return self.tracker.for_agents(self(env.state()), env.agents)
+        """Actions for the env's live agents, planned from ``env.state()`` and the sim's
+        communication links ``env.unwrapped.geometry.adjacency`` (everything these
+        planners read; the per-agent observations are not needed)."""
+        return self.tracker.for_agents(self(env.state(), env.unwrapped.geometry.adjacency),
+                                       env.agents)
 
     def _decode(self, state: np.ndarray) -> tuple[dict, float]:
         """The decoded ``state()`` vector and the episode time (s) it was taken at."""

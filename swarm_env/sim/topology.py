@@ -1,9 +1,11 @@
-"""Grid slots and the 4-connected communication topology (eq. 7-8).
+"""Grid slots, the 4-connected slot graph and graph functions (eq. 7-8).
 
 Slots are numbered row by row from 0 (slot ``s`` is the paper's UAV ``s + 1`` position):
-``x = spacing * (s % cols)``, ``y = spacing * (s // cols)``. Two alive UAVs communicate when
-their slots are grid neighbours (left/right/front/back) and, if a communication radius is
-set, their distance is within it. All functions take a leading batch shape ``...``.
+``x = spacing * (s % cols)``, ``y = spacing * (s // cols)``. Which UAVs are linked is the
+rule of :mod:`swarm_env.sim.links` (the owners of neighbouring slots, within the
+communication radius); here are the slot graph it starts from and the functions on any
+link graph (Laplacian, reachability, connectivity, cut vertices). All functions take a
+leading batch shape ``...``.
 """
 
 from __future__ import annotations
@@ -46,27 +48,6 @@ def slot_adjacency(rows: int, cols: int) -> np.ndarray:
     ok = dst >= 0
     adj[src[ok], dst[ok]] = True
     adj.setflags(write=False)
-    return adj
-
-
-def uav_adjacency(slot_of: np.ndarray, alive: np.ndarray, rows: int, cols: int,
-                  positions: np.ndarray | None = None,
-                  comm_radius: float | None = None) -> np.ndarray:
-    """Communication adjacency O_n between UAVs, (..., N, N) bool (eq. 7).
-
-    ``slot_of`` (..., N) is each UAV's slot (-1 for none), ``alive`` (..., N) bool. With
-    ``comm_radius`` the link also needs the 3-D distance (``positions`` (..., N, 3)) within it.
-    """
-    slot_of = np.asarray(slot_of)
-    valid = alive & (slot_of >= 0)
-    s = np.where(valid, slot_of, 0)
-    adj = slot_adjacency(rows, cols)[s[..., :, None], s[..., None, :]]
-    adj &= valid[..., :, None] & valid[..., None, :]
-    if comm_radius is not None:
-        if positions is None:
-            raise ValueError("uav_adjacency needs positions when comm_radius is set")
-        diff = positions[..., :, None, :] - positions[..., None, :, :]
-        adj &= np.einsum("...k,...k->...", diff, diff) <= comm_radius * comm_radius
     return adj
 
 

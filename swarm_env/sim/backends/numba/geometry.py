@@ -232,7 +232,7 @@ def refresh(b, state, alive, slot_of, origin, time, c, offsets, rank, neighbours
                 g.near_count[b, j] += 1
     g.min_distance[b] = np.sqrt(closest)
 
-    # owners, links (topology.uav_adjacency), cached connectivity and cut vertices
+    # owners, links (links.uav_links), cached connectivity and cut vertices
     owner = g.owner[b]
     owner[:] = -1
     for i in range(n):

@@ -1,7 +1,7 @@
 """The numpy reference backend: the engine's per-step work as readable vectorised numpy.
 
 Every quantity is computed over all swarms at once from the functions of
-:mod:`swarm_env.sim.coverage`, :mod:`swarm_env.sim.topology`,
+:mod:`swarm_env.sim.coverage`, :mod:`swarm_env.sim.links`, :mod:`swarm_env.sim.topology`,
 :mod:`swarm_env.sim.observation` and :mod:`swarm_env.sim.reward`; the physics is
 :func:`swarm_env.sim.physics.integrate` with the numpy integrator. This is the definition
 that the compiled backend (:mod:`swarm_env.sim.backends.numba`) is tested against.
@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from swarm_env.sim import coverage as cov
-from swarm_env.sim import dynamics, topology
+from swarm_env.sim import dynamics, links, topology
 from swarm_env.sim.backends.base import CRASHED, OUT_OF_BOUNDS, Backend, StepOutput
 from swarm_env.sim.observation import build_observations
 from swarm_env.sim.reward import REWARD_TERMS, assigned_distance, repair_progress, reward_terms
@@ -142,8 +142,7 @@ class NumpyBackend(Backend):
             cfg.footprint_scales_with_altitude)
         dist = cov.pair_distances(pos, alive)
         near = dist < cfg.safe_distance
-        adjacency = topology.uav_adjacency(slot_of, alive, cfg.rows, cfg.cols, pos,
-                                           cfg.comm_radius)
+        adjacency = links.uav_links(slot_of, alive, cfg.rows, cfg.cols, pos, cfg.comm_radius)
         c = self.caches  # connectivity and cut vertices change only with the topology
         changed = np.any(adjacency != self._prev_adjacency[idx], axis=(1, 2)) | np.any(
             alive != c.prev_alive[idx], axis=1)

@@ -1,15 +1,16 @@
 """Geometry of the torch backend: the numpy reference's array functions, on tensors.
 
 Each function mirrors the reference function it names (:mod:`swarm_env.sim.coverage`,
-:mod:`swarm_env.sim.topology`) over a leading swarm axis, with the same formulas in the
-same order, so float64 results agree with numpy to rounding. What differs is only what
-keeps a GPU busy and synchronisation-free: no boolean-mask indexing (masks and
-``torch.where`` instead), scatters into a spare column instead of indexing by the alive
-UAVs, per-component differences instead of (B, N, N, 3) arrays. Three steps depend on the
-data, each preceded by one small device-to-host read, and run only for the swarms that
-need them: slot takeovers (:func:`claim_slots`, a loop over the UAVs vectorised over the
-claiming swarms), connectivity and cut vertices (:func:`connectivity`, when the links
-changed) and the surplus matching (:func:`assign_surplus`, while repairs are due).
+:mod:`swarm_env.sim.links`, :mod:`swarm_env.sim.topology`) over a leading swarm axis, with
+the same formulas in the same order, so float64 results agree with numpy to rounding. What
+differs is only what keeps a GPU busy and synchronisation-free: no boolean-mask indexing
+(masks and ``torch.where`` instead), scatters into a spare column instead of indexing by
+the alive UAVs, per-component differences instead of (B, N, N, 3) arrays. Three steps
+depend on the data, each preceded by one small device-to-host read, and run only for the
+swarms that need them: slot takeovers (:func:`claim_slots`, a loop over the UAVs
+vectorised over the claiming swarms), connectivity and cut vertices (:func:`connectivity`,
+when the links changed) and the surplus matching (:func:`assign_surplus`, while repairs
+are due).
 """
 
 from __future__ import annotations
@@ -121,8 +122,8 @@ def pair_distances(pos, alive):
     return torch.where(both, torch.sqrt(d2), math.inf), d2
 
 
-def uav_adjacency(slot_of, alive, slot_adjacency, d2=None, comm_radius=None):
-    """``topology.uav_adjacency``: (K, N, N) bool; ``d2`` squared pair distances."""
+def uav_links(slot_of, alive, slot_adjacency, d2=None, comm_radius=None):
+    """``links.uav_links``: (K, N, N) bool; ``d2`` squared pair distances."""
     valid = alive & (slot_of >= 0)
     s = torch.where(valid, slot_of, 0)
     adj = slot_adjacency[s[..., :, None], s[..., None, :]]
@@ -186,4 +187,4 @@ def assign_surplus(pos, alive, slot_of, target, owner, slot_world) -> Tensor:
 
 __all__ = ["assign_surplus", "claim_slots", "connectivity", "filled_slots",
            "follow_origin", "footprint_coverage", "gather_rows", "pair_distances",
-           "target_mask", "uav_adjacency"]
+           "target_mask", "uav_links"]

@@ -143,7 +143,7 @@ class Stages:
             rel, alive, self.offsets, target, cfg.footprint_side, cfg.altitude,
             cfg.footprint_scales_with_altitude)
         dist, d2 = tg.pair_distances(state[..., :3], alive)
-        adjacency = tg.uav_adjacency(slot_of, alive, self.slot_adjacency, d2, cfg.comm_radius)
+        adjacency = tg.uav_links(slot_of, alive, self.slot_adjacency, d2, cfg.comm_radius)
         changed = (adjacency != prev_adjacency).any(-1).any(-1) | (alive != prev_alive).any(-1)
         return target, coverage, best, dist, adjacency, changed
 
