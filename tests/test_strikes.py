@@ -166,3 +166,68 @@ def test_reset_time_and_memory_do_not_depend_on_the_rate(rate):
     env.step({a: np.zeros(3) for a in env.agents})
     dead = 36 - len(env.agents)
     assert (dead > 30) if rate == 100.0 else (dead == 0)  # 100 strikes in the first second
+
+
+# ------------------------------------------------------------ per-swarm strikes (engine)
+def test_per_swarm_strikes_are_set_at_a_reset_and_kept_by_later_ones():
+    from swarm_env.config import StrikeConfig
+    engine = make_engine(num_swarms=3)  # the config has no strikes
+    engine.reset(seeds=0, indices=[1], strikes=[StrikeConfig(schedule=[(0.3, ["uav_8"])])])
+    for again in (None, "all"):
+        if again:
+            engine.reset(seeds=0)  # strikes=None: every swarm keeps its own
+        for _ in range(5):
+            engine.step(np.zeros((3, 36, 3)))
+        assert engine.alive.sum(axis=1).tolist() == [36, 35, 36] and not engine.alive[1, 7]
+    engine.reset(seeds=0, strikes=StrikeConfig())  # one config for every swarm
+    for _ in range(5):
+        engine.step(np.zeros((3, 36, 3)))
+    assert engine.alive.all()
+    with pytest.raises(TypeError):
+        engine.strikes[0] = engine.strikes[1]  # read-only: change them through reset
+
+
+def test_two_swarms_on_one_seed_do_not_share_strike_state():
+    """Two swarms with one strike config and one seed meet the same random strikes: a
+    shared process would fire each event once for both, or draw the second swarm's
+    targets from the first one's generator."""
+    from swarm_env.config import StrikeConfig
+    engine = make_engine(num_swarms=2)
+    engine.reset(seeds=[5, 5], strikes=StrikeConfig(rate=2.0, uavs_per_strike=2))
+    assert engine.strikes[0] is not engine.strikes[1]
+    for _ in range(30):
+        engine.step(np.zeros((2, 36, 3)))
+    records = [engine.strike_records(b) for b in range(2)]
+    assert len(records[0]) >= 3 and records[0] == records[1]
+    np.testing.assert_array_equal(engine.state[0], engine.state[1])
+
+
+def _bad_strikes():
+    from swarm_env.config import StrikeConfig
+    ok = StrikeConfig(rate=1.0)
+    return [
+        ([ok, StrikeConfig(rate=-1.0)], r"strikes\[1\]: StrikeConfig\.rate must be"),
+        (StrikeConfig(schedule=[(1.0, ["uav_40"])]),
+         r"strikes: StrikeConfig\.schedule\[0\]\.uavs .*uav_40"),
+        ([ok], "got 1 strike configs for 2 swarms"),
+        ({"rate": 1.0}, "strikes must be None, a StrikeConfig or a sequence"),
+        ([ok, "uav_3"], r"strikes\[1\] must be a StrikeConfig or None"),
+    ]
+
+
+@pytest.mark.parametrize("case", range(len(_bad_strikes())))
+def test_bad_per_swarm_strikes_name_the_field_and_change_nothing(case):
+    strikes, message = _bad_strikes()[case]
+    engine = make_engine(num_swarms=2, strikes=[(0.2, ["uav_3"])])
+    for _ in range(4):
+        engine.step(np.zeros((2, 36, 3)))
+    before = (engine.strikes, engine.state.copy(), engine.steps.copy(),
+              [engine.strike_records(b) for b in range(2)])
+    with pytest.raises(ValueError, match=message):
+        engine.reset(seeds=9, strikes=strikes)
+    with pytest.raises(ValueError, match=r"seeds\[1\]"):  # good strikes, a bad seed
+        engine.reset(seeds=[1, "x"], strikes=_bad_strikes()[0][0][0])
+    assert all(a is b for a, b in zip(engine.strikes, before[0]))
+    np.testing.assert_array_equal(engine.state, before[1])
+    np.testing.assert_array_equal(engine.steps, before[2])
+    assert [engine.strike_records(b) for b in range(2)] == before[3]

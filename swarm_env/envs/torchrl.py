@@ -70,11 +70,10 @@ except ImportError as exc:  # pragma: no cover - exercised only without the extr
     raise ImportError("swarm_env.envs.torchrl needs TorchRL: pip install -e '.[marl]' "
                       f"(missing: {exc.name})") from exc
 
-from swarm_env.config import make_config
+from swarm_env.config import StrikeConfig, make_config
 from swarm_env.envs.residual import build_action_layer, settings_for_action_layer
 from swarm_env.scenarios import EVAL_SEEDS, get_scenario
 from swarm_env.sim.engine import SwarmEngine, check_seed
-from swarm_env.sim.strikes import StrikeProcess
 from swarm_env.validation import FieldTypeError
 
 GROUP = "uav"
@@ -141,7 +140,7 @@ class SwarmTorchRLEnv(EnvBase):
         self.group_map = {GROUP: list(self.agent_names)}
         self._pending_seed: int | None = None
         self._cursor = 0  # episodes started, for ``seeds``
-        self._strike_cache: dict[int, object] = {}  # seed -> StrikeConfig
+        self._strike_cache: dict[int, StrikeConfig] = {}  # seed -> the scenario's strikes
         self.episode_seeds: list[int | None] = [None] * B
         self.last_episode_metrics: list[dict | None] = [None] * B
         self._make_specs()
@@ -202,15 +201,13 @@ class SwarmTorchRLEnv(EnvBase):
             return [first + k for k in range(count)]
         return [None] * count
 
-    def _strikes_for(self, seed: int) -> StrikeProcess:
-        """A new strike process with the scenario's strikes for ``seed`` (its own victims;
-        a new object each time: two swarms on one seed must not share its state)."""
+    def _strikes_for(self, seed: int) -> StrikeConfig:
+        """The scenario's strikes for ``seed`` (its own victims); the engine gives every
+        swarm its own strike process, so two swarms on one seed share no strike state."""
         if seed not in self._strike_cache:
             kwargs = get_scenario(self.scenario).env_kwargs(seed, **self._overrides)
             self._strike_cache[seed] = make_config(**kwargs).strikes
-        cfg, grid = self.config, self.engine.grid
-        return StrikeProcess(self._strike_cache[seed], cfg.rows, cfg.cols,
-                             grid.offsets @ grid.heading, self.engine.horizon)
+        return self._strike_cache[seed]
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         engine = self.engine
@@ -223,10 +220,8 @@ class SwarmTorchRLEnv(EnvBase):
             for b in idx[engine.steps[idx] > 0]:  # keep what the finished episodes measured
                 self.last_episode_metrics[b] = engine.episode_metrics(int(b))
             seeds = self._seeds_for(idx.size)
-            if self.scenario is not None:
-                for b, s in zip(idx, seeds):
-                    engine.strikes[b] = self._strikes_for(s)
-            engine.reset(seeds=seeds, indices=idx)
+            strikes = None if self.scenario is None else [self._strikes_for(s) for s in seeds]
+            engine.reset(seeds=seeds, indices=idx, strikes=strikes)
             for b, s in zip(idx, seeds):
                 self.episode_seeds[b] = s
         return self._observe()

@@ -34,13 +34,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from swarm_env.config import EnvConfig
+from swarm_env.config import EnvConfig, StrikeConfig
 from swarm_env.sim.backends import Grid, make_backend
 from swarm_env.sim.backends.base import DEATH_CAUSES, STRUCK
 from swarm_env.sim.geometry import Geometry
 from swarm_env.sim.initial import initial_states
 from swarm_env.sim.reward import REWARD_TERMS
-from swarm_env.sim.strikes import StrikeProcess
+from swarm_env.sim.strikes import StrikeProcess, per_swarm_strikes
 
 STEP_METRICS = (
     ("time", "s", "episode time"),
@@ -139,9 +139,7 @@ class SwarmEngine:
         self.max_cycles = cfg.max_cycles
         self.horizon = cfg.max_cycles * cfg.control_dt
         self._rngs: list[np.random.Generator | None] = [None] * B
-        self.strikes = [StrikeProcess(cfg.strikes, cfg.rows, cfg.cols,
-                                      grid.offsets @ grid.heading, self.horizon)
-                        for _ in range(B)]
+        self._strikes = [self._strike_process(cfg.strikes) for _ in range(B)]
         self._next_strike = np.full(B, np.inf)
         self.strike_log: list[list[dict]] = [[] for _ in range(B)]
         # why each UAV of the current episodes died, index into DEATH_CAUSES (0: alive)
@@ -197,16 +195,26 @@ class SwarmEngine:
         return self.backend.host_view(self.backend.arrays.phase_sin)
 
     # ------------------------------------------------------------------ reset
-    def reset(self, seeds=None, indices=None) -> None:
+    def reset(self, seeds=None, indices=None, strikes=None) -> None:
         """Start new episodes for the swarms ``indices`` (all by default).
 
         ``seeds``: None, one int (swarm ``k`` of ``indices`` gets ``seed + k``), or a
         sequence of ints/None per swarm. A swarm without a seed keeps drawing from its
-        generator (fresh entropy on its first reset), as Gymnasium does. Everything is
-        checked before anything changes: a rejected reset leaves every swarm as it was.
+        generator (fresh entropy on its first reset), as Gymnasium does.
+
+        ``strikes``: the enemy strikes of the new episodes. None keeps each swarm's (the
+        config's ``strikes`` until changed); one :class:`~swarm_env.config.StrikeConfig`
+        for every swarm of ``indices``; or a sequence with a StrikeConfig (or None: keep)
+        per swarm. The swarms keep them for later resets. Every swarm gets a strike process
+        of its own, so two swarms with one config and one seed share no strike state.
+
+        Everything is checked before anything changes: a rejected reset (a bad seed, index
+        or strike config, named in the ValueError) leaves every swarm as it was.
         """
         idx = np.arange(self.num_swarms) if indices is None else self._swarm_indices(indices)
         seed_list = self._seed_list(seeds, idx.size)
+        processes = [None if c is None else self._strike_process(c)
+                     for c in per_swarm_strikes(strikes, idx.size, self.num_uavs)]
         cfg, N = self.config, self.num_uavs
         states = np.empty((idx.size, N, 12))
         phases = np.zeros((idx.size, N, 6))
@@ -219,8 +227,10 @@ class SwarmEngine:
             if cfg.disturbance_phase == "random":
                 phases[k] = rng.uniform(0.0, 2.0 * np.pi, (N, 6))
             states[k] = initial_states(cfg, self.offsets, rng)
-            self.strikes[b].reset(rng)
-            self._next_strike[b] = self.strikes[b].next_time
+            if processes[k] is not None:
+                self._strikes[b] = processes[k]
+            self._strikes[b].reset(rng)
+            self._next_strike[b] = self._strikes[b].next_time
             self.strike_log[b] = []
             self._open_strikes[b] = []
         self.death_cause[idx] = 0
@@ -241,6 +251,17 @@ class SwarmEngine:
         if len(seed_list) != count:
             raise ValueError(f"got {len(seed_list)} seeds for {count} swarms")
         return seed_list
+
+    def _strike_process(self, config: StrikeConfig) -> StrikeProcess:
+        """A new strike process of ``config`` on this engine's grid and horizon."""
+        cfg, grid = self.config, self.grid
+        return StrikeProcess(config, cfg.rows, cfg.cols, grid.offsets @ grid.heading,
+                             self.horizon)
+
+    @property
+    def strikes(self) -> tuple[StrikeProcess, ...]:
+        """Each swarm's strike process (read-only; change them with ``reset(strikes=...)``)."""
+        return tuple(self._strikes)
 
     def _swarm_indices(self, indices) -> np.ndarray:
         """Validated 1-D int64 array of swarm numbers; ValueError when out of range."""
@@ -312,8 +333,8 @@ class SwarmEngine:
         since = host(self.backend.metrics.restored_since[due])
         for k, b in enumerate(due):
             t = float(time[b])
-            hit = self.strikes[b].fire(t, alive[k], slot_of[k], positions[k])
-            self._next_strike[b] = self.strikes[b].next_time
+            hit = self._strikes[b].fire(t, alive[k], slot_of[k], positions[k])
+            self._next_strike[b] = self._strikes[b].next_time
             if hit.size == 0:
                 continue
             died[b, hit] = True

@@ -12,6 +12,7 @@ time do not depend on the rate (``StrikeConfig.rate`` is bounded by
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 
 import numpy as np
 
@@ -120,3 +121,29 @@ class StrikeProcess:
         centre = rng.choice(idx)
         dist = np.linalg.norm(positions[idx] - positions[centre], axis=-1)
         return np.sort(idx[np.argsort(dist, kind="stable")[:k]])
+
+
+def per_swarm_strikes(strikes, count: int, num_uavs: int) -> list[StrikeConfig | None]:
+    """Validated strike configs for ``count`` swarms of ``num_uavs`` UAVs (None: keep the
+    swarm's) from None, one StrikeConfig for all, or a sequence of StrikeConfig/None per
+    swarm (``SwarmEngine.reset(strikes=...)``); ValueError naming ``strikes[k]`` and the
+    field otherwise."""
+    if strikes is None or isinstance(strikes, StrikeConfig):
+        configs = [strikes] * count
+    elif isinstance(strikes, (str, bytes, Mapping)) or not hasattr(strikes, "__len__"):
+        raise ValueError(f"strikes must be None, a StrikeConfig or a sequence of "
+                         f"StrikeConfig/None per swarm, got {strikes!r}")
+    else:
+        configs = list(strikes)
+        if len(configs) != count:
+            raise ValueError(f"got {len(configs)} strike configs for {count} swarms")
+    for k, config in enumerate(configs):
+        what = "strikes" if isinstance(strikes, StrikeConfig) else f"strikes[{k}]"
+        if config is not None and not isinstance(config, StrikeConfig):
+            raise ValueError(f"{what} must be a StrikeConfig or None, got {config!r}")
+        if config is not None:
+            try:
+                config.validate(num_uavs)
+            except ValueError as exc:
+                raise type(exc)(f"{what}: {exc}") from None
+    return configs
