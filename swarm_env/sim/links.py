@@ -29,7 +29,10 @@ What a consumer needs beyond the sim's links is a *view* of them, defined here t
 
 Extending the link model (packet loss, latency, jamming zones) means extending
 :func:`channel` (and its mirrors in the numba and torch backends): every consumer then
-sees the degraded links without a change of its own.
+sees the degraded links without a change of its own. What is memoryless (a jamming zone
+at the current time, a loss drawn per step from the swarm's generator) is one more mask
+AND-ed in there; what has memory (latency: the messages still in flight) is per-link state
+the backend keeps beside its ``Caches`` and resets with the swarm.
 """
 
 from __future__ import annotations

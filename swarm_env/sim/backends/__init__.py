@@ -9,7 +9,7 @@ One sub-package per backend, each exporting its :class:`~.base.Backend` subclass
 :data:`BACKENDS` is the registry, name -> (sub-package, class name); a backend's package is
 imported only when a config asks for it. :func:`make_backend` builds the one a config asks
 for (``backend="auto"`` picks numba when it imports). See :mod:`.base` for the interface a
-new backend implements and docs/design.md ("how to add a backend").
+new backend implements and docs/design.md, section 3, for what adding one takes.
 """
 
 from __future__ import annotations
