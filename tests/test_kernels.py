@@ -175,3 +175,18 @@ def test_compiled_names_carry_the_source_stamp_and_the_parallel_flag():
     compiled = {p.relative_to(here).as_posix() for p in package.glob("*.py")
                 if p.name != "__init__.py"}
     assert compiled <= set(jit.SOURCES)
+
+
+def test_the_backend_registry_names_each_sub_package():
+    """Every registry entry is a sub-package whose Backend subclass carries the name it is
+    registered under; 'auto' is numba here; an unknown name lists the known ones."""
+    from swarm_env.sim.backends import BACKENDS, Backend, backend_class, resolve_backend
+    for name, entry in BACKENDS.items():
+        if name == "torch":
+            pytest.importorskip("torch")
+        cls = backend_class(name)
+        assert issubclass(cls, Backend) and cls.name == name
+        assert cls.__module__.startswith(entry.module + ".")
+    assert resolve_backend("auto") == "numba"
+    with pytest.raises(ValueError, match=r"unknown backend 'jax'.*'numba', 'numpy', 'torch'"):
+        resolve_backend("jax")
