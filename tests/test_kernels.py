@@ -4,11 +4,13 @@ import numpy as np
 import pytest
 
 from swarm_env.config import make_config
-from swarm_env.sim.backends import numba_backend, numba_kernels
+from swarm_env.sim.backends import numba_available
+from swarm_env.sim.backends.numba import backend as numba_backend
+from swarm_env.sim.backends.numba import kernels as numba_kernels
 from swarm_env.sim.engine import SwarmEngine
 from swarm_env.sim.reward import REWARD_TERMS
 
-pytestmark = pytest.mark.skipif(not numba_backend.numba_available(), reason="numba not installed")
+pytestmark = pytest.mark.skipif(not numba_available(), reason="numba not installed")
 
 B = 4
 PARALLEL_B = numba_backend.PARALLEL_FROM  # enough swarms for the parallel kernels
@@ -168,3 +170,23 @@ def test_compiled_names_carry_the_source_stamp_and_the_parallel_flag():
             f"_observe_driver_{'parallel' if parallel else 'serial'}_{stamp}"
     here = jit.Path(jit.__file__).parent
     assert all((here / name).exists() for name in jit.SOURCES)
+    # every module of the numba backend is compiled code: its source must salt the names
+    package = here / "backends" / "numba"
+    compiled = {p.relative_to(here).as_posix() for p in package.glob("*.py")
+                if p.name != "__init__.py"}
+    assert compiled <= set(jit.SOURCES)
+
+
+def test_the_backend_registry_names_each_sub_package():
+    """Every registry entry is a sub-package whose Backend subclass carries the name it is
+    registered under; 'auto' is numba here; an unknown name lists the known ones."""
+    from swarm_env.sim.backends import BACKENDS, Backend, backend_class, resolve_backend
+    for name, entry in BACKENDS.items():
+        if name == "torch":
+            pytest.importorskip("torch")
+        cls = backend_class(name)
+        assert issubclass(cls, Backend) and cls.name == name
+        assert cls.__module__.startswith(entry.module + ".")
+    assert resolve_backend("auto") == "numba"
+    with pytest.raises(ValueError, match=r"unknown backend 'jax'.*'numba', 'numpy', 'torch'"):
+        resolve_backend("jax")
