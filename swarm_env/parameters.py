@@ -275,6 +275,7 @@ class RewardWeights(PlainFields):
     connectivity: float = 0.5  # - 1 when the communication graph is split (shared)
     effort: float = 0.01  # - |normalised action|^2
     repair: float = 1.0  # + a surplus UAV's progress towards its hole (reward.repair_potential)
+    unfilled: float = 0.0  # - 1 per step while a UAV fills no target slot of its own
 
     def validate(self) -> RewardWeights:
         """Check every weight is a finite number in RANGES['RewardWeights.*']; return self."""

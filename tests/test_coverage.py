@@ -162,3 +162,29 @@ def test_locked_frame_keeps_following_the_uavs_that_hold_their_slots(shift):
     np.testing.assert_allclose(origin, [[expected, 2.0]])
     assert not locked[0]  # 16 of 36 hold: not enough to lock
     np.testing.assert_allclose(cov.update_origin(*args), origin)
+
+
+@pytest.mark.parametrize("backend", ["numpy", "numba"])
+def test_unfilled_reward_is_each_uavs_share_of_the_holes(backend):
+    """Summed over the swarm, ``unfilled`` is minus the number of holes at every step of a
+    repair, and only a UAV without a filled target slot of its own pays it."""
+    import swarm_env
+    from swarm_env.policies import CCCPolicy
+
+    env = swarm_env.parallel_env(strikes=[(1.0, ["uav_15", "uav_22"])], max_cycles=250,
+                                 backend=backend, reward_weights={"unfilled": 2.0})
+    policy = CCCPolicy.for_env(env)
+    observations, _ = env.reset(seed=4)
+    policy.reset(4)
+    payers, steps_with_holes = set(), 0
+    while env.agents:
+        observations, _, _, _, infos = env.step(policy.act(observations, env))
+        g = env.geometry
+        paid = {a: i["reward_terms"]["unfilled"] for a, i in infos.items()}
+        assert sum(paid.values()) == pytest.approx(-2.0 * g.holes.sum())
+        payers |= {a for a, v in paid.items() if v}
+        steps_with_holes += bool(g.holes.any())
+    assert steps_with_holes > 50  # the repair took a while, and then ended
+    assert not env.geometry.holes.any()
+    # the two surplus UAVs of the trailing corner (heading (4, 4)) paid it, nobody else
+    assert payers == {"uav_1", "uav_2"} or payers == {"uav_1", "uav_7"}

@@ -21,6 +21,10 @@ REWARD_DESCRIPTIONS = {
     "repair": "+ a surplus UAV's progress towards its assigned hole this step, "
               "Phi(d_before) - Phi(d_after) with Phi(d) = d / spacing + 0.5 log(1 + d / "
               "fill_radius) (potential-based shaping); 0 for everyone else",
+    "unfilled": "- 1 per step while the alive UAV fills no target slot of its own: surplus (its "
+                "slot left the target shape) or away from its target slot (a hole). Summed "
+                "over the swarm it is minus the number of holes: each UAV's own share of "
+                "the hole-seconds",
 }
 """What each reward term pays (the docs' reward table is generated from it)."""
 if tuple(REWARD_DESCRIPTIONS) != REWARD_TERMS:
@@ -75,7 +79,9 @@ def reward_terms(g: Geometry, actions: np.ndarray, weights: RewardWeights, spaci
     - number of other UAVs closer than ``safe_distance``; ``connectivity``: - 1 when the
     graph is split (shared); ``effort``: - squared norm of the normalised action;
     ``repair``: ``progress`` (B, N), a surplus UAV's progress towards its assigned hole during
-    the step (:func:`repair_progress`; 0 for everyone else).
+    the step (:func:`repair_progress`; 0 for everyone else); ``unfilled``: - 1 for a UAV
+    alive after the step whose slot is outside the target shape or a hole (summed over the
+    swarm: - holes).
     ``receives`` (B, N) marks the agents rewarded this step (alive at its start); the
     others get 0.
     """
@@ -90,6 +96,8 @@ def reward_terms(g: Geometry, actions: np.ndarray, weights: RewardWeights, spaci
         "connectivity": -np.broadcast_to((~g.connected).astype(float)[:, None], shape),
         "effort": -np.sum(actions * actions, axis=-1),
         "repair": progress,
+        "unfilled": -(g.alive & (~in_target | np.take_along_axis(g.holes, g.slot_of, axis=1))
+                      ).astype(float),
     }
     return {name: getattr(weights, name) * np.where(receives, raw[name], 0.0)
             for name in REWARD_TERMS}

@@ -57,7 +57,7 @@ OBS_BLOCKS = ("slot_error", "velocity_error", "attitude", "angular_rate", "neigh
 NEIGHBOUR_BLOCK = 7
 
 if REWARD_TERMS != ("coverage", "holes", "formation", "collision", "connectivity", "effort",
-                    "repair"):
+                    "repair", "unfilled"):
     raise RuntimeError("reward terms changed: update swarm_env.sim.backends.numba.kernels.rewards")
 
 
@@ -102,7 +102,7 @@ def rewards(b, g, c, actions, receives, repair_slot, repair_before, terms, out):
     hole_fraction = n_holes / max(n_target, 1)
     split = 0.0 if g.connected[b] else 1.0
     spacing = c[C_SPACING]
-    raw = np.zeros(7)
+    raw = np.zeros(8)
     for i in range(n):
         raw[:] = 0.0
         if receives[b, i]:
@@ -110,6 +110,9 @@ def rewards(b, g, c, actions, receives, repair_slot, repair_before, terms, out):
             raw[1] = -hole_fraction
             if g.target[b, g.slot_of[b, i]]:
                 raw[2] = -min(g.slot_distance[b, i] / spacing, 1.0)
+            if g.alive[b, i] and (not g.target[b, g.slot_of[b, i]]
+                                  or g.holes[b, g.slot_of[b, i]]):
+                raw[7] = -1.0
             raw[3] = -float(g.near_count[b, i])
             raw[4] = -split
             effort = 0.0
@@ -125,7 +128,7 @@ def rewards(b, g, c, actions, receives, repair_slot, repair_before, terms, out):
                 raw[6] = (_repair_potential(repair_before[b, i], spacing, c[C_FILL_RADIUS])
                           - _repair_potential(after, spacing, c[C_FILL_RADIUS]))
         total = 0.0
-        for k in range(7):
+        for k in range(8):
             terms[k, b, i] = c[C_WEIGHTS + k] * raw[k]
             total += terms[k, b, i]
         out[b, i] = total

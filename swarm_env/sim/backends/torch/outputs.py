@@ -141,6 +141,7 @@ def reward_terms(g, actions: Tensor, weights, spacing: float, receives: Tensor,
         "connectivity": -(~g.connected).to(dtype)[:, None],
         "effort": -(actions * actions).sum(-1),
         "repair": progress,
+        "unfilled": -(g.alive & (~in_target | torch.gather(g.holes, 1, g.slot_of))).to(dtype),
     }
     terms = torch.stack([getattr(weights, name) * torch.where(receives, raw[name], zero)
                          for name in REWARD_TERMS])
