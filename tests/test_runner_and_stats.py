@@ -132,3 +132,27 @@ def test_the_shared_report_helpers_format_intervals_and_tables():
     assert format_interval({"point": 0.5, "low": 0.25, "high": 0.75}, "{:.2f}") == \
         "0.50 [0.25, 0.75]"
     assert markdown_table(["a", "b"], [["1", "2"]]) == ["| a | b |", "|---|---|", "| 1 | 2 |"]
+
+
+def test_learning_statistics_agree_with_rliable():
+    """IQM, the stratified-bootstrap interval and the probability of improvement are the
+    statistics of rliable (Agarwal et al. 2021), the library MARL papers report with."""
+    rliable_metrics = pytest.importorskip("rliable.metrics")
+    rliable_library = pytest.importorskip("rliable.library")
+    rng = np.random.default_rng(7)
+    scores = rng.gamma(2.0, 1.0, size=(5, 6))  # 5 training runs x 6 scenarios
+    other = rng.gamma(2.5, 1.0, size=(5, 6))
+    assert stats.iqm(scores.reshape(-1)) == pytest.approx(
+        rliable_metrics.aggregate_iqm(scores))
+    point, low, high = stats.stratified_bootstrap(scores, stats.iqm, reps=20000, seed=3)
+    points, intervals = rliable_library.get_interval_estimates(
+        {"x": scores}, lambda x: np.array([rliable_metrics.aggregate_iqm(x)]), reps=20000,
+        random_state=np.random.RandomState(3))
+    assert point == pytest.approx(points["x"][0])
+    # two independent bootstraps of the same statistic: the ends agree to Monte Carlo error
+    width = intervals["x"][1, 0] - intervals["x"][0, 0]
+    assert low == pytest.approx(intervals["x"][0, 0], abs=0.05 * width)
+    assert high == pytest.approx(intervals["x"][1, 0], abs=0.05 * width)
+    # rliable's P(X > Y), averaged over tasks: higher is better there
+    ours = stats.mean_probability_of_improvement(scores, other, lower_is_better=False)
+    assert ours == pytest.approx(rliable_metrics.probability_of_improvement(scores, other))
