@@ -82,6 +82,11 @@ def main(argv=None) -> dict:
                    default=BenchmarkSettings.curve_episodes,
                    help="held-out seeds per scenario at each curve point (default "
                         f"{BenchmarkSettings.curve_episodes})")
+    p.add_argument("--rows", type=positive_int, default=BenchmarkSettings.rows,
+                   help=f"formation grid rows, training and evaluation (default "
+                        f"{BenchmarkSettings.rows})")
+    p.add_argument("--cols", type=positive_int, default=BenchmarkSettings.cols,
+                   help=f"formation grid columns (default {BenchmarkSettings.cols})")
     p.add_argument("--task", choices=("train", "wrapped"), default="train",
                    help="train: the native TorchRL env (default); wrapped: TorchRL's "
                         "PettingZoo wrapper around parallel_env")
@@ -99,7 +104,8 @@ def main(argv=None) -> dict:
         algorithms=tuple(args.algorithms), seeds=tuple(args.seeds), frames=args.frames,
         frames_per_batch=args.frames_per_batch, n_envs=args.envs,
         scenarios=tuple(args.scenarios), episodes=args.episodes, eval_seed=args.eval_seed,
-        curve_points=args.curve_points, curve_episodes=args.curve_episodes, task=args.task)
+        curve_points=args.curve_points, curve_episodes=args.curve_episodes, task=args.task,
+        rows=args.rows, cols=args.cols)
     try:
         settings.validate()
     except ValueError as exc:

@@ -2,6 +2,7 @@
 
     python agents/train_ppo.py --output runs/ppo                      # the default recipe
     python agents/train_ppo.py --timesteps 20000 --num-swarms 2 --output /tmp/smoke
+    python agents/train_ppo.py --rows 8 --cols 8 --action-layer shift --output runs/ppo8
     python agents/train_ppo.py --resume runs/ppo/model.zip --timesteps 8000000 --output runs/ppo2
     tensorboard --logdir runs/ppo/tb
 
@@ -14,14 +15,15 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import sys
 
 from swarm_env.cli import positive_int, run_cli
 from swarm_env.cli import seed as seed_type
-from swarm_env.envs.shift import ShiftSettings
+from swarm_env.envs.layers.registry import layer_names
 from swarm_env.sim.reward import REWARD_TERMS
 from swarm_env.training.distribution import CURRICULA, DEFAULT_CURRICULUM, PhaseConfig
-from swarm_env.training.sb3.config import ACTION_LAYERS, TrainConfig
+from swarm_env.training.sb3.config import TrainConfig
 
 
 def _name_value(names: tuple[str, ...]):
@@ -38,7 +40,16 @@ def _name_value(names: tuple[str, ...]):
     return parse
 
 
-SHIFT_SETTINGS = tuple(f.name for f in dataclasses.fields(ShiftSettings) if f.name != "consensus")
+def layer_setting(text: str) -> tuple[str, object]:
+    """An argparse type for ``NAME=VALUE``: a field of the action layer's settings (checked
+    once the layer is known) and a JSON value (a number, true, null, ...) or a word."""
+    name, sep, value = text.partition("=")
+    if not sep or not name.isidentifier():
+        raise argparse.ArgumentTypeError(f"expected NAME=VALUE, got {text!r}")
+    try:
+        return name, json.loads(value)
+    except ValueError:
+        return name, value
 
 
 def build_config(args: argparse.Namespace) -> TrainConfig:
@@ -54,17 +65,20 @@ def build_config(args: argparse.Namespace) -> TrainConfig:
         curriculum = (dataclasses.replace(DEFAULT_CURRICULUM[0], strike_rate=args.strike_rate),
                       dataclasses.replace(DEFAULT_CURRICULUM[1], strike_rate=args.strike_rate,
                                           uavs_per_strike=args.uavs_per_strike))
-    return TrainConfig(
+    settings = dict(args.layer_setting or [])
+    if args.residual_scale is not None:
+        settings["residual_scale"] = args.residual_scale
+    config = TrainConfig(
         total_timesteps=args.timesteps, num_swarms=args.num_swarms, seed=args.seed,
-        action_layer=args.action_layer, residual_scale=args.residual_scale,
-        shift_settings=dict(args.shift_setting or []),
-        max_cycles=args.max_cycles, curriculum=curriculum,
+        action_layer=args.action_layer, layer_settings=settings, rows=args.rows,
+        cols=args.cols, max_cycles=args.max_cycles, curriculum=curriculum,
         reward_weights={**d.reward_weights, **dict(args.reward_weight or [])}, n_steps=args.n_steps,
-        batch_size=args.batch_size or args.n_steps * args.num_swarms * 36 // 8,
         learning_rate=args.learning_rate, eval_freq=args.eval_freq,
         eval_episodes=args.eval_episodes, checkpoint_freq=args.checkpoint_freq,
         eval_scenarios=tuple(args.eval_scenarios),
         n_epochs=d.n_epochs).validate()
+    batch_size = args.batch_size or max(config.rollout_size // 8, 1)  # an eighth of a rollout
+    return dataclasses.replace(config, batch_size=batch_size).validate()
 
 
 def main(argv=None):
@@ -74,20 +88,25 @@ def main(argv=None):
     p.add_argument("--timesteps", type=positive_int, default=d.total_timesteps,
                    help=f"total agent-steps (default {d.total_timesteps:,})")
     p.add_argument("--num-swarms", type=positive_int, default=d.num_swarms,
-                   help=f"swarms in the vector env, 36 slots each (default {d.num_swarms})")
-    p.add_argument("--action-layer", choices=ACTION_LAYERS, default=d.action_layer,
+                   help=f"swarms in the vector env, rows x cols slots each "
+                        f"(default {d.num_swarms})")
+    p.add_argument("--rows", type=positive_int, default=d.rows,
+                   help=f"formation grid rows (default {d.rows})")
+    p.add_argument("--cols", type=positive_int, default=d.cols,
+                   help=f"formation grid columns (default {d.cols})")
+    p.add_argument("--action-layer", choices=layer_names(), default=d.action_layer,
                    help="residual: consensus + learned residual, surplus UAVs detached; "
                         "residual-detach: a 4th action component detaches; shift: guided "
                         "surplus UAVs + learned residual, formation UAVs may step into an "
-                        "adjacent hole (swarm_env.envs.shift); raw: the env's "
-                        "acceleration action (default residual)")
-    p.add_argument("--residual-scale", type=float, default=d.residual_scale,
-                   help="residual range of attached UAVs, fraction of the limits "
-                        "(default 0: they fly the consensus law alone)")
-    p.add_argument("--shift-setting", type=_name_value(SHIFT_SETTINGS), action="append",
-                   metavar="NAME=VALUE",
-                   help="override a ShiftSettings field of --action-layer shift (e.g. "
-                        "separation_radius=3); repeatable; model.json keeps them all")
+                        "adjacent hole; raw: the env's action (swarm_env.envs.layers; "
+                        "default residual)")
+    p.add_argument("--residual-scale", type=float, default=None,
+                   help="residual range of attached UAVs of the residual layers, fraction "
+                        "of the limits (default 0: they fly the consensus law alone)")
+    p.add_argument("--layer-setting", "--shift-setting", type=layer_setting,
+                   action="append", metavar="NAME=VALUE",
+                   help="set a field of the action layer's settings (e.g. "
+                        "separation_radius=3 for shift); repeatable; model.json keeps them all")
     p.add_argument("--uavs-per-strike", type=positive_int, default=4,
                    help="UAVs per strike in the second curriculum phase (default 4)")
     p.add_argument("--strike-rate", type=float, default=0.5,

@@ -124,6 +124,11 @@ class EnvConfig(PlainFields):
         return self.rows * self.cols
 
     @property
+    def act_dim(self) -> int:
+        """Components of one UAV's env action: 3 accelerations, or thrust and 3 torques."""
+        return 3 if self.action_mode == "acceleration" else 4
+
+    @property
     def accel_limits(self) -> tuple[float, float, float]:
         """Limits (x, y, z) of the 'acceleration' action's desired acceleration (m/s^2)."""
         return (self.accel_limit_xy, self.accel_limit_xy, self.accel_limit_z)

@@ -3,7 +3,13 @@
 A scenario turns a seed into ``parallel_env`` keyword arguments with an explicit strike
 schedule, so every policy evaluated on ``(scenario, seed)`` meets exactly the same strikes,
 initial state and disturbance phases. Victims are drawn from a generator seeded by
-``(scenario, seed)``, independent of the env's own generator.
+``(scenario, seed)``, independent of the env's own generator, on the grid the overrides
+give (``rows``, ``cols``; ``formation_velocity`` sets the leading edge; the env's defaults
+otherwise): *interior* means not on the border of that grid. Where the grid is too small for
+a rule (``several`` needs three interior slots no two adjacent: none on a 4 x 4 grid, whose
+interior is 2 x 2) the victims come from the whole grid under the same rule; a grid with
+too few UAVs for the scenario's strikes is a ValueError. ``paper`` is the paper's 6 x 6
+case only.
 
 =============  ===================================================================
 ``paper``      eq. 31 start, the paper's zero-phase disturbance, UAV 26 struck at
@@ -19,18 +25,55 @@ initial state and disturbance phases. Victims are drawn from a generator seeded 
 
 from __future__ import annotations
 
+import math
 import zlib
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from swarm_env.config import EnvConfig
 from swarm_env.sim.coverage import heading_of, trailing_order
 from swarm_env.sim.topology import slot_offsets
 
 EVAL_SEEDS = tuple(range(10_000, 10_020))  # held out: never used for training or selection
 VALIDATION_SEEDS = tuple(range(20_000, 20_020))  # model selection during training
-ROWS = COLS = 6
+
+
+@dataclass(frozen=True)
+class ScenarioGrid:
+    """The formation a scenario draws its victims on: ``rows`` x ``cols`` slots, moving at
+    ``velocity`` (m/s, for the leading edge)."""
+
+    rows: int
+    cols: int
+    velocity: tuple[float, float]
+
+    @classmethod
+    def of(cls, overrides: dict[str, Any]) -> ScenarioGrid:
+        """The grid of a scenario's env overrides (the env's defaults where absent)."""
+        rows, cols = overrides.get("rows", EnvConfig.rows), overrides.get("cols", EnvConfig.cols)
+        for name, value in (("rows", rows), ("cols", cols)):
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+                raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+        return cls(int(rows), int(cols),
+                   tuple(overrides.get("formation_velocity", EnvConfig.formation_velocity)))
+
+    @property
+    def size(self) -> int:
+        """Number of slots (and UAVs)."""
+        return self.rows * self.cols
+
+    def interior(self) -> list[int]:
+        """0-based slots not on the grid's border, in slot order."""
+        return [k for k in range(self.size)
+                if 0 < k % self.cols < self.cols - 1 and 0 < k // self.cols < self.rows - 1]
+
+    def need(self, scenario: str, count: int) -> None:
+        """ValueError unless the grid has more than ``count`` UAVs (one must survive)."""
+        if self.size <= count:
+            raise ValueError(f"scenario {scenario!r} strikes {count} UAVs: a {self.rows} x "
+                             f"{self.cols} grid has only {self.size}")
 
 
 @dataclass(frozen=True)
@@ -44,58 +87,76 @@ class Scenario:
     def env_kwargs(self, seed: int, **overrides: Any) -> dict[str, Any]:
         """``parallel_env`` keyword arguments for ``seed`` (``overrides`` win)."""
         rng = np.random.default_rng([zlib.crc32(self.name.encode()), int(seed)])
-        kwargs = dict(_BUILDERS[self.name](rng))
+        kwargs = dict(_BUILDERS[self.name](rng, ScenarioGrid.of(overrides)))
         control_dt = overrides.get("control_dt", 0.1)
         kwargs["max_cycles"] = int(round(self.duration / control_dt))
         kwargs.update(overrides)
         return kwargs
 
 
-def _interior(rng: np.random.Generator, count: int, spaced: bool) -> list[int]:
-    """``count`` distinct interior UAV numbers; with ``spaced`` no two are grid neighbours."""
-    interior = [k for k in range(ROWS * COLS)
-                if 0 < k % COLS < COLS - 1 and 0 < k // COLS < ROWS - 1]
+def _spaced(picked: list[int], cols: int) -> bool:
+    """Whether no two of the 0-based slots ``picked`` are grid neighbours."""
+    return all(abs(a % cols - b % cols) + abs(a // cols - b // cols) > 1
+               for i, a in enumerate(picked) for b in picked[i + 1:])
+
+
+def _interior(rng: np.random.Generator, grid: ScenarioGrid, count: int, spaced: bool) -> list[int]:
+    """``count`` distinct interior UAV numbers of ``grid``; with ``spaced`` no two are grid
+    neighbours. From the whole grid when its interior cannot hold them (module docstring)."""
+    pool = grid.interior()
+    inner_rows, inner_cols = max(grid.rows - 2, 0), max(grid.cols - 2, 0)
+    # the most pairwise non-adjacent slots of an r x c block is ceil(r c / 2)
+    if len(pool) < count or (spaced and math.ceil(inner_rows * inner_cols / 2) < count):
+        pool = list(range(grid.size))
+        if spaced and math.ceil(grid.size / 2) < count:
+            raise ValueError(f"no {count} non-adjacent UAVs on a {grid.rows} x {grid.cols} "
+                             f"grid")
     while True:
-        picked = sorted(rng.choice(interior, size=count, replace=False).tolist())
-        if not spaced or all(abs(a % COLS - b % COLS) + abs(a // COLS - b // COLS) > 1
-                             for i, a in enumerate(picked) for b in picked[i + 1:]):
+        picked = sorted(rng.choice(pool, size=count, replace=False).tolist())
+        if not spaced or _spaced(picked, grid.cols):
             return [k + 1 for k in picked]
 
 
-def _paper(rng):
+def _paper(rng, grid):
     return {"initial": "paper", "disturbance_phase": "zero", "strikes": [(120.0, ["uav_26"])]}
 
 
-def _single(rng):
-    return {"strikes": [(5.0, _interior(rng, 1, False))]}
+def _single(rng, grid):
+    grid.need("single", 1)
+    return {"strikes": [(5.0, _interior(rng, grid, 1, False))]}
 
 
-def _several(rng):
-    return {"strikes": [(5.0, _interior(rng, 3, True))]}
+def _several(rng, grid):
+    grid.need("several", 3)
+    return {"strikes": [(5.0, _interior(rng, grid, 3, True))]}
 
 
-def _cluster(rng):
-    centre = _interior(rng, 1, False)[0] - 1
-    offsets = slot_offsets(ROWS, COLS, 1.0)
+def _cluster(rng, grid):
+    grid.need("cluster", 4)
+    centre = _interior(rng, grid, 1, False)[0] - 1
+    offsets = slot_offsets(grid.rows, grid.cols, 1.0)
     dist = np.linalg.norm(offsets - offsets[centre], axis=1)
     nearest = np.argsort(dist + rng.uniform(0, 1e-3, dist.size), kind="stable")[:4]
     return {"strikes": [(5.0, sorted(int(k) + 1 for k in nearest))]}
 
 
-def _leading(rng):
-    order = trailing_order(slot_offsets(ROWS, COLS, 1.0), heading_of((4.0, 4.0)))
+def _leading(rng, grid):
+    grid.need("leading", 2)
+    order = trailing_order(slot_offsets(grid.rows, grid.cols, 1.0), heading_of(grid.velocity))
     lead = order[::-1][:3]  # the leading corner and its two neighbours
     picked = rng.choice(lead[1:], size=1).tolist() + [lead[0]]
     return {"strikes": [(5.0, sorted(int(k) + 1 for k in picked))]}
 
 
-def _overload(rng):
-    picked = rng.choice(ROWS * COLS, size=8, replace=False)
+def _overload(rng, grid):
+    grid.need("overload", 8)
+    picked = rng.choice(grid.size, size=8, replace=False)
     return {"strikes": [(5.0, sorted(int(k) + 1 for k in picked))]}
 
 
-def _repeated(rng):
-    victims = _interior(rng, 3, False)
+def _repeated(rng, grid):
+    grid.need("repeated", 3)
+    victims = _interior(rng, grid, 3, False)
     return {"strikes": [(t, [k]) for t, k in zip((5.0, 25.0, 45.0), victims)]}
 
 

@@ -6,8 +6,7 @@ import pytest
 
 import swarm_env
 from swarm_env.config import make_config
-from swarm_env.envs.residual import ResidualConsensus
-from swarm_env.envs.shift import ShiftLayer
+from swarm_env.envs.layers import ResidualLayer, ShiftLayer
 from swarm_env.policies import CCCPolicy
 from swarm_env.sim import links, topology
 from swarm_env.sim.engine import SwarmEngine
@@ -84,7 +83,7 @@ def test_a_link_absent_from_the_geometry_is_absent_for_every_consumer(how):
     _, linked = _geometry()
     config = engine.config
     learned = {3: np.zeros((1, 36, 3)), 4: np.zeros((1, 36, 4))}
-    for layer in (ResidualConsensus(config), ShiftLayer(config)):
+    for layer in (ResidualLayer(config), ShiftLayer(config)):
         def command(g, layer=layer):
             return layer(g, learned[layer.action_dim])[0, UAV_1]
         np.testing.assert_array_equal(command(_kick(geo, UAV_2)), command(geo))

@@ -116,7 +116,7 @@ def test_finished_runs_are_skipped(tmp_path, monkeypatch, swarm_tasks):
     finished = {"algorithm": "mappo", "seed": 3, "frames": 2400, "curve": [], "train_returns": [],
                 "scores": {"single": {m: [1.0] for m in METRICS}}}
     (folder / "result.json").write_text(json.dumps(finished))
-    key = {"scenarios": ["single"], "seeds": settings.eval_seeds()}
+    key = {"scenarios": ["single"], "seeds": settings.eval_seeds(), "rows": 6, "cols": 6}
     refs = {"key": key, "scores": {r: {"single": {m: [2.0] for m in METRICS}}
                                    for r in ("ccc", "no-repair", "scripted")}}
     (tmp_path / "references.json").write_text(json.dumps(refs))

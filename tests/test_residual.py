@@ -1,4 +1,4 @@
-"""The residual consensus action layer and the observation-only scripted repair policy."""
+"""The residual action layer and the observation-only scripted repair policy."""
 
 from pathlib import Path
 
@@ -6,14 +6,19 @@ import numpy as np
 import pytest
 
 import swarm_env
-from swarm_env.envs.residual import ResidualConsensus, ResidualSettings, residual_parallel_env
+from swarm_env.envs.layers import (
+    ResidualLayer,
+    ResidualSettings,
+    layer_from_json,
+    layer_parallel_env,
+)
 from swarm_env.policies.scripted import ScriptedRepairPolicy
 from swarm_env.scenarios import scenario_kwargs
 
 
 def test_zero_residual_is_the_consensus_formation():
     """Zero learned actions hold the formation (the layer adds the eq. 13 law)."""
-    env = residual_parallel_env(max_cycles=200)
+    env = layer_parallel_env("residual", max_cycles=200)
     env.reset(seed=4)
     worst = 0.0
     while env.agents:
@@ -30,7 +35,7 @@ def test_surplus_uavs_are_detached_and_fly_on_the_learned_action():
     env.step({a: np.zeros(3) for a in env.agents})
     geo = env.engine.geometry
     learned = np.full((1, 36, 3), 0.5)
-    accel_layer = ResidualConsensus(env.config, ResidualSettings(detached_action="acceleration"))
+    accel_layer = ResidualLayer(env.config, ResidualSettings(detached_action="acceleration"))
     detached = accel_layer.detached(geo, learned)
     assert np.flatnonzero(detached[0]).tolist() == [0]  # UAV 1: its slot left the target
     out = accel_layer(geo, learned)
@@ -38,7 +43,7 @@ def test_surplus_uavs_are_detached_and_fly_on_the_learned_action():
     assert np.all(np.abs(out[0, 1:] - 0.5 * 0.25) < 0.2)  # attached: consensus + residual
     assert (out[0, 14] == 0).all()  # dead: nothing
     # velocity actions: zero asks to keep the formation velocity, so no acceleration ...
-    layer = ResidualConsensus(env.config)
+    layer = ResidualLayer(env.config)
     still = layer(geo, np.zeros((1, 36, 3)))
     assert np.abs(still[0, 0]).max() < 0.02
     # ... and u asks for v_f + (8, 8, 5) u m/s through a 0.5 s velocity loop
@@ -48,20 +53,20 @@ def test_surplus_uavs_are_detached_and_fly_on_the_learned_action():
 
 
 def test_detach_action_mode_adds_a_fourth_component():
-    layer = ResidualConsensus(swarm_env.make_config(), ResidualSettings(detach="action"))
+    layer = ResidualLayer(swarm_env.make_config(), ResidualSettings(detach="action"))
     assert layer.action_space.shape == (4,)
-    env = residual_parallel_env(ResidualSettings(detach="action"))
+    env = layer_parallel_env("residual-detach")
     assert env.action_space("uav_1").shape == (4,)
     with pytest.raises(ValueError, match="detach"):
         ResidualSettings(detach="never").validate()
     with pytest.raises(ValueError, match="acceleration"):
-        ResidualConsensus(swarm_env.make_config(action_mode="thrust_torque"))
+        ResidualLayer(swarm_env.make_config(action_mode="thrust_torque"))
 
 
 @pytest.mark.parametrize("scenario, seed", [("single", 10_000), ("several", 10_001)])
 def test_scripted_observation_only_policy_repairs_without_collision(scenario, seed):
     """Learnability check: the observation suffices to repair."""
-    env = residual_parallel_env(**scenario_kwargs(scenario, seed))
+    env = layer_parallel_env("residual", **scenario_kwargs(scenario, seed))
     policy = ScriptedRepairPolicy.for_env(env)
     obs, _ = env.reset(seed=seed)
     while env.agents:
@@ -73,11 +78,13 @@ def test_scripted_observation_only_policy_repairs_without_collision(scenario, se
 
 def test_residual_vec_env_matches_the_parallel_wrapper():
     pytest.importorskip("stable_baselines3")
-    from swarm_env.envs.vec_env import ResidualVecEnv, SwarmVecEnv
+    from swarm_env.envs.layers.vec_env import LayerVecEnv
+    from swarm_env.envs.vec_env import SwarmVecEnv
     kwargs = dict(strikes=[(0.5, ["uav_8"])], max_cycles=40)
-    venv = ResidualVecEnv(SwarmVecEnv(num_swarms=2, seed=7, **kwargs))
+    settings = ResidualSettings()  # residual 0.25: no slot is passive
+    venv = LayerVecEnv(SwarmVecEnv(num_swarms=2, seed=7, **kwargs), settings)
     obs = venv.reset()
-    env = residual_parallel_env(**kwargs)
+    env = layer_parallel_env(settings, **kwargs)
     ref, _ = env.reset(seed=7)
     np.testing.assert_allclose(obs[:36], np.stack([ref[a] for a in env.possible_agents]))
     rng = np.random.default_rng(0)
@@ -100,9 +107,10 @@ def test_residual_vec_env_matches_the_parallel_wrapper():
 def test_passive_slots_only_where_actions_cannot_matter(detach):
     """Residual 0: attached UAVs' slots go quiet (zero obs and reward), repair candidates' do
     not; with a detach action component every slot can act, so none goes quiet."""
-    from swarm_env.envs.vec_env import ResidualVecEnv, SwarmVecEnv
+    from swarm_env.envs.layers.vec_env import LayerVecEnv
+    from swarm_env.envs.vec_env import SwarmVecEnv
     settings = ResidualSettings(residual_scale=0.0, detach=detach)
-    venv = ResidualVecEnv(SwarmVecEnv(num_swarms=1, seed=3, strikes=[(0.5, ["uav_8"])],
+    venv = LayerVecEnv(SwarmVecEnv(num_swarms=1, seed=3, strikes=[(0.5, ["uav_8"])],
                                       max_cycles=40), settings)
     venv.reset()
     for _ in range(10):  # the strike at 0.5 s leaves a surplus UAV
@@ -123,39 +131,46 @@ SHIPPED_JSON = Path(__file__).resolve().parents[1] / "agents" / "models" / "ppo_
 
 
 def test_the_action_layer_is_read_from_the_json_beside_a_model(tmp_path):
-    """What SB3Policy applies: the layer named in the training JSON, no trainer needed."""
+    """What SB3Policy applies: the layer named in the training JSON, no trainer needed;
+    files written before the layer registry (``residual_scale`` as a key of its own) too."""
     import json
 
-    from swarm_env.envs.residual import action_layer_from_json
+    from swarm_env.envs.layers import RawSettings
 
-    shipped = action_layer_from_json(SHIPPED_JSON)
+    shipped = layer_from_json(SHIPPED_JSON)
     assert shipped == ResidualSettings(residual_scale=0.0, detach="auto")
     for layer, scale, expected in [
-            ("raw", 0.3, None),
+            ("raw", 0.3, RawSettings()),
             ("residual-detach", 0.25, ResidualSettings(residual_scale=0.25, detach="action")),
             ("residual", 1, ResidualSettings(residual_scale=1.0, detach="auto"))]:
         path = tmp_path / f"{layer}.json"
         path.write_text(json.dumps({"train": {"action_layer": layer, "residual_scale": scale,
                                               "a_newer_field": 1}}))
-        assert action_layer_from_json(path) == expected
+        assert layer_from_json(path) == expected
     bare = tmp_path / "bare.json"
     bare.write_text("{}")  # the training defaults: residual, attached UAVs on the law alone
-    assert action_layer_from_json(bare) == ResidualSettings(residual_scale=0.0)
+    assert layer_from_json(bare) == ResidualSettings(residual_scale=0.0)
+    new = tmp_path / "new.json"  # what TrainConfig writes now
+    new.write_text(json.dumps({"train": {"action_layer": "residual-detach",
+                                         "layer_settings": {"detached_speed": 6.0}}}))
+    assert layer_from_json(new) == ResidualSettings(residual_scale=0.0, detach="action",
+                                                    detached_speed=6.0)
 
 
 @pytest.mark.parametrize("text, message", [
     ("not json", "cannot read the training config"),
     ("[1, 2]", "not a JSON object"),
     ('{"train": {"action_layer": "magic"}}', "TrainConfig.action_layer must be one of"),
-    ('{"train": {"residual_scale": 2}}', r"TrainConfig.residual_scale must be .*\[0, 1\]"),
+    ('{"train": {"residual_scale": 2}}', r"ResidualSettings.residual_scale must be .*\[0, 1\]"),
+    ('{"train": {"layer_settings": {"speed": 2}}}', r"unknown ResidualSettings fields"),
+    ('{"train": {"layer_settings": 3}}', "TrainConfig.layer_settings must be a dict"),
+    ("[" * 100_000 + "]" * 100_000, "cannot read the training config"),
 ])
 def test_a_bad_training_json_names_the_problem(tmp_path, text, message):
-    from swarm_env.envs.residual import action_layer_from_json
-
     path = tmp_path / "model.json"
     path.write_text(text)
     with pytest.raises(ValueError, match=message):
-        action_layer_from_json(path)
+        layer_from_json(path)
 
 
 @pytest.mark.parametrize("kwargs, message", [

@@ -7,14 +7,16 @@ import numpy as np
 import pytest
 
 import swarm_env
-from swarm_env.envs.residual import ResidualConsensus, ResidualSettings
-from swarm_env.envs.shift import (
+from swarm_env.envs.layers import (
     SHIFT_FEATURES,
-    ScriptedShiftPolicy,
+    ResidualLayer,
+    ResidualSettings,
     ShiftLayer,
     ShiftSettings,
     flight_time,
+    layer_from_json,
 )
+from swarm_env.policies.scripted import ScriptedShiftPolicy
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = ROOT / "agents" / "models" / "shift_repair.zip"
@@ -43,7 +45,7 @@ def test_attached_uavs_without_a_vacant_neighbour_fly_the_consensus_law():
     learned = np.zeros((1, 36, 4))
     learned[..., 3] = -1.0  # nobody shifts
     ours = layer(geo, learned)
-    theirs = ResidualConsensus(env.config, ResidualSettings(residual_scale=0.0))(
+    theirs = ResidualLayer(env.config, ResidualSettings(residual_scale=0.0))(
         geo, np.zeros((1, 36, 3)))
     plain = layer.passive(geo)[0]
     assert plain.sum() == 35 - 1 - 4  # all but the surplus UAV and the hole's 4 neighbours
@@ -112,20 +114,32 @@ def test_a_models_shift_settings_travel_in_its_json(tmp_path):
     from it is the layer the model was trained through, not today's defaults."""
     import dataclasses
 
-    from swarm_env.envs.residual import action_layer_from_json
     from swarm_env.training.sb3.config import TrainConfig, save_config
 
-    config = TrainConfig(action_layer="shift", shift_settings={"separation_radius": 2.5,
+    config = TrainConfig(action_layer="shift", layer_settings={"separation_radius": 2.5,
                                                                "consensus": {"a1": 2.0}})
     path = tmp_path / "model.json"
     save_config(path, config.validate(), versions={})
-    saved = json.loads(path.read_text())["train"]["shift_settings"]
+    saved = json.loads(path.read_text())["train"]["layer_settings"]
     assert set(saved) == {f.name for f in dataclasses.fields(ShiftSettings)}
-    restored = action_layer_from_json(path)
+    restored = layer_from_json(path)
     assert restored.separation_radius == 2.5 and restored.consensus.a1 == 2.0
     assert restored.brake_accel == ShiftSettings().brake_accel
     assert TrainConfig.from_json(json.loads(path.read_text())["train"]) == \
-        dataclasses.replace(config, shift_settings=saved)
+        dataclasses.replace(config, layer_settings=saved)
+
+
+def test_a_training_json_from_before_the_registry_loads_as_it_was_trained():
+    """The shipped shift model's JSON spells its layer settings ``shift_settings`` next to a
+    ``residual_scale`` the shift layer ignores: TrainConfig and the policy read both."""
+    from swarm_env.training.sb3.config import load_config
+
+    train = json.loads(SHIPPED.with_suffix(".json").read_text())["train"]
+    assert "shift_settings" in train and "layer_settings" not in train
+    config = load_config(SHIPPED.with_suffix(".json"))
+    assert config.action_layer == "shift"
+    assert config.action_layer_settings() == ShiftSettings.from_json(train["shift_settings"])
+    assert layer_from_json(SHIPPED.with_suffix(".json")) == config.action_layer_settings()
 
 
 @pytest.mark.parametrize("settings, message", [
@@ -137,9 +151,9 @@ def test_bad_shift_settings_in_a_training_config_name_the_field(settings, messag
     from swarm_env.training.sb3.config import TrainConfig
 
     with pytest.raises(ValueError, match=message):
-        TrainConfig(action_layer="shift", shift_settings=settings).validate()
-    with pytest.raises(ValueError, match="TrainConfig.shift_settings must be empty"):
-        TrainConfig(action_layer="residual", shift_settings={"brake_accel": 3.0}).validate()
+        TrainConfig(action_layer="shift", layer_settings=settings).validate()
+    with pytest.raises(ValueError, match=r"unknown ResidualSettings fields: \['brake_accel'\]"):
+        TrainConfig(action_layer="residual", layer_settings={"brake_accel": 3.0}).validate()
 
 
 def test_scripted_shift_policy_repairs_a_single_hole():
@@ -153,16 +167,16 @@ def test_scripted_shift_policy_repairs_a_single_hole():
 
 def test_residual_cost_charges_surplus_uavs_only_and_leaves_the_flight_alone():
     """ShiftSettings.residual_cost: a surplus UAV pays cost * |residual|^2 of reward per
-    step in ShiftVecEnv; no other slot pays, and the UAVs fly exactly as without it."""
+    step in LayerVecEnv; no other slot pays, and the UAVs fly exactly as without it."""
     pytest.importorskip("stable_baselines3")
-    from swarm_env.envs.shift_vec_env import ShiftVecEnv
+    from swarm_env.envs.layers.vec_env import LayerVecEnv
     from swarm_env.envs.vec_env import SwarmVecEnv
 
     actions = np.zeros((72, 4))
     actions[:, :3] = (0.5, -0.5, 0.5)
     runs = []
     for cost in (0.0, 0.4):
-        venv = ShiftVecEnv(SwarmVecEnv(num_swarms=2, seed=3, strikes=[(0.1, ["uav_15"])]),
+        venv = LayerVecEnv(SwarmVecEnv(num_swarms=2, seed=3, strikes=[(0.1, ["uav_15"])]),
                            ShiftSettings(residual_cost=cost, residual_deadband=0.0))
         venv.reset()
         for _ in range(3):
@@ -172,7 +186,8 @@ def test_residual_cost_charges_surplus_uavs_only_and_leaves_the_flight_alone():
         runs.append((rewards, venv.venv.engine.state.copy(), surplus))
     (free, state_free, surplus), (paid, state_paid, _) = runs
     assert surplus.sum() == 2  # one per swarm: the UAV whose slot left the target shape
-    np.testing.assert_allclose(free - paid, np.where(surplus, 0.4 * 0.75, 0.0), atol=1e-12)
+    assert free.dtype == paid.dtype == np.float32  # as SwarmVecEnv's rewards
+    np.testing.assert_allclose(free - paid, np.where(surplus, 0.4 * 0.75, 0.0), atol=1e-6)
     np.testing.assert_array_equal(state_free, state_paid)
 
 
@@ -198,10 +213,10 @@ def test_a_residual_inside_the_deadband_leaves_the_guidance_alone():
 
 def test_shift_vec_env_appends_features_and_quiets_passive_slots():
     pytest.importorskip("stable_baselines3")
-    from swarm_env.envs.shift_vec_env import ShiftVecEnv
+    from swarm_env.envs.layers.vec_env import LayerVecEnv
     from swarm_env.envs.vec_env import SwarmVecEnv
 
-    venv = ShiftVecEnv(SwarmVecEnv(num_swarms=2, seed=3, strikes=[(0.1, ["uav_15"])]))
+    venv = LayerVecEnv(SwarmVecEnv(num_swarms=2, seed=3, strikes=[(0.1, ["uav_15"])]), "shift")
     obs = venv.reset()
     assert obs.shape == (72, venv.venv.observation_space.shape[0] + len(SHIFT_FEATURES))
     assert venv.action_space.shape == (4,)
@@ -219,14 +234,13 @@ def test_shift_vec_env_appends_features_and_quiets_passive_slots():
 def test_shipped_shift_model_restores_every_hole_without_collision(scenario):
     """Regression guard: two held-out seeds of two scenarios, every hole filled, no collision."""
     pytest.importorskip("stable_baselines3")
-    from swarm_env.envs.shift import ShiftSettings as Settings
     from swarm_env.evaluation.runner import run_scenario
     from swarm_env.policies.sb3 import SB3Policy
 
     policy = SB3Policy(SHIPPED)
-    assert isinstance(policy.residual, Settings)  # read from shift_repair.json, every field
+    assert isinstance(policy.layer_settings, ShiftSettings)  # read from shift_repair.json
     saved = json.loads(SHIPPED.with_suffix(".json").read_text())["train"]["shift_settings"]
-    assert policy.residual == Settings.from_json(saved) and len(saved) == 14
+    assert policy.layer_settings == ShiftSettings.from_json(saved) and len(saved) == 14
     for seed in (10000, 10001):
         m = run_scenario(policy, scenario, seed).metrics
         assert m["unrestored_strikes"] == 0 and m["collision_events"] == 0, (seed, m)

@@ -168,17 +168,18 @@ def test_scenario_episodes_match_run_scenario_seeds():
     assert twins.episode_seeds == [10_002, 10_002]
 
 
-def test_action_layer_matches_residual_parallel_env_and_the_adapter_applies_it():
+def test_action_layer_matches_layer_parallel_env_and_the_adapter_applies_it():
     from tensordict.nn import TensorDictModule
 
-    from swarm_env.envs.residual import residual_parallel_env, settings_for_action_layer
+    from swarm_env.envs.layers import layer_parallel_env, layer_settings
     kwargs = {"max_cycles": 30, "strikes": [(0.5, ["uav_15"])]}
-    layer = {"action_layer": "residual-detach", "residual_scale": 0.25}
+    layer = {"action_layer": "residual-detach", "layer_settings": {"residual_scale": 0.25}}
     env = SwarmTorchRLEnv(num_swarms=2, **layer, **kwargs)
     assert env.full_action_spec["uav", "action"].shape == (2, 36, 4)
     env.set_seed(7)
     td = env.reset()
-    par = residual_parallel_env(settings_for_action_layer("residual-detach", 0.25), **kwargs)
+    par = layer_parallel_env(layer_settings("residual-detach", {"residual_scale": 0.25}),
+                             **kwargs)
     par.reset(seed=8)  # swarm 1 of seed 7
     rng = np.random.default_rng(0)
     for _ in range(20):
@@ -209,11 +210,11 @@ def test_shift_layer_observations_and_actions_match_the_layer_itself():
     layer's residual cost, and the adapter plays the same layer."""
     from tensordict.nn import TensorDictModule
 
-    from swarm_env.envs.shift import SHIFT_FEATURES, ShiftLayer, ShiftSettings
+    from swarm_env.envs.layers import SHIFT_FEATURES, ShiftLayer, ShiftSettings
     from swarm_env.sim.engine import SwarmEngine
     kwargs = {"max_cycles": 20, "strikes": [(0.5, ["uav_15"])]}
     env = SwarmTorchRLEnv(num_swarms=2, seed=5, action_layer="shift",
-                          shift_settings={"residual_cost": 0.5}, **kwargs)
+                          layer_settings={"residual_cost": 0.5}, **kwargs)
     check_env_specs(env)
     env.set_seed(5)
     td = env.reset()
@@ -253,7 +254,11 @@ def test_bad_input_names_the_field(kwargs, names):
 def test_task_configs():
     train = SwarmTask.TRAIN.get_from_yaml().config
     default = TrainConfig()
-    assert train["env"] == default.env_kwargs(default.curriculum[-1])
+    # the task is the SB3 default's final phase; it leaves the grid to the env's default,
+    # which is TrainConfig's
+    assert {**default.grid(), **train["env"]} == default.env_kwargs(default.curriculum[-1])
+    assert swarm_env.make_config(**train["env"]) == \
+        swarm_env.make_config(**default.env_kwargs(default.curriculum[-1]))
     assert {t.name.lower() for t in SwarmTask} == {"train", *SCENARIOS}
     for task in SwarmTask:
         config = task.get_from_yaml().config

@@ -1,5 +1,6 @@
 """SB3 training and the SB3 policy adapter."""
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -10,6 +11,7 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
+from swarm_env.envs.layers import ResidualSettings  # noqa: E402
 from swarm_env.evaluation.runner import run_scenario  # noqa: E402
 from swarm_env.policies.sb3 import SB3Policy  # noqa: E402
 from swarm_env.training.distribution import PhaseConfig  # noqa: E402
@@ -34,7 +36,9 @@ def smoke_run(tmp_path_factory):
 def test_training_smoke_run_saves_reloads_and_evaluates(smoke_run):
     out, path, config = smoke_run
     assert path.is_file() and (out / "model.json").is_file()
-    assert load_config(out / "model.json") == config
+    # model.json holds every field of the layer's settings, so the model keeps its layer
+    assert load_config(out / "model.json") == dataclasses.replace(
+        config, layer_settings=config.action_layer_settings().to_json())
     assert list((out / "checkpoints").glob("ppo_*_steps.zip"))
     assert (out / "best_model.zip").is_file()
     history = json.loads((out / "eval_history.json").read_text())
@@ -44,7 +48,7 @@ def test_training_smoke_run_saves_reloads_and_evaluates(smoke_run):
     assert list((out / "tb").rglob("events.out.tfevents.*"))
     assert (out / "training_curve.png").read_bytes()[:4] == b"\x89PNG"
     policy = SB3Policy(path)
-    assert policy.residual == config.residual_settings()  # read from model.json
+    assert policy.layer_settings == config.action_layer_settings()  # read from model.json
     result = run_scenario(policy, "single", 10_000, max_cycles=50)
     assert np.isfinite(result.metrics["hole_seconds"])
 
@@ -191,7 +195,7 @@ def test_shipped_model_loads_and_beats_no_repair_on_fixed_seeds():
     from swarm_env.evaluation.comparison import run_comparison
 
     policy = SB3Policy(SHIPPED)
-    assert policy.residual is not None  # read from ppo_repair.json: the residual layer
+    assert policy.layer_settings == ResidualSettings(residual_scale=0.0)  # ppo_repair.json
     report = run_comparison(["sb3", "no-repair"], ["single", "several"], episodes=3,
                             model=str(SHIPPED))
     for scenario in ("single", "several"):

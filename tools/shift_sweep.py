@@ -3,7 +3,7 @@
     python tools/shift_sweep.py --episodes 4                      # shift rules vs guidance
     python tools/shift_sweep.py --episodes 4 --settings '{"cruise_climb": 0}' '{}'
 
-Each line: a variant of :class:`swarm_env.envs.shift.ScriptedShiftPolicy` (``--settings``:
+Each line: a variant of :class:`swarm_env.policies.scripted.ScriptedShiftPolicy` (``--settings``:
 ShiftSettings fields as JSON, guidance alone; without it: guidance alone and the shift rule
 with margins 0, -1 and -3 s) and, per scenario, mean hole-seconds after the strike /
 unrestored strikes / collision events over the first ``--episodes`` validation seeds.
@@ -19,8 +19,9 @@ import numpy as np
 
 from swarm_env.cli import positive_int, run_cli
 from swarm_env.config import make_config
-from swarm_env.envs.shift import ScriptedShiftPolicy, ShiftSettings
+from swarm_env.envs.layers.shift import ShiftSettings
 from swarm_env.evaluation.runner import run_scenario
+from swarm_env.policies.scripted import ScriptedShiftPolicy
 from swarm_env.scenarios import SCENARIOS, VALIDATION_SEEDS, get_scenario
 
 RULES = [("guidance only", {"shifts": False}), ("shift rule, margin 0 s", {"margin": 0.0}),

@@ -157,7 +157,7 @@ class SwarmParallelEnv(ParallelEnv, EzPickle):
             raise TypeError(f"actions must be a dict agent -> action, got "
                             f"{type(actions).__name__}")
         engine = self.engine
-        batch = self._action_batch(actions)
+        batch = self.action_batch(actions)
         result = engine.step(batch)
         obs = engine.observations()[0]
         truncated = bool(result.truncated[0])
@@ -186,10 +186,13 @@ class SwarmParallelEnv(ParallelEnv, EzPickle):
         self._render_if_human()
         return observations, rewards, terminations, truncations, infos
 
-    def _action_batch(self, actions: dict) -> np.ndarray:
-        """Validated (1, N, act_dim) array from an action dict (see ``step``)."""
+    def action_batch(self, actions: dict, dim: int | None = None) -> np.ndarray:
+        """Validated (1, N, dim) array from an action dict (see ``step``; ``dim``: the
+        components of one action, default the env's ``act_dim``; an action layer's
+        wrapper passes its own). ValueError naming the agent, nothing changed."""
         engine = self.engine
-        batch = np.zeros((1, engine.num_uavs, engine.act_dim))
+        dim = engine.act_dim if dim is None else dim
+        batch = np.zeros((1, engine.num_uavs, dim))
         given = [(a, v) for a, v in actions.items() if v is not None]
         if not self._alive_set.issuperset(actions):
             for agent in actions:
@@ -203,28 +206,16 @@ class SwarmParallelEnv(ParallelEnv, EzPickle):
         except (TypeError, ValueError):
             values = None  # ragged: find the culprit below
         if values is None or values.dtype.kind not in "biuf" or \
-                values.shape != (len(given), engine.act_dim) or not np.isfinite(values).all():
-            values = np.stack([self.check_action(agent, action) for agent, action in given])
+                values.shape != (len(given), dim) or not np.isfinite(values).all():
+            values = np.stack([check_agent_action(agent, action, dim)
+                               for agent, action in given])
         batch[0, [self._index[a] for a, _ in given]] = values
         return batch
 
     def check_action(self, agent: str, action) -> np.ndarray:
         """``action`` of ``agent`` as a float array (act_dim,); ValueError naming the agent
         when it is not an array of finite real numbers of that shape."""
-        dim = self.engine.act_dim
-        try:
-            arr = np.asarray(action)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"action for {agent} is not an array of numbers: {exc}") from None
-        if arr.dtype.kind not in "biuf":
-            raise ValueError(f"action for {agent} must be real numbers, got {action!r} "
-                             f"(dtype {arr.dtype})")
-        if arr.shape != (dim,):
-            raise ValueError(f"action for {agent} must have shape ({dim},), got {arr.shape}")
-        arr = arr.astype(float)
-        if not np.isfinite(arr).all():
-            raise ValueError(f"action for {agent} is not finite: {arr}")
-        return arr
+        return check_agent_action(agent, action, self.engine.act_dim)
 
     @staticmethod
     def _agent_info(slot: int, terms: list, metrics: dict, episode: dict | None) -> dict:
@@ -280,6 +271,24 @@ class SwarmParallelEnv(ParallelEnv, EzPickle):
         if self._window is not None:
             self._window.close()
             self._window = None
+
+
+def check_agent_action(agent: str, action, dim: int) -> np.ndarray:
+    """``action`` of ``agent`` as a float array (dim,); ValueError naming the agent when it
+    is not an array of finite real numbers of that shape."""
+    try:
+        arr = np.asarray(action)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"action for {agent} is not an array of numbers: {exc}") from None
+    if arr.dtype.kind not in "biuf":
+        raise ValueError(f"action for {agent} must be real numbers, got {action!r} "
+                         f"(dtype {arr.dtype})")
+    if arr.shape != (dim,):
+        raise ValueError(f"action for {agent} must have shape ({dim},), got {arr.shape}")
+    arr = arr.astype(float)
+    if not np.isfinite(arr).all():
+        raise ValueError(f"action for {agent} is not finite: {arr}")
+    return arr
 
 
 def agent_indices(env, agents) -> np.ndarray:

@@ -38,21 +38,23 @@ name of :mod:`swarm_env.scenarios`) each episode meets that scenario's strikes f
 seed (default seeds: :data:`~swarm_env.scenarios.EVAL_SEEDS`), exactly as
 ``run_scenario`` would play it.
 
-Action layers. ``action_layer="residual"`` or ``"residual-detach"`` (with
-``residual_scale``; :data:`~swarm_env.envs.residual.ACTION_LAYERS`) puts the residual
-consensus layer of :mod:`swarm_env.envs.residual` between the learned action (3 or 4
-components) and the engine, for all B x N UAVs at once, as ``ResidualVecEnv`` does for
-SB3 (without its zeroing of passive attached UAVs: every live UAV reports normally);
-``"shift"`` puts the shift layer of :mod:`swarm_env.envs.shift` there (4 components, and
-its ``SHIFT_FEATURES`` appended to each observation), as ``ShiftVecEnv`` does for SB3;
-the layer's ``penalty`` (the shift layer's ``residual_cost``) comes off the reward.
-``"raw"`` (default): the learned action is the env's action.
+Action layers. ``action_layer`` (a name of :data:`~swarm_env.envs.layers.LAYERS`, default
+``"raw"``: the learned action is the env's action) with ``layer_settings`` (a dict of the
+layer's settings fields; the registry's defaults where absent) puts that layer of
+:mod:`swarm_env.envs.layers` between the learned action and the engine, for all B x N UAVs
+at once: ``("uav", "action")`` has the layer's components, each observation gets the
+layer's features appended, and the layer's ``penalty`` comes off the reward, as
+``LayerVecEnv`` does for SB3 (without its zeroing of passive UAVs: every live UAV reports
+normally). Learned actions are checked first (real numbers, finite for every alive UAV, the
+right shape: a ValueError naming the agent, nothing changed). ``residual_scale`` and
+``shift_settings`` are accepted as the older spellings of layer settings (BenchMARL
+configs saved before the registry).
 
 Backends. With ``backend="torch"`` (and ``device``/``dtype``, :mod:`swarm_env.sim.backends`)
-and the raw action layer, actions go to the engine as tensors and observations, state,
+and an identity layer (``raw``), actions go to the engine as tensors and observations, state,
 rewards and flags come back as the backend's own device tensors: nothing crosses to the
 host but what the engine itself needs (strike scheduling). The other backends, and the
-residual layers (numpy over the geometry), go through host arrays.
+other layers (numpy over the geometry), go through host arrays.
 """
 
 from __future__ import annotations
@@ -71,13 +73,16 @@ except ImportError as exc:  # pragma: no cover - exercised only without the extr
                       f"(missing: {exc.name})") from exc
 
 from swarm_env.config import StrikeConfig, make_config
-from swarm_env.envs.residual import build_action_layer, settings_for_action_layer
+from swarm_env.envs.layers.registry import layer_settings as settings_of_layer
+from swarm_env.envs.layers.registry import make_layer
 from swarm_env.scenarios import EVAL_SEEDS, get_scenario
 from swarm_env.sim.engine import SwarmEngine, check_seed
 from swarm_env.validation import FieldTypeError
 
 GROUP = "uav"
 """The one agent group; its agents are ``uav_1`` .. ``uav_N``."""
+_REAL_DTYPES = (torch.bool, torch.uint8, torch.int8, torch.int16, torch.int32, torch.int64,
+                torch.float16, torch.bfloat16, torch.float32, torch.float64)
 
 
 def _env_config(scenario: str | None, kwargs: dict):
@@ -100,9 +105,8 @@ class SwarmTorchRLEnv(EnvBase):
     Arguments: every ``parallel_env`` keyword, plus ``num_swarms`` (B), ``scenario`` (a
     name of :mod:`swarm_env.scenarios`), ``seeds`` (episode seeds, a list), ``seed`` (for
     :meth:`set_seed`), ``device`` (where the tensors live, and with ``backend="torch"``
-    the engine too; default: the torch backend's device, else the CPU), ``action_layer``,
-    ``residual_scale`` and ``shift_settings`` (ShiftSettings fields of the shift layer,
-    a dict; module docstring).
+    the engine too; default: the torch backend's device, else the CPU), ``action_layer``
+    and ``layer_settings`` (module docstring).
     """
 
     batch_locked = True
@@ -110,13 +114,15 @@ class SwarmTorchRLEnv(EnvBase):
     def __init__(self, num_swarms: int = 1, *, scenario: str | None = None,
                  seeds: Sequence[int] | None = None, seed: int | None = None,
                  device: str | torch.device | None = None, action_layer: str = "raw",
-                 residual_scale: float = 0.0, shift_settings: dict | None = None, **kwargs):
+                 layer_settings: dict | None = None, **kwargs):
         if kwargs.get("backend") == "torch" and device is not None:
             kwargs["device"] = device  # one device for the engine and the tensors
+        legacy = {k: kwargs.pop(k) for k in ("residual_scale", "shift_settings") if k in kwargs}
+        settings = settings_of_layer(action_layer, layer_settings, owner="SwarmTorchRLEnv",
+                                     **legacy)
         self.config = _env_config(scenario, kwargs)
-        settings = settings_for_action_layer(action_layer, residual_scale, shift_settings)
         self.action_layer = action_layer
-        self.layer = build_action_layer(self.config, settings)
+        self.layer = make_layer(self.config, settings)
         self._cand = None  # the layer's candidates of the geometry last observed
         self.scenario = scenario
         self._overrides = dict(kwargs)
@@ -132,7 +138,7 @@ class SwarmTorchRLEnv(EnvBase):
         self.seeds = None if seeds is None else tuple(seeds)
         self.engine = SwarmEngine(self.config, num_swarms)  # ValueError naming num_swarms
         B, N = self.num_swarms, self.num_uavs = self.engine.num_swarms, self.engine.num_uavs
-        self._native = self.engine.backend.name == "torch" and self.layer is None
+        self._native = self.engine.backend.name == "torch" and self.layer.identity
         if device is None:
             device = self.engine.backend.device if self._native else "cpu"
         super().__init__(device=device, batch_size=torch.Size([B]))
@@ -150,11 +156,10 @@ class SwarmTorchRLEnv(EnvBase):
     # ------------------------------------------------------------------ specs
     def _make_specs(self) -> None:
         B, N, e = self.num_swarms, self.num_uavs, self.engine
-        act_dim = e.act_dim if self.layer is None else self.layer.action_dim
-        extra = 0 if self.layer is None else self.layer.num_features
+        act_dim, extra = self.layer.action_dim, self.layer.num_features
         dev, clip = self.device, float(self.config.obs_clip)
-        if extra:  # the shift layer's features lie in [-10, 10]
-            clip = max(clip, 10.0)
+        if extra:  # one bound for the env's entries and the layer's features
+            clip = max(clip, float(self.layer.feature_bound))
         agents, swarm = (B, N), (B,)
 
         def flag(shape):
@@ -229,19 +234,18 @@ class SwarmTorchRLEnv(EnvBase):
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = tensordict.get((GROUP, "action"))
         if self._native:  # torch backend: the tensor goes to the engine as it is
+            if action.dtype not in _REAL_DTYPES:
+                raise ValueError(f"actions must be real numbers, got a tensor of dtype "
+                                 f"{action.dtype}")
             backend = self.engine.backend
             result = self.engine.step(action.detach().to(backend.device, backend.dtype),
                                       host=False)
-        else:
-            actions = action.detach().cpu().numpy()
-            penalty = 0.0
-            if self.layer is not None:  # on the geometry (and candidates) last observed
-                geo = self.engine.geometry
-                penalty = self.layer.penalty(geo, actions)
-                actions = self.layer(geo, actions, self._cand)
-            result = self.engine.step(actions)
-            return self._observe(torch.as_tensor(result.rewards - penalty))
-        return self._observe(torch.as_tensor(result.rewards))
+            return self._observe(torch.as_tensor(result.rewards))
+        layer, geo = self.layer, self.engine.geometry  # the geometry last observed
+        learned = layer.check(geo, action.detach().cpu().numpy())  # ValueError naming the UAV
+        penalty = layer.penalty(geo, learned)
+        result = self.engine.step(layer(geo, learned, self._cand))
+        return self._observe(torch.as_tensor(result.rewards - penalty))
 
     def _engine_tensors(self):
         """Alive mask (B, N), observations, global state and step counts (B,) as tensors:
@@ -251,9 +255,8 @@ class SwarmTorchRLEnv(EnvBase):
             return (engine.backend.arrays.alive.clone(), engine.observations(host=False),
                     engine.global_state(host=False), engine.backend.clock_steps)
         obs = engine.observations()
-        if self.layer is not None:
-            self._cand = self.layer.candidates(engine.geometry)
-            obs = self.layer.observe(engine.geometry, obs, self._cand)
+        self._cand = self.layer.candidates(engine.geometry)
+        obs = self.layer.observe(engine.geometry, obs, self._cand)
         return (torch.from_numpy(engine.alive.copy()), torch.from_numpy(obs),
                 torch.from_numpy(engine.global_state()), torch.from_numpy(engine.steps))
 

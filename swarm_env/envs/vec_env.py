@@ -61,15 +61,6 @@ from swarm_env.sim.engine import DEATH_CAUSES, MAX_SEED, SwarmEngine, check_seed
 from swarm_env.sim.geometry import Geometry
 
 
-def learned_actions(venv: SwarmVecEnv, actions, k: int) -> np.ndarray:
-    """Learned actions (B * N, k) or (B, N, k) of an action-layer wrapper as (B, N, k);
-    ValueError for another shape or a non-real dtype."""
-    a = real_array(actions)
-    if a.shape not in ((venv.num_envs, k), (venv.num_swarms, venv.num_uavs, k)):
-        raise ValueError(f"actions must have shape ({venv.num_envs}, {k}), got {a.shape}")
-    return a.reshape(venv.num_swarms, venv.num_uavs, k)
-
-
 class SwarmSlot:
     """What ``get_attr``/``env_method`` see at one index: UAV ``agent`` of swarm ``swarm``.
 
@@ -339,64 +330,3 @@ class SwarmVecMonitor(VecEnvWrapper):
 
 
 __all__ = ["SwarmSlot", "SwarmVecEnv", "SwarmVecMonitor"]
-
-
-class ResidualVecEnv(VecEnvWrapper):
-    """A :class:`SwarmVecEnv` whose slots act through the residual consensus layer.
-
-    The learned action of each slot (3 components, or 4 with ``detach="action"``) is
-    turned into the env's acceleration action by
-    :class:`swarm_env.envs.residual.ResidualConsensus` from the engine's current geometry, for
-    all B x N slots at once; dones, masking and infos are the wrapped env's.
-
-    With ``residual_scale = 0`` the actions of UAVs attached to the formation have no
-    effect, so their slots carry no learning signal, only noise that dilutes PPO's
-    normalised advantages (33 of 36 slots once a strike leaves 3 repair candidates). Such
-    *passive* slots report a zero observation and a zero reward, like the masked slots of
-    struck UAVs, while they are attached; a repair candidate's slot reports normally. With
-    ``detach="action"`` no slot is passive: every UAV's fourth component can detach it.
-    """
-
-    def __init__(self, venv: SwarmVecEnv, settings=None):
-        from swarm_env.envs.residual import ResidualConsensus
-
-        if not isinstance(venv, SwarmVecEnv):
-            raise TypeError(f"ResidualVecEnv wraps a SwarmVecEnv, got {type(venv).__name__}")
-        self.layer = ResidualConsensus(venv.config, settings)
-        st = self.layer.settings
-        self.passive_attached = st.residual_scale == 0.0 and st.detach == "auto"
-        self._passive = np.zeros((venv.num_swarms, venv.num_uavs), dtype=bool)
-        super().__init__(venv, action_space=self.layer.action_space)
-
-    def reset(self) -> np.ndarray:
-        """Reset the wrapped env."""
-        return self._quiet(self.venv.reset())
-
-    def _passive_now(self) -> np.ndarray:
-        geo = self.venv.geometry
-        if not self.passive_attached:
-            return np.zeros_like(self._passive)
-        return geo.alive & ~self.layer.detached(geo, np.zeros(geo.alive.shape + (3,)))
-
-    def _quiet(self, obs: np.ndarray) -> np.ndarray:
-        obs[self._passive_now().reshape(-1)] = 0.0
-        return obs
-
-    def step_async(self, actions: np.ndarray) -> None:
-        """Map learned actions (B * N, k) through the consensus layer and pass them on."""
-        venv = self.venv
-        learned = learned_actions(venv, actions, self.layer.action_dim)
-        self._passive = self._passive_now()
-        env_actions = self.layer(venv.geometry, learned)
-        venv.step_async(env_actions.reshape(venv.num_envs, -1))
-
-    def step_wait(self):
-        """Step the wrapped env; quiet the passive slots (class docstring)."""
-        obs, rewards, dones, infos = self.venv.step_wait()
-        if self.passive_attached:
-            rewards[self._passive.reshape(-1)] = 0.0
-            obs = self._quiet(obs)
-            for k in np.flatnonzero(dones & self._passive.reshape(-1)):
-                infos[k]["terminal_observation"] = np.zeros_like(
-                    infos[k]["terminal_observation"])
-        return obs, rewards, dones, infos

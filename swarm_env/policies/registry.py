@@ -24,7 +24,7 @@ from swarm_env.policies.reconfiguration import (
     RRTPolicy,
     WholeFormationPolicy,
 )
-from swarm_env.policies.scripted import ScriptedRepairPolicy
+from swarm_env.policies.scripted import ScriptedRepairPolicy, ScriptedShiftPolicy
 
 QUICK_PSO = PSOSettings(particles=20, iterations=20)
 """The PSO budget of quick (test) runs: 20 particles x 20 iterations."""
@@ -40,7 +40,6 @@ def _pso(config: EnvConfig, *, seed: int, quick: bool, **_) -> PSOPolicy:
 
 def _scripted_shift(shifts: bool) -> PolicyFactory:
     def build(config: EnvConfig, **_):
-        from swarm_env.envs.shift import ScriptedShiftPolicy
         return ScriptedShiftPolicy(config, shifts=shifts)
     return build
 

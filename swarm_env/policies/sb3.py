@@ -2,11 +2,12 @@
 
 ``SB3Policy(path)`` loads a model trained on the env's per-agent observations, stacks the
 live agents' observations into one batch, calls ``model.predict(batch,
-deterministic=True)`` and returns an action per live agent. Models trained through the
-residual consensus layer (``agents/train_ppo.py``'s default) or the shift layer
-(``--action-layer shift``: the shift features are appended to the observations here) have
-their training config saved beside them (``model.json`` next to ``model.zip``); the policy
-reads it and applies the same layer, so it acts on the plain env exactly as during training.
+deterministic=True)`` and returns an action per live agent. A model acts through the action
+layer it was trained with (:mod:`swarm_env.envs.layers`: ``agents/train_ppo.py``'s default
+``residual``, ``--action-layer shift``, ...): its training config is saved beside it
+(``model.json`` next to ``model.zip``), the policy reads the layer from there
+(:func:`~swarm_env.envs.layers.registry.layer_from_json`) and applies it, features
+included, so it acts on the plain env exactly as during training.
 
 SB3 model files are zip archives holding **pickled** Python objects: loading one can run
 arbitrary code. Load only models from sources you trust.
@@ -18,15 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
-from swarm_env.envs.pettingzoo import agent_indices
-from swarm_env.envs.residual import (
-    ResidualSettings,
-    action_layer_from_json,
-    cached_action_layer,
-    layer_env_actions,
-)
-from swarm_env.envs.shift import ShiftSettings
-from swarm_env.policies.base import stack_observations
+from swarm_env.envs.layers.base import LayerSettings
+from swarm_env.envs.layers.registry import layer_from_json, layer_settings
+from swarm_env.policies.layered import PolicyLayer
 
 ALGORITHMS = ("A2C", "DDPG", "PPO", "SAC", "TD3")
 OFF_POLICY = ("DDPG", "SAC", "TD3")
@@ -88,30 +83,28 @@ def load_model(path: str | Path, algo: str = "PPO", device: str = "cpu", env=Non
 class SB3Policy:
     """A shared-parameter SB3 model acting for every live agent (module docstring).
 
-    ``model``: a path to a saved model or an SB3 model object. ``residual``: the residual
-    layer's settings, ``None`` for raw env actions, or ``"from_config"`` (default) to read
-    them from the ``.json`` training config beside a saved model (raw when there is none).
+    ``model``: a path to a saved model or an SB3 model object. ``layer``: the action layer
+    it acts through: a layer's settings, a registered layer name (its default settings),
+    or ``"from_config"`` (default) to read it from the ``.json`` training config beside a
+    saved model (``raw`` when there is none).
     """
 
     def __init__(self, model, algo: str = "PPO", device: str = "cpu",
-                 residual: ResidualSettings | str | None = "from_config"):
+                 layer: LayerSettings | str = "from_config"):
         self.path = None
         if isinstance(model, (str, Path)):
             model, self.path = load_model(model, algo, device)
         self.model, self.algo = model, algo
-        if residual == "from_config":
-            residual = None
+        if layer == "from_config":
             config_path = self.path.with_suffix(".json") if self.path is not None else None
-            if config_path is not None and config_path.is_file():
-                residual = action_layer_from_json(config_path)
-        elif residual is not None and not isinstance(residual, (ResidualSettings,
-                                                                 ShiftSettings)):
-            raise ValueError(f"residual must be ResidualSettings, ShiftSettings, None or "
-                             f"'from_config', got {residual!r}")
-        self.residual = residual
+            found = config_path is not None and config_path.is_file()
+            layer = layer_from_json(config_path) if found else "raw"
+        if isinstance(layer, str):
+            layer = layer_settings(layer, owner="SB3Policy")
+        self.layer_settings = layer
+        self._layer = PolicyLayer(layer)  # ValueError for anything but a layer's settings
         self.obs_shape = tuple(self.model.observation_space.shape)
         self.act_shape = tuple(self.model.action_space.shape)
-        self._layer = None
 
     def reset(self, seed: int | None = None) -> None:
         """Nothing to forget: the model is stateless and acts deterministically."""
@@ -126,27 +119,15 @@ class SB3Policy:
         return np.asarray(actions, dtype=float).reshape(len(obs), *self.act_shape)
 
     def act(self, observations, env) -> dict[str, np.ndarray]:
-        """Env actions for the env's live agents (through the residual layer if trained so)."""
-        base = env.unwrapped
+        """Env actions for the env's live agents, through the model's action layer."""
         agents = list(env.agents)
         if not agents:
             return {}
-        if isinstance(self.residual, ShiftSettings):
-            layer = self._layer = cached_action_layer(self._layer, base.config, self.residual)
-            index = agent_indices(env, agents)
-            geo = base.geometry.batched()
-            cand = layer.candidates(geo)
-            obs = stack_observations(observations, agents)
-            full = np.zeros((1, len(base.possible_agents), obs.shape[1]))
-            full[0, index] = obs
-            learned = self(layer.observe(geo, full, cand)[0, index])
-            return layer_env_actions(layer, env, agents, learned, cand)
-        learned = self(stack_observations(observations, agents))
-        if self.residual is None:
-            if base.action_space(agents[0]).shape[0] != self.act_shape[0]:
-                raise ValueError(f"the model outputs {self.act_shape[0]} numbers per agent "
-                                 f"but the env's action_mode={base.config.action_mode!r} "
-                                 f"takes {base.action_space(agents[0]).shape[0]}")
-            return dict(zip(agents, learned))
-        self._layer = cached_action_layer(self._layer, base.config, self.residual)
-        return layer_env_actions(self._layer, env, agents, learned)
+        layer = self._layer.layer(env)
+        if self.act_shape != (layer.action_dim,):
+            raise ValueError(f"the model outputs {self.act_shape[0]} numbers per agent but "
+                             f"its {type(layer).__name__} on this env (action_mode="
+                             f"{env.unwrapped.config.action_mode!r}) takes "
+                             f"{layer.action_dim}")
+        full, rows, cand = self._layer.observe(env, observations, agents)
+        return self._layer.actions(env, agents, self(full[0, rows]), cand)

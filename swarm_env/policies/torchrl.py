@@ -25,10 +25,9 @@ except ImportError as exc:  # pragma: no cover - exercised only without the extr
     raise ImportError("swarm_env.policies.torchrl needs TorchRL: pip install -e '.[marl]' "
                       f"(missing: {exc.name})") from exc
 
-from swarm_env.envs.pettingzoo import agent_indices
-from swarm_env.envs.residual import cached_action_layer, settings_for_action_layer
+from swarm_env.envs.layers.registry import layer_settings as settings_of_layer
 from swarm_env.envs.torchrl import GROUP
-from swarm_env.policies.base import stack_observations
+from swarm_env.policies.layered import PolicyLayer
 
 
 class TorchRLPolicy:
@@ -36,20 +35,22 @@ class TorchRLPolicy:
 
     ``module``: a TensorDictModule reading ``(group, "observation")`` (and ``"state"``,
     ``(group, "mask")`` if it asks for them) and writing ``(group, "action")``.
-    ``action_layer``/``residual_scale``/``shift_settings``: the action layer the actor was
-    trained through (the env's arguments of the same names); its learned actions are
-    mapped to env actions here, so evaluate it on the plain env (no ``wrap``).
+    ``action_layer``/``layer_settings``: the action layer the actor was trained through
+    (the env's arguments of the same names; ``residual_scale``/``shift_settings``, their
+    older spellings, are accepted too); its learned actions are mapped to env actions
+    here, so evaluate it on the plain env (no ``wrap``).
     """
 
     def __init__(self, module, *, group: str = GROUP, device: str | torch.device = "cpu",
-                 action_layer: str = "raw", residual_scale: float = 0.0,
-                 shift_settings: dict | None = None):
+                 action_layer: str = "raw", layer_settings: dict | None = None,
+                 **legacy):
         self.module = module
         self.group = group
         self.device = torch.device(device)
-        self.settings = settings_for_action_layer(action_layer, residual_scale, shift_settings)
         self.action_layer = action_layer
-        self._layer = None  # built for the env's config at the first act()
+        self.settings = settings_of_layer(action_layer, layer_settings, owner="TorchRLPolicy",
+                                          **legacy)
+        self._layer = PolicyLayer(self.settings)
         in_keys = getattr(module, "in_keys", [(group, "observation")])
         self._keys = {k if isinstance(k, str) else tuple(k) for k in in_keys}
 
@@ -61,30 +62,18 @@ class TorchRLPolicy:
         agents = list(env.agents)
         if not agents:
             return {}
-        n = len(env.unwrapped.possible_agents)
-        live = agent_indices(env, agents)
-        obs = stack_observations(observations, agents)
-        full = np.zeros((1, n, obs.shape[-1]), dtype=np.float32)
-        full[0, live] = obs
-        mask = np.zeros((1, n), dtype=bool)
+        full, live, cand = self._layer.observe(env, observations, agents)
+        mask = np.zeros(full.shape[:2], dtype=bool)
         mask[0, live] = True
-        cand = None
-        if self.settings is not None:
-            self._layer = cached_action_layer(self._layer, env.unwrapped.config, self.settings)
-            geo = env.unwrapped.geometry.batched()
-            cand = self._layer.candidates(geo)
-            full = self._layer.observe(geo, full, cand)
-            full[~mask] = 0.0
+        full[~mask] = 0.0  # as SwarmTorchRLEnv gives dead UAVs
         data = {(self.group, "observation"): torch.from_numpy(full),
                 (self.group, "mask"): torch.from_numpy(mask)}
         if "state" in self._keys:
             data["state"] = torch.from_numpy(np.asarray(env.state(), np.float32)[None])
         td = TensorDict(data, batch_size=[1]).to(self.device)
         learned = np.clip(self.actions(td)[0], -1.0, 1.0)
-        if self.settings is None:
-            return dict(zip(agents, learned[live].astype(np.float32)))
-        actions = self._layer(geo, learned[None], cand)[0]
-        return dict(zip(agents, actions[live].astype(np.float32)))
+        actions = self._layer.actions(env, agents, learned[live], cand)
+        return {a: v.astype(np.float32) for a, v in actions.items()}
 
     def actions(self, td: TensorDict) -> np.ndarray:
         """The module's deterministic ``(group, "action")`` for a tensordict, as numpy."""
@@ -114,10 +103,10 @@ def load_benchmarl_policy(checkpoint: str | Path, group: str = GROUP) -> TorchRL
     experiment = Experiment.reload_from_file(
         str(path), experiment_patch={"loggers": [], "create_json": False})
     env_kwargs = dict(experiment.task.config.get("env", {}))
+    legacy = {k: env_kwargs[k] for k in ("residual_scale", "shift_settings") if k in env_kwargs}
     return TorchRLPolicy(experiment.policy, group=group,
                          action_layer=env_kwargs.get("action_layer", "raw"),
-                         residual_scale=env_kwargs.get("residual_scale", 0.0),
-                         shift_settings=env_kwargs.get("shift_settings"))
+                         layer_settings=env_kwargs.get("layer_settings"), **legacy)
 
 
 __all__ = ["TorchRLPolicy", "load_benchmarl_policy"]

@@ -134,7 +134,7 @@ class Backend(ABC):
         self.grid = grid
         self.num_swarms = B = num_swarms
         self.num_uavs = N = config.num_uavs
-        self.act_dim = 3 if config.action_mode == "acceleration" else 4
+        self.act_dim = config.act_dim
         self.mode = (dynamics.MODE_ATTITUDE if config.action_mode == "acceleration"
                      else dynamics.MODE_DIRECT)
         self.params = dynamics.pack_params(config.quad, config.attitude)

@@ -38,11 +38,8 @@ from pathlib import Path
 
 import numpy as np
 
-from swarm_env.envs.residual import (
-    DEFAULT_ACTION_LAYER,
-    DEFAULT_TRAINED_RESIDUAL_SCALE,
-    settings_for_action_layer,
-)
+from swarm_env.config import EnvConfig, make_config
+from swarm_env.envs.layers.registry import DEFAULT_ACTION_LAYER, layer_settings
 from swarm_env.evaluation.runner import evaluate
 from swarm_env.scenarios import EVAL_SEEDS, get_scenario
 from swarm_env.training.benchmarl.tasks import MARL_EXTRA, TASKS, get_task
@@ -83,8 +80,10 @@ class BenchmarkSettings:
     hidden: tuple = (64, 64)  # MLP cells of actors and critics
     checkpoint_every: int = 2  # batches between BenchMARL checkpoints
     max_cycles: int | None = None  # training episode length (steps); None: the task's
-    action_layer: str = DEFAULT_ACTION_LAYER  # the SB3 training default (envs.residual)
-    residual_scale: float = DEFAULT_TRAINED_RESIDUAL_SCALE
+    action_layer: str = DEFAULT_ACTION_LAYER  # the SB3 training default (envs.layers)
+    layer_settings: dict = field(default_factory=dict)  # the layer's settings fields
+    rows: int = EnvConfig.rows  # the formation grid trained and evaluated on
+    cols: int = EnvConfig.cols
     task_config: dict = field(default_factory=dict)  # extra task / env arguments
 
     def validate(self) -> BenchmarkSettings:
@@ -99,7 +98,8 @@ class BenchmarkSettings:
             raise ValueError(f"unknown task {self.task!r}; choose from {', '.join(TASKS)}")
         if not self.algorithms or not self.seeds or not self.scenarios:
             raise ValueError("algorithms, seeds and scenarios must not be empty")
-        for name in ("frames", "episodes", "curve_points", "curve_episodes", "n_envs",
+        for name in ("frames", "episodes", "curve_points", "curve_episodes", "n_envs", "rows",
+                     "cols",
                      "frames_per_batch", "minibatch_size", "epochs", "off_policy_steps",
                      "off_policy_batch", "off_policy_memory", "checkpoint_every"):
             value = getattr(self, name)
@@ -115,7 +115,8 @@ class BenchmarkSettings:
         if self.minibatch_size > self.frames_per_batch:
             raise ValueError(f"minibatch_size ({self.minibatch_size}) must be <= "
                              f"frames_per_batch ({self.frames_per_batch})")
-        settings_for_action_layer(self.action_layer, self.residual_scale)
+        layer_settings(self.action_layer, self.layer_settings, owner="BenchmarkSettings")
+        make_config(**self.grid())  # a grid the env cannot fly raises, naming the field
         if not (isinstance(self.lr, float) and math.isfinite(self.lr) and self.lr > 0):
             raise ValueError(f"lr must be a number > 0 (got {self.lr!r})")
         if len({int(s) for s in self.seeds}) != len(self.seeds) or \
@@ -133,6 +134,10 @@ class BenchmarkSettings:
         points = min(self.curve_points, self.batches)
         return sorted({int(round(self.batches * (k + 1) / points)) * self.frames_per_batch
                        for k in range(points)})
+
+    def grid(self) -> dict:
+        """``{"rows": ..., "cols": ...}``: the env arguments of the formation grid."""
+        return {"rows": int(self.rows), "cols": int(self.cols)}
 
     def eval_seeds(self, episodes: int | None = None) -> list[int]:
         """The held-out seeds of the final (or, with ``episodes``, a curve) evaluation."""
@@ -195,15 +200,20 @@ def experiment_config(settings: BenchmarkSettings, folder: str | Path):
 
 def make_task(settings: BenchmarkSettings):
     """The BenchMARL task of ``settings``: ``task_config`` (env arguments; for ``train``
-    the yaml's ``env`` block updated), ``max_cycles`` and, on the swarm tasks, the action
-    layer (``action_layer``, ``residual_scale``) applied."""
+    the yaml's ``env`` block updated), ``max_cycles``, the grid (``rows`` x ``cols``; VMAS:
+    as many agents) and, on the native swarm task, the action layer (``action_layer``,
+    ``layer_settings``) applied."""
     config = dict(settings.task_config)
     if settings.max_cycles is not None:
         config["max_steps" if settings.task == "vmas-navigation" else "max_cycles"] = \
             settings.max_cycles
+    if settings.task == "vmas-navigation":
+        config.setdefault("n_agents", settings.rows * settings.cols)
+    else:
+        config.update(settings.grid())
     if settings.task == "train":
         config.update(action_layer=settings.action_layer,
-                      residual_scale=settings.residual_scale)
+                      layer_settings=dict(settings.layer_settings))
     return get_task(settings.task, config)
 
 
@@ -216,7 +226,7 @@ def make_actor_policy(actor, settings: BenchmarkSettings):
     if settings.task != "train":
         return TorchRLPolicy(actor)
     return TorchRLPolicy(actor, action_layer=settings.action_layer,
-                         residual_scale=settings.residual_scale)
+                         layer_settings=settings.layer_settings)
 
 
 def episode_scores(metrics: dict) -> dict:
@@ -228,14 +238,16 @@ def episode_scores(metrics: dict) -> dict:
             "collision_events": float(metrics["collision_events"])}
 
 
-def suite_scores(make_policy: Callable, scenarios, seeds) -> dict:
+def suite_scores(make_policy: Callable, scenarios, seeds, **overrides) -> dict:
     """``{scenario: {metric: [per-episode values]}}`` of the policy built by
     ``make_policy(config, seed)`` on ``seeds`` of every scenario (the runner's
-    :func:`~swarm_env.evaluation.runner.evaluate`)."""
+    :func:`~swarm_env.evaluation.runner.evaluate`; ``overrides``: env arguments such as
+    the grid)."""
     out = {}
     for scenario in scenarios:
         values = {m: [] for m in METRICS}
-        for result in evaluate(make_policy, scenario, [int(seed) for seed in seeds]):
+        for result in evaluate(make_policy, scenario, [int(seed) for seed in seeds],
+                               **overrides):
             for key, value in episode_scores(result.metrics).items():
                 values[key].append(value)
         out[scenario] = values
@@ -245,12 +257,13 @@ def suite_scores(make_policy: Callable, scenarios, seeds) -> dict:
 def reference_scores(settings: BenchmarkSettings, out: str | Path | None = None,
                      progress: Callable[[str], None] | None = None) -> dict:
     """``{reference: {scenario: {metric: [..]}}}`` of CCC, no-repair and scripted on the
-    final evaluation's seeds, cached in ``out/references.json`` (recomputed when the seeds
-    or scenarios differ)."""
+    final evaluation's seeds, cached in ``out/references.json`` (recomputed when the seeds,
+    scenarios or grid differ)."""
     from swarm_env.policies.registry import make_policy
 
     path = Path(out) / "references.json" if out is not None else None
-    key = {"scenarios": list(settings.scenarios), "seeds": settings.eval_seeds()}
+    key = {"scenarios": list(settings.scenarios), "seeds": settings.eval_seeds(),
+           **settings.grid()}
     if path is not None and path.is_file():
         cached = json.loads(path.read_text())
         if cached.get("key") == key:
@@ -259,7 +272,7 @@ def reference_scores(settings: BenchmarkSettings, out: str | Path | None = None,
     for name in REFERENCES:
         started = time.perf_counter()
         scores[name] = suite_scores(lambda config, seed, n=name: make_policy(n, config, seed),
-                                    settings.scenarios, key["seeds"])
+                                    settings.scenarios, key["seeds"], **settings.grid())
         if progress:
             progress(f"reference {name}: {time.perf_counter() - started:.1f} s")
     if path is not None:
@@ -296,7 +309,8 @@ class HeldOutCurveCallback(_Callback):
         started = time.perf_counter()
         policy = make_actor_policy(self.experiment.policy, self.settings)
         scores = suite_scores(lambda config, seed: policy, self.settings.scenarios,
-                              self.settings.eval_seeds(self.settings.curve_episodes))
+                              self.settings.eval_seeds(self.settings.curve_episodes),
+                              **self.settings.grid())
         path = Path(self.path)
         curve = json.loads(path.read_text()) if path.is_file() else []
         curve = [p for p in curve if p["frames"] != frames]
@@ -378,7 +392,7 @@ def train_and_evaluate(algorithm: str, seed: int, settings: BenchmarkSettings,
     policy = make_actor_policy(experiment.policy, settings)
     eval_started = time.perf_counter()
     scores = suite_scores(lambda config, s: policy, settings.scenarios,
-                          settings.eval_seeds())
+                          settings.eval_seeds(), **settings.grid())
     curve_path = folder / "curve.json"
     result = {
         "algorithm": algorithm, "seed": int(seed), "frames": int(experiment.total_frames),

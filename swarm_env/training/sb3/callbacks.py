@@ -79,11 +79,11 @@ class ValidationEvalCallback(BaseCallback):
         from swarm_env.policies.sb3 import SB3Policy
 
         cfg = self.config
-        policy = SB3Policy(self.model, residual=cfg.residual_settings())
+        policy = SB3Policy(self.model, layer=cfg.action_layer_settings())
         row = {"timesteps": int(self.num_timesteps)}
         scores = []
         for scenario in cfg.eval_scenarios:
-            results = [run_scenario(policy, scenario, s)
+            results = [run_scenario(policy, scenario, s, **cfg.grid())
                        for s in VALIDATION_SEEDS[:cfg.eval_episodes]]
             for key in ("hole_seconds", "unrestored_strikes", "collision_events"):
                 row[f"{scenario}/{key}"] = float(np.mean([r.metrics[key] for r in results]))

@@ -3,9 +3,10 @@
 :class:`TrainConfig` (with its curriculum of phases from
 :mod:`swarm_env.training.distribution`) is what :func:`swarm_env.training.sb3.trainer.train`
 runs and what :func:`save_config` writes beside every model as JSON; :func:`load_config`
-reads it back. The action layer a model acts
-through is read from that JSON by :func:`swarm_env.envs.residual.action_layer_from_json`
-(what ``SB3Policy`` uses), so loading a policy needs nothing from this module.
+reads it back (also the files written before the layer registry, with ``residual_scale``
+and ``shift_settings`` keys). The action layer a model acts through is read from that JSON
+by :func:`swarm_env.envs.layers.registry.layer_from_json` (what ``SB3Policy`` uses), so
+loading a policy needs nothing from this module.
 """
 
 from __future__ import annotations
@@ -20,12 +21,13 @@ from typing import Any
 
 import numpy as np
 
-from swarm_env.config import make_config
-from swarm_env.envs.residual import (
-    ACTION_LAYERS,
+from swarm_env.config import EnvConfig, make_config
+from swarm_env.envs.layers.base import LayerSettings
+from swarm_env.envs.layers.registry import (
     DEFAULT_ACTION_LAYER,
-    DEFAULT_TRAINED_RESIDUAL_SCALE,
-    settings_for_action_layer,
+    check_layer_name,
+    layer_settings,
+    legacy_fields,
 )
 from swarm_env.scenarios import SCENARIOS
 from swarm_env.training.distribution import (
@@ -45,7 +47,7 @@ from swarm_env.validation import (
     fail,
 )
 
-__all__ = ["ACTION_LAYERS", "TrainConfig", "library_versions", "load_config", "save_config"]
+__all__ = ["TrainConfig", "library_versions", "load_config", "save_config"]
 
 
 @dataclass(frozen=True)
@@ -55,11 +57,12 @@ class TrainConfig(PlainFields):
     total_timesteps: int = 20_000_000
     num_swarms: int = 16
     seed: int = 0
-    action_layer: str = DEFAULT_ACTION_LAYER
-    residual_scale: float = DEFAULT_TRAINED_RESIDUAL_SCALE
-    # ShiftSettings fields of the shift layer (defaults where absent); the saved JSON of a
-    # shift run holds every field, so a model keeps its layer if the defaults change
-    shift_settings: dict = field(default_factory=dict)
+    action_layer: str = DEFAULT_ACTION_LAYER  # a name of swarm_env.envs.layers.LAYERS
+    # fields of the layer's settings (the registry's defaults where absent); the saved JSON
+    # holds every field, so a model keeps its layer if the defaults change
+    layer_settings: dict = field(default_factory=dict)
+    rows: int = EnvConfig.rows  # the formation grid trained (and validated) on
+    cols: int = EnvConfig.cols
     max_cycles: int = TRAINING_MAX_CYCLES  # 30 s episodes
     curriculum: tuple[PhaseConfig, ...] = DEFAULT_CURRICULUM  # swarm_env.training.distribution
     reward_weights: dict = field(default_factory=lambda: dict(TRAINING_REWARD_WEIGHTS))
@@ -82,18 +85,14 @@ class TrainConfig(PlainFields):
     def validate(self) -> TrainConfig:
         """Check the fields and every phase's env arguments; ValueError naming the bad one."""
         owner = "TrainConfig"
-        for name in ("total_timesteps", "num_swarms", "max_cycles", "n_steps", "batch_size",
-                     "n_epochs", "eval_episodes", "torch_threads"):
+        for name in ("total_timesteps", "num_swarms", "rows", "cols", "max_cycles", "n_steps",
+                     "batch_size", "n_epochs", "eval_episodes", "torch_threads"):
             check_int(owner, name, getattr(self, name), low=1)
         for name in ("seed", "eval_freq", "checkpoint_freq"):
             check_int(owner, name, getattr(self, name), low=0)
-        check_choice(owner, "action_layer", self.action_layer, ACTION_LAYERS)
-        check_real(owner, "residual_scale", self.residual_scale, low=0.0, high=1.0)
-        check_instance(owner, "shift_settings", self.shift_settings, dict)
-        if self.shift_settings and self.action_layer != "shift":
-            fail(owner, "shift_settings", "empty unless action_layer is 'shift'",
-                 self.shift_settings)
-        self.residual_settings()  # a bad shift setting raises, naming its field
+        check_layer_name(self.action_layer, owner)
+        check_instance(owner, "layer_settings", self.layer_settings, dict)
+        self.action_layer_settings()  # a bad layer setting raises, naming its field
         for name in ("learning_rate", "clip_range"):
             check_real(owner, name, getattr(self, name), low=0.0, low_open=True)
         for name in ("gamma", "gae_lambda"):
@@ -118,11 +117,10 @@ class TrainConfig(PlainFields):
             self.env_kwargs(phase)  # validates reward weights and strikes
         return self
 
-    def residual_settings(self):
-        """The action layer's settings (ResidualSettings, or ShiftSettings for ``shift``),
-        None for raw acceleration actions."""
-        return settings_for_action_layer(self.action_layer, self.residual_scale,
-                                         self.shift_settings)
+    def action_layer_settings(self) -> LayerSettings:
+        """The settings of the action layer the run trains through (``action_layer`` with
+        ``layer_settings``; ValueError naming a bad field)."""
+        return layer_settings(self.action_layer, self.layer_settings, owner="TrainConfig")
 
     @property
     def rollout_size(self) -> int:
@@ -155,16 +153,22 @@ class TrainConfig(PlainFields):
         return len(self.curriculum) - 1
 
     def env_kwargs(self, phase: PhaseConfig) -> dict:
-        """``parallel_env``/``SwarmVecEnv`` keyword arguments for a curriculum phase."""
-        kwargs = training_env_kwargs(phase, self.max_cycles, self.reward_weights)
+        """``parallel_env``/``SwarmVecEnv`` keyword arguments for a curriculum phase (on
+        the config's grid)."""
+        kwargs = {**training_env_kwargs(phase, self.max_cycles, self.reward_weights),
+                  **self.grid()}
         make_config(**kwargs)  # raises on bad values before any training starts
         return kwargs
 
+    def grid(self) -> dict:
+        """``{"rows": ..., "cols": ...}``: the env arguments of the formation grid (what
+        validation scenarios are played on too)."""
+        return {"rows": self.rows, "cols": self.cols}
+
     def to_json(self) -> dict:
-        """JSON-friendly dict of the config (a shift run's ``shift_settings`` in full)."""
+        """JSON-friendly dict of the config (``layer_settings`` with every field)."""
         data = dataclasses.asdict(self)
-        if self.action_layer == "shift":
-            data["shift_settings"] = self.residual_settings().to_json()
+        data["layer_settings"] = self.action_layer_settings().to_json()
         return data
 
     @classmethod
@@ -173,6 +177,13 @@ class TrainConfig(PlainFields):
         if not isinstance(data, dict):
             fail(None, "the train block", "a JSON object of TrainConfig fields", data)
         data = dict(data)
+        legacy = {k: data.pop(k) for k in ("residual_scale", "shift_settings") if k in data}
+        if legacy:  # written before the layer registry: the layer's fields had keys of their own
+            name = check_layer_name(data.get("action_layer", DEFAULT_ACTION_LAYER),
+                                    "TrainConfig")
+            fields = data.get("layer_settings") or {}
+            check_instance("TrainConfig", "layer_settings", fields, dict)
+            data["layer_settings"] = {**legacy_fields(name, **legacy), **fields}
         _known_keys(cls, data, "TrainConfig")
         if "curriculum" in data:
             phases = data["curriculum"]

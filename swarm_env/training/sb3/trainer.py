@@ -1,9 +1,10 @@
 """Parameter-shared PPO on :class:`swarm_env.SwarmVecEnv` for learned repair.
 
 Task design (README, "Learned repair"): every UAV is one slot of a shared policy; the
-policy acts through the residual consensus layer (:mod:`swarm_env.envs.residual`), so it learns
-the repair, not formation flight; episodes start in formation and strike early; a
-curriculum trains on single holes first, then on several holes per strike.
+policy acts through an action layer (:mod:`swarm_env.envs.layers`; by default the residual
+layer on the consensus law), so it learns the repair, not formation flight; episodes start
+in formation and strike early; a curriculum trains on single holes first, then on several
+holes per strike.
 
 :func:`train` is what ``agents/train_ppo.py`` runs: it builds the vector env, logs the
 env's own metrics to TensorBoard next to SB3's, evaluates on validation scenario seeds
@@ -34,16 +35,12 @@ class ResumeError(ValueError):
 
 
 def make_vec_env(config: TrainConfig, phase: PhaseConfig, seed: int):
-    """A seeded SwarmVecEnv for ``phase`` with the config's action layer."""
-    from swarm_env.envs.shift import ShiftSettings
-    from swarm_env.envs.shift_vec_env import ShiftVecEnv
-    from swarm_env.envs.vec_env import ResidualVecEnv, SwarmVecEnv
+    """A seeded SwarmVecEnv for ``phase`` acting through the config's action layer."""
+    from swarm_env.envs.layers.vec_env import LayerVecEnv
+    from swarm_env.envs.vec_env import SwarmVecEnv
 
     venv = SwarmVecEnv(num_swarms=config.num_swarms, seed=seed, **config.env_kwargs(phase))
-    settings = config.residual_settings()
-    if isinstance(settings, ShiftSettings):
-        return ShiftVecEnv(venv, settings)
-    return venv if settings is None else ResidualVecEnv(venv, settings)
+    return LayerVecEnv(venv, config.action_layer_settings())
 
 
 def _progress_bar_available() -> bool:

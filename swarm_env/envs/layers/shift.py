@@ -1,9 +1,10 @@
-"""The shift action layer: formation UAVs next to a hole may step into it (learned repair).
+"""The shift layer (``shift``): formation UAVs next to a hole may step into it (learned repair).
 
-Built on the residual consensus layer (:mod:`swarm_env.envs.residual`); every learned
-policy may act through it, and it reads only the env's :class:`~swarm_env.sim.geometry.
-Geometry` view (holes, owners, slots, the ``assigned`` matching), never a planner's state.
-A learned action has four components ``(ux, uy, uz, shift)`` in [-1, 1]:
+Built on the consensus formation law (:mod:`swarm_env.envs.layers.formation`, as the
+residual layer); every learned policy may act through it, and it reads only the env's
+:class:`~swarm_env.sim.geometry.Geometry` view (holes, owners, slots, the ``assigned``
+matching), never a planner's state. A learned action has four components
+``(ux, uy, uz, shift)`` in [-1, 1]:
 
 - **Surplus UAVs** (their slot left the target shape) leave the consensus graph and fly
   the layer's *guidance* to the vacant slot ``assigned`` to them, plus a learned velocity
@@ -12,8 +13,10 @@ A learned action has four components ``(ux, uy, uz, shift)`` in [-1, 1]:
   Guidance is time-optimal under the world speed limit: it asks for the largest relative
   speed towards the slot whose world speed stays within ``max_speed`` (the formation
   moves, so flying forward is slow and backward fast), limited by a braking profile
-  ``sqrt(2 brake_accel d)`` and a final proportional approach; it climbs ``cruise_climb``
-  m while farther than ``climb_distance`` spacings, to pass over the formation. A
+  ``sqrt(2 brake_accel d)`` and a final proportional approach (the world speed limit is
+  the env's ``max_speed``, or ``free_flight_speed`` where the env has none); it climbs
+  ``cruise_climb`` m while farther than ``climb_distance`` spacings, to pass over the
+  formation. A
   first-order velocity loop (``velocity_tau``) turns the desired velocity into an
   acceleration action. A guided UAV closer than ``separation_radius`` m to any other UAV
   also gets a push-off velocity away from it (``separation``), the safety term that keeps
@@ -45,20 +48,17 @@ Batch-first over the geometry arrays ``(B, N, ...)``, numpy, no loop over UAVs o
 
 from __future__ import annotations
 
-import dataclasses
-from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
-from gymnasium import spaces
 
 from swarm_env.config import EnvConfig
-from swarm_env.control.consensus import ConsensusGains, consensus_acceleration
-from swarm_env.envs.pettingzoo import agent_indices
+from swarm_env.control.consensus import ConsensusGains
+from swarm_env.envs.layers.base import LayerSettings
+from swarm_env.envs.layers.formation import FormationLayer
 from swarm_env.sim import topology
 from swarm_env.sim.geometry import Geometry
-from swarm_env.sim.links import member_links
-from swarm_env.validation import PlainFields, check_instance, check_real
+from swarm_env.validation import check_instance, check_real
 
 SHIFT_FEATURES = ("is_surplus", "is_eligible", "vacancy_dx", "vacancy_dy",
                   "surplus_time_to_vacancy", "surplus_time_to_own_slot", "shift_time",
@@ -69,7 +69,7 @@ TIME_SCALE = 10.0  # s: flight-time features are divided by it
 
 
 @dataclass(frozen=True)
-class ShiftSettings(PlainFields):
+class ShiftSettings(LayerSettings):
     """Settings of the shift action layer (module docstring)."""
 
     shift_threshold: float = 0.5  # shift component above which an eligible UAV shifts
@@ -89,6 +89,7 @@ class ShiftSettings(PlainFields):
     residual_deadband: float = 0.3
     residual_cost: float = 0.1
     consensus: ConsensusGains = field(default_factory=ConsensusGains)
+    free_flight_speed: float = 8.0  # m/s, the guidance's speed limit where max_speed is None
 
     def validate(self) -> ShiftSettings:
         """Check the settings; return self (ValueError naming the bad field)."""
@@ -106,30 +107,8 @@ class ShiftSettings(PlainFields):
                    high_open=True)
         check_real(owner, "residual_cost", self.residual_cost, low=0.0)
         check_instance(owner, "consensus", self.consensus, ConsensusGains).validate()
+        check_real(owner, "free_flight_speed", self.free_flight_speed, low=0.0, low_open=True)
         return self
-
-    def to_json(self) -> dict:
-        """Every field as a JSON-friendly dict (``consensus`` as a dict of gains)."""
-        return dataclasses.asdict(self)
-
-    @classmethod
-    def from_json(cls, data) -> ShiftSettings:
-        """Validated settings from a dict of fields (defaults where absent, ``consensus``
-        a dict of ConsensusGains fields); ValueError naming an unknown or bad field."""
-        if not isinstance(data, Mapping):
-            raise ValueError(f"ShiftSettings: expected a JSON object of fields, got {data!r}")
-        data = dict(data)
-        for owner, known, fields in (("ShiftSettings", cls, data),
-                                     ("ShiftSettings.consensus", ConsensusGains,
-                                      data.get("consensus", {}))):
-            if not isinstance(fields, Mapping):
-                raise ValueError(f"{owner}: expected a JSON object of fields, got {fields!r}")
-            unknown = set(fields) - {f.name for f in dataclasses.fields(known)}
-            if unknown:
-                raise ValueError(f"unknown {owner} fields: {sorted(unknown)}")
-        if "consensus" in data:
-            data["consensus"] = ConsensusGains(**dict(data["consensus"]))
-        return cls(**data).validate()
 
 
 def flight_time(displacement: np.ndarray, formation_velocity: np.ndarray,
@@ -154,31 +133,23 @@ def _relative_speed_limit(direction: np.ndarray, w: np.ndarray, max_speed: float
     return np.maximum(-b + np.sqrt(np.maximum(b * b - float(w @ w) + max_speed ** 2, 0.0)), 0.0)
 
 
-class ShiftLayer:
+class ShiftLayer(FormationLayer):
     """Maps learned actions (B, N, 4) to env actions (B, N, 3); module docstring."""
 
-    action_dim = 4
+    settings_class = ShiftSettings
+    num_features = len(SHIFT_FEATURES)
 
     def __init__(self, config: EnvConfig, settings: ShiftSettings | None = None):
-        if config.action_mode != "acceleration":
-            raise ValueError("the shift layer needs the env's 'acceleration' action mode")
-        self.config = config
-        self.settings = (settings or ShiftSettings()).validate()
-        self.action_space = spaces.Box(-1.0, 1.0, (self.action_dim,), np.float32)
-        offsets = topology.slot_offsets(config.rows, config.cols, config.spacing)
-        self.offsets = np.column_stack([offsets, np.zeros(len(offsets))])
+        super().__init__(config, settings)
         self.neighbours = topology.grid_neighbours(config.rows, config.cols)  # (S, 4)
-        self.limits = np.array(config.accel_limits)
-        self.drag = np.array(config.quad.linear_drag)
-        self.w = np.asarray(config.formation_velocity, dtype=float)
-        self.max_speed = float(config.max_speed) if config.max_speed else 8.0
-        self.num_features = len(SHIFT_FEATURES)
+        self.max_speed = float(config.max_speed if config.max_speed is not None
+                               else self.settings.free_flight_speed)
+
+    def learned_dim(self) -> int:
+        """4: a velocity residual (3) and the shift component."""
+        return 4
 
     # ------------------------------------------------------------ who may act
-    def surplus(self, geo: Geometry) -> np.ndarray:
-        """Alive UAVs whose slot left the target shape, (B, N) bool."""
-        return geo.alive & ~np.take_along_axis(geo.target, geo.slot_of, axis=1)
-
     def candidates(self, geo: Geometry) -> dict[str, np.ndarray]:
         """Per UAV: eligible (B, N) bool, the vacancy it considers (B, N) slot or -1, the
         matched surplus UAV (B, N) or -1, and flight times (B, N) s: that surplus UAV to
@@ -264,7 +235,7 @@ class ShiftLayer:
         t_me = flight_time(tgt - geo.pos[..., :2], self.w, self.max_speed)
         out[..., 7] = np.where(has, t_me, 0.0) / TIME_SCALE
         out[~geo.alive] = 0.0
-        return np.clip(out, -10.0, 10.0).astype(np.float32)
+        return np.clip(out, -self.feature_bound, self.feature_bound).astype(np.float32)
 
     # ------------------------------------------------------------ actions
     def guidance(self, geo: Geometry, goal: np.ndarray) -> np.ndarray:
@@ -304,33 +275,20 @@ class ShiftLayer:
         away = diff / np.maximum(dist, 1e-9)[..., None]
         return st.separation_speed * np.einsum("...ij,...ijk->...ik", weight, away)
 
-    def __call__(self, geo: Geometry, learned: np.ndarray, cand: dict | None = None
-                 ) -> np.ndarray:
-        """Env actions (B, N, 3) in [-1, 1] from a geometry view and learned actions
-        (B, N, 4) (or one swarm's view and (N, 4); ``cand`` then unused)."""
-        if geo.alive.ndim == 1:
-            return self(geo.batched(), np.asarray(learned)[None])[0]
-        cfg, st = self.config, self.settings
-        learned = np.clip(np.asarray(learned, dtype=float), -1.0, 1.0)
-        if learned.shape[-1] != self.action_dim:
-            raise ValueError(f"learned actions must have {self.action_dim} components, "
-                             f"got shape {learned.shape}")
+    def map_actions(self, geo: Geometry, learned: np.ndarray, cand: dict) -> np.ndarray:
+        """Guidance (plus residual and separation) for surplus and shifting UAVs, the
+        consensus law for everyone else (module docstring)."""
+        st = self.settings
         surplus = self.surplus(geo)
         shifting, into = self.shifting(geo, learned[..., 3], cand)
         guided = surplus | shifting
-        attached = geo.alive & ~guided
-        adjacency = member_links(geo.adjacency, attached)  # the sim's links, attached UAVs
-        base = consensus_acceleration(geo.pos, geo.vel, self.offsets[geo.slot_of],
-                                      topology.laplacian(adjacency), self.w, cfg.altitude,
-                                      st.consensus, self.drag) / self.limits
+        base = self.consensus(geo, geo.alive & ~guided)
         goal = np.where(shifting, into, np.where(surplus, geo.assigned, -1))
         desired = self.guidance(geo, goal)
         desired += np.where(surplus[..., None], st.residual_speed * self.residual(learned), 0.0)
         desired += np.where(guided[..., None], self.separation(geo), 0.0)
-        accel = (desired - geo.vel) / st.velocity_tau + self.drag * geo.vel
-        out = np.where(guided[..., None], accel / self.limits, base)
-        out[~geo.alive] = 0.0
-        return np.clip(out, -1.0, 1.0)
+        return np.where(guided[..., None], self.velocity_loop(geo, desired, st.velocity_tau),
+                        base)
 
     def residual(self, learned: np.ndarray) -> np.ndarray:
         """The effective velocity residual (..., 3) in [-1, 1] of learned actions (..., 4):
@@ -340,58 +298,14 @@ class ShiftLayer:
         band = self.settings.residual_deadband
         return np.sign(u) * np.maximum(np.abs(u) - band, 0.0) / (1.0 - band)
 
-    def penalty(self, geo: Geometry, learned: np.ndarray) -> np.ndarray:
+    def cost(self, geo: Geometry, learned: np.ndarray) -> np.ndarray:
         """Reward cost (B, N) of the learned actions (B, N, 4) on ``geo``: ``residual_cost``
         times the squared effective residual of each surplus UAV, 0 for everyone else; the
-        envs subtract it from the step's reward, so a deviation from the guidance has to
-        pay."""
+        envs subtract it from the step's reward (:meth:`penalty`), so a deviation from the
+        guidance has to pay."""
         r = self.residual(learned)
         cost = self.settings.residual_cost * np.einsum("...k,...k->...", r, r)
         return np.where(self.surplus(geo), cost, 0.0)
 
-    def observe(self, geo: Geometry, obs: np.ndarray, cand: dict | None = None) -> np.ndarray:
-        """Env observations (B, N, D) with the shift features appended, (B, N, D + K)."""
-        return np.concatenate([obs, self.features(geo, cand)], axis=-1).astype(np.float32)
 
-
-class ScriptedShiftPolicy:
-    """Rule policy through the shift layer: guidance alone for surplus UAVs, and an
-    eligible UAV shifts when the flight-time estimate says it pays: the matched surplus
-    UAV's saving exceeds the shift's transit time by ``margin`` s. ``shifts=False`` never
-    shifts (guidance alone)."""
-
-    def __init__(self, config: EnvConfig, settings: ShiftSettings | None = None,
-                 margin: float = 0.0, shifts: bool = True):
-        self.layer = ShiftLayer(config, settings)
-        self.margin, self.shifts = float(margin), bool(shifts)
-
-    def reset(self, seed: int | None = None) -> None:
-        """Stateless; nothing to reset."""
-
-    def learned_actions(self, geo: Geometry) -> np.ndarray:
-        """Layer actions (B, N, 4) for a batched geometry: zero residual, rule shift."""
-        return self._rule(self.layer.candidates(geo), geo.alive.shape)
-
-    def _rule(self, cand: dict, shape: tuple[int, int]) -> np.ndarray:
-        """Layer actions (B, N, 4) from the layer's candidates: the shift rule alone."""
-        gain = cand["t_vacancy"] - cand["t_own"] - cand["t_shift"] - self.margin
-        pays = cand["eligible"] & (cand["surplus"] >= 0) & (gain > 0) & self.shifts
-        out = np.zeros(shape + (4,))
-        out[..., 3] = np.where(pays, 1.0, -1.0)
-        return out
-
-    def act(self, observations, env) -> dict[str, np.ndarray]:
-        """Env actions for the env's live agents."""
-        agents = list(env.agents)
-        if not agents:
-            return {}
-        base = env.unwrapped
-        geo = base.geometry.batched()
-        cand = self.layer.candidates(geo)
-        out = self.layer(geo, self._rule(cand, geo.alive.shape), cand)[0]
-        index = agent_indices(env, agents)
-        return {a: out[k] for a, k in zip(agents, index)}
-
-
-__all__ = ["SHIFT_FEATURES", "ScriptedShiftPolicy", "ShiftLayer", "ShiftSettings",
-           "flight_time"]
+__all__ = ["SHIFT_FEATURES", "TIME_SCALE", "ShiftLayer", "ShiftSettings", "flight_time"]
