@@ -4,13 +4,15 @@
     python agents/evaluate.py --model runs/ppo/best_model.zip --scenarios single several \\
         --episodes 20 --json eval.json --plot eval.png
     python agents/evaluate.py --episodes 5          # the baselines alone
+    python agents/evaluate.py --rows 8 --cols 8 --methods ccc scripted --episodes 5
 
 Every policy meets the same seeded strikes (``swarm_env.scenarios``, held-out seeds from
 10000 by default). Prints, per scenario and policy, the mean and 95% interval of coverage,
 hole-seconds (from the first strike on), reconfiguration time, minimum distance,
 collisions and energy, and how many strikes each policy restored. ``--json`` writes the
 report (keys as ``baselines/compare.py``'s), ``--plot`` a comparison figure, ``--video`` one
-episode per method.
+episode per method. ``--rows``/``--cols`` play every scenario on another formation grid
+(victims drawn on that grid).
 
 A model trained through the shift layer (``agents/train_ppo.py --action-layer shift``, e.g.
 ``agents/models/shift_repair.zip``) acts through it: ``SB3Policy`` reads the layer from the
@@ -27,7 +29,9 @@ import sys
 
 from swarm_env.cli import (
     add_comparison_flags,
+    add_grid_flags,
     check_comparison_flags,
+    grid_overrides,
     positive_int,
     run_cli,
 )
@@ -42,13 +46,15 @@ DEFAULT_BASELINES = ("ccc", "no-repair", "random")
 def run(model: str | None = None, algo: str = "PPO", methods=DEFAULT_BASELINES,
         scenarios=("single", "several"), episodes: int = 20, seed: int = EVAL_SEEDS[0],
         quick: bool = False, json_path: str | None = None, plot_path: str | None = None,
-        progress: bool = True, quiet: bool = False, video: str | None = None) -> dict:
-    """Evaluate ``model`` (if given) and ``methods``; print the table; return the report."""
+        progress: bool = True, quiet: bool = False, video: str | None = None,
+        env: dict | None = None) -> dict:
+    """Evaluate ``model`` (if given) and ``methods``; print the table; return the report
+    (``env``: env arguments of every scenario, such as the grid)."""
     return run_and_report((["sb3"] if model else []) + list(methods), list(scenarios),
                           episodes, seed, quick=quick, model=model, algo=algo,
                           columns=EVALUATION_COLUMNS, title="evaluation", json_path=json_path,
                           plot_path=plot_path, video_path=video, progress=progress,
-                          quiet=quiet)
+                          quiet=quiet, env=env)
 
 
 def main(argv=None) -> dict:
@@ -61,12 +67,13 @@ def main(argv=None) -> dict:
                    help="held-out seeds per scenario (default 20)")
     p.add_argument("--seed", type=seed_type, default=EVAL_SEEDS[0], help="first seed (10000)")
     p.add_argument("--quick", action="store_true", help="25 s episodes, for smoke tests")
+    add_grid_flags(p)
     add_comparison_flags(p, plot_help="write a comparison PNG")
     args = p.parse_args(argv)
     check_comparison_flags(p, args)
     return run(args.model, args.algo, args.methods, args.scenarios, args.episodes, args.seed,
                args.quick, args.json, args.plot, progress=not args.no_progress,
-               video=args.video)
+               video=args.video, env=grid_overrides(args))
 
 
 if __name__ == "__main__":

@@ -81,7 +81,8 @@ def build_config(args: argparse.Namespace) -> TrainConfig:
     return dataclasses.replace(config, batch_size=batch_size).validate()
 
 
-def main(argv=None):
+def build_parser() -> argparse.ArgumentParser:
+    """The command-line interface (module docstring)."""
     d = TrainConfig()
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--output", required=True, help="folder for the model, logs and config")
@@ -140,6 +141,11 @@ def main(argv=None):
                    help="timesteps between checkpoints, 0 for none")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--verbose", type=int, default=0, choices=(0, 1, 2))
+    return p
+
+
+def main(argv=None):
+    p = build_parser()
     args = p.parse_args(argv)
     try:
         config = build_config(args)

@@ -4,12 +4,14 @@
     python baselines/ccc_policy.py --eval --scenario several --episodes 20 --json out.json
     python baselines/ccc_policy.py --eval --plot figures/
     python baselines/ccc_policy.py --eval --scenario single --video ccc.mp4   # or .gif
+    python baselines/ccc_policy.py --eval --scenario several --rows 10 --cols 10
 
 ``--eval`` runs the scenario (default ``paper``: eq. 31 start, formation, UAV 26 struck at
 120 s once the formation has settled, repair by UAV 1), prints per-episode results, a
 summary (mean and 95% interval) and, for ``paper``, the paper's figures next to ours.
 
-JSON report keys: ``scenario``, ``seeds``, ``settings`` (CCC planner settings),
+JSON report keys: ``scenario``, ``env`` (the ``--rows``/``--cols`` env arguments, when
+given), ``seeds``, ``settings`` (CCC planner settings),
 ``episodes`` (per episode: ``seed``, ``metrics`` = the env's episode metrics, ``plans`` =
 every repair plan with ``t_b``, ``heading_deg``, ``leap_height``, ``xd``/``yd`` = [slope,
 intercept] and ``zd`` = [t^2, t, 1] coefficients with t from the plan's ``t_start``,
@@ -29,7 +31,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from swarm_env.cli import check_output, positive_int, run_cli
+from swarm_env.cli import add_grid_flags, check_output, grid_overrides, positive_int, run_cli
 from swarm_env.cli import seed as seed_type
 from swarm_env.config import make_config
 from swarm_env.evaluation.metrics import strike_summary, summarize_episodes
@@ -43,17 +45,21 @@ from swarm_env.scenarios import EVAL_SEEDS, SCENARIOS, get_scenario
 
 def run(scenario: str = "paper", episodes: int = 1, seed: int = EVAL_SEEDS[0],
         json_path: str | None = None, plot_dir: str | None = None, progress: bool = True,
-        control_dt: float = 0.1, quiet: bool = False, video: str | None = None) -> dict:
-    """Evaluate CCC on ``episodes`` seeds of ``scenario``; return (and maybe save) the report."""
+        control_dt: float = 0.1, quiet: bool = False, video: str | None = None,
+        env: dict | None = None) -> dict:
+    """Evaluate CCC on ``episodes`` seeds of ``scenario``; return (and maybe save) the report
+    (``env``: env arguments such as the grid, the report's ``env`` when given)."""
     get_scenario(scenario)
     seeds = [seed + k for k in range(episodes)]
+    env = dict(env or {})
     with tqdm(total=len(seeds), desc=f"CCC on {scenario}", file=sys.stderr,
               disable=not progress or episodes == 1) as bar:
         results = evaluate(lambda config, _: CCCPolicy(config), scenario, seeds,
                            record_first=True, on_episode=lambda _: bar.update(),
-                           control_dt=control_dt)
+                           control_dt=control_dt, **env)
     report = {
         "scenario": scenario,
+        **({"env": env} if env else {}),
         "seeds": seeds,
         "settings": dataclasses.asdict(CCCSettings()),
         "episodes": [{
@@ -86,7 +92,10 @@ def run(scenario: str = "paper", episodes: int = 1, seed: int = EVAL_SEEDS[0],
 
 
 def _print_report(report: dict, results) -> None:
-    print(f"CCC on scenario '{report['scenario']}' ({SCENARIOS[report['scenario']].description})")
+    grid = report.get("env", {})
+    on = f" on the {grid.get('rows', 6)} x {grid.get('cols', 6)} grid" if grid else ""
+    print(f"CCC on scenario '{report['scenario']}' "
+          f"({SCENARIOS[report['scenario']].description}){on}")
     for ep in report["episodes"]:
         m = ep["metrics"]
         rec = ", ".join(format_number(s["reconfiguration_time"], "{:.1f}")
@@ -125,6 +134,7 @@ def main(argv=None) -> dict | None:
                         help="control period in s (default 0.1, the env's default)")
     parser.add_argument("--video", metavar="PATH",
                         help="write the first episode as a video (.mp4 or .gif)")
+    add_grid_flags(parser)
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
     if not args.eval:
@@ -135,7 +145,8 @@ def main(argv=None) -> dict | None:
     check_output(parser, "--plot", args.plot, directory=True)
     check_output(parser, "--video", args.video, suffix=VIDEO_SUFFIXES)
     return run(args.scenario, args.episodes, args.seed, args.json, args.plot,
-               progress=not args.no_progress, control_dt=args.control_dt, video=args.video)
+               progress=not args.no_progress, control_dt=args.control_dt, video=args.video,
+               env=grid_overrides(args))
 
 if __name__ == "__main__":
     sys.exit(run_cli(main))

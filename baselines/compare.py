@@ -5,6 +5,7 @@
     python baselines/compare.py --scenarios single several --methods ccc pso rrt
     python baselines/compare.py --model runs/ppo.zip --algo PPO  # adds a trained SB3 model
     python baselines/compare.py --quick                          # seconds, for tests
+    python baselines/compare.py --rows 8 --cols 8 --methods ccc whole-formation --quick
 
 Runs every method (``--methods``, default all: ccc, whole-formation, pso, rrt, collocation,
 no-repair) on every scenario (``--scenarios``, default the paper's single / several /
@@ -33,7 +34,9 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 from swarm_env.cli import (  # noqa: E402
     add_comparison_flags,
+    add_grid_flags,
     check_comparison_flags,
+    grid_overrides,
     positive_int,
     run_cli,
 )
@@ -49,12 +52,14 @@ from swarm_env.scenarios import EVAL_SEEDS, SCENARIOS  # noqa: E402
 def run(methods=METHODS, scenarios=FIG13_SCENARIOS, episodes: int = 1,
         seed: int = EVAL_SEEDS[0], quick: bool = False, model: str | None = None,
         algo: str = "PPO", json_path: str | None = None, plot_path: str | None = None,
-        progress: bool = True, quiet: bool = False, video: str | None = None) -> dict:
-    """Run the comparison, print the table, write JSON / plot / videos; return the report."""
+        progress: bool = True, quiet: bool = False, video: str | None = None,
+        env: dict | None = None) -> dict:
+    """Run the comparison, print the table, write JSON / plot / videos; return the report
+    (``env``: env arguments of every scenario, such as the grid)."""
     return run_and_report(methods, list(scenarios), episodes, seed, quick=quick, model=model,
                           algo=algo, title="reconfiguration comparison", json_path=json_path,
                           plot_path=plot_path, video_path=video, progress=progress,
-                          quiet=quiet)
+                          quiet=quiet, env=env)
 
 
 def main(argv=None) -> dict:
@@ -73,12 +78,13 @@ def main(argv=None) -> dict:
                         help=f"first seed (default {EVAL_SEEDS[0]}, the first held-out seed)")
     parser.add_argument("--quick", action="store_true",
                         help="25 s episodes and a 20 x 20 PSO: a smoke test, not the paper")
+    add_grid_flags(parser)
     add_comparison_flags(parser, plot_help="write a Fig. 13 style PNG")
     args = parser.parse_args(argv)
     check_comparison_flags(parser, args)
     return run(args.methods, args.scenarios, args.episodes, args.seed, args.quick,
                args.model, args.algo, args.json, args.plot, progress=not args.no_progress,
-               video=args.video)
+               video=args.video, env=grid_overrides(args))
 
 
 

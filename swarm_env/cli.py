@@ -86,6 +86,20 @@ def check_output(parser: argparse.ArgumentParser, flag: str, path: str | None,
         parser.error(f"{flag}: {path!r} is not writable")
 
 
+def add_grid_flags(parser) -> None:
+    """``--rows`` and ``--cols``: the formation grid every scenario is played on (default
+    the env's 6 x 6); :func:`grid_overrides` reads them."""
+    parser.add_argument("--rows", type=positive_int, default=None,
+                        help="formation grid rows (default 6)")
+    parser.add_argument("--cols", type=positive_int, default=None,
+                        help="formation grid columns (default 6)")
+
+
+def grid_overrides(args: argparse.Namespace) -> dict:
+    """The env arguments of the ``--rows``/``--cols`` flags that were given."""
+    return {k: getattr(args, k) for k in ("rows", "cols") if getattr(args, k) is not None}
+
+
 def add_comparison_flags(parser: argparse.ArgumentParser, plot_help: str) -> None:
     """The flags every comparison script shares: ``--model``/``--algo`` (an SB3 model as
     method 'sb3'), ``--json``, ``--plot`` (a PNG), ``--video`` and ``--no-progress``;
@@ -128,6 +142,6 @@ def run_cli(main: Callable[[list[str] | None], object], argv: list[str] | None =
     return 0
 
 
-__all__ = ["USER_ERRORS", "add_comparison_flags", "check_comparison_flags", "check_output",
-           "non_negative_float", "non_negative_int", "number_type", "positive_float",
-           "positive_int", "run_cli", "seed"]
+__all__ = ["USER_ERRORS", "add_comparison_flags", "add_grid_flags", "check_comparison_flags",
+           "check_output", "grid_overrides", "non_negative_float", "non_negative_int",
+           "number_type", "positive_float", "positive_int", "run_cli", "seed"]

@@ -9,7 +9,10 @@ otherwise): *interior* means not on the border of that grid. Where the grid is t
 a rule (``several`` needs three interior slots no two adjacent: none on a 4 x 4 grid, whose
 interior is 2 x 2) the victims come from the whole grid under the same rule; a grid with
 too few UAVs for the scenario's strikes is a ValueError. ``paper`` is the paper's 6 x 6
-case only.
+case only. The durations are the 6 x 6 formation's; a larger formation's repair flights are
+longer (a repair UAV flying forward through a formation moving at (4, 4) m/s gains only
+2.3 m/s on it), so its episodes last longer in proportion to the formation's diagonal in
+metres (:meth:`ScenarioGrid.duration_scale`: 1.8 times on 10 x 10, never shorter).
 
 =============  ===================================================================
 ``paper``      eq. 31 start, the paper's zero-phase disturbance, UAV 26 struck at
@@ -48,6 +51,7 @@ class ScenarioGrid:
     rows: int
     cols: int
     velocity: tuple[float, float]
+    spacing: float = EnvConfig.spacing
 
     @classmethod
     def of(cls, overrides: dict[str, Any]) -> ScenarioGrid:
@@ -57,12 +61,20 @@ class ScenarioGrid:
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
                 raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
         return cls(int(rows), int(cols),
-                   tuple(overrides.get("formation_velocity", EnvConfig.formation_velocity)))
+                   tuple(overrides.get("formation_velocity", EnvConfig.formation_velocity)),
+                   overrides.get("spacing", EnvConfig.spacing))
 
     @property
     def size(self) -> int:
         """Number of slots (and UAVs)."""
         return self.rows * self.cols
+
+    def duration_scale(self) -> float:
+        """How many times longer this formation's episodes last than the default 6 x 6
+        one's: the ratio of their diagonals in metres, at least 1 (module docstring)."""
+        default = math.hypot(EnvConfig.rows - 1, EnvConfig.cols - 1) * EnvConfig.spacing
+        mine = math.hypot(self.rows - 1, self.cols - 1) * float(self.spacing)
+        return max(1.0, mine / default)
 
     def interior(self) -> list[int]:
         """0-based slots not on the grid's border, in slot order."""
@@ -82,14 +94,16 @@ class Scenario:
 
     name: str
     description: str
-    duration: float  # s
+    duration: float  # s, on the default 6 x 6 formation (longer on larger ones)
 
     def env_kwargs(self, seed: int, **overrides: Any) -> dict[str, Any]:
-        """``parallel_env`` keyword arguments for ``seed`` (``overrides`` win)."""
+        """``parallel_env`` keyword arguments for ``seed`` (``overrides`` win; the grid they
+        give sets the victims and the episode length, module docstring)."""
         rng = np.random.default_rng([zlib.crc32(self.name.encode()), int(seed)])
-        kwargs = dict(_BUILDERS[self.name](rng, ScenarioGrid.of(overrides)))
+        grid = ScenarioGrid.of(overrides)
+        kwargs = dict(_BUILDERS[self.name](rng, grid))
         control_dt = overrides.get("control_dt", 0.1)
-        kwargs["max_cycles"] = int(round(self.duration / control_dt))
+        kwargs["max_cycles"] = int(round(self.duration * grid.duration_scale() / control_dt))
         kwargs.update(overrides)
         return kwargs
 

@@ -119,13 +119,16 @@ def episode_row(method: str, result: EpisodeResult, timed: TimedPolicy,
 def run_comparison(methods: Iterable[str] = METHODS, scenarios: Iterable[str] = FIG13_SCENARIOS,
                    episodes: int = 1, seed: int = EVAL_SEEDS[0], quick: bool = False,
                    model: str | None = None, algo: str = "PPO",
-                   on_episode: Callable[[dict], None] | None = None) -> dict:
+                   on_episode: Callable[[dict], None] | None = None,
+                   env: dict | None = None) -> dict:
     """Run every method on every scenario for seeds seed .. seed + episodes - 1.
 
     ``quick`` shortens episodes to ``QUICK_DURATION`` s and the PSO to 20 particles x 20
     iterations (for tests; the numbers are then not the paper's). ``model``: an SB3 model
     file, added as method ``sb3``. ``on_episode(row)`` is called after every episode (a
-    progress bar). Returns the report (``settings``, ``episodes``, ``summary``).
+    progress bar). ``env``: env arguments every scenario is played with (``rows`` and
+    ``cols``, say; the report's ``settings["env"]`` when given). Returns the report
+    (``settings``, ``episodes``, ``summary``).
     """
     methods, scenarios = list(methods), list(scenarios)
     for name in scenarios:
@@ -137,7 +140,9 @@ def run_comparison(methods: Iterable[str] = METHODS, scenarios: Iterable[str] = 
     if not isinstance(episodes, (int, np.integer)) or episodes < 1:
         raise ValueError(f"episodes must be an integer >= 1 (got {episodes!r})")
     seeds = [seed + k for k in range(episodes)]
-    overrides = {"max_cycles": int(round(QUICK_DURATION / 0.1))} if quick else {}
+    overrides = dict(env or {})
+    if quick:
+        overrides["max_cycles"] = int(round(QUICK_DURATION / 0.1))
     rows = []
     sb3_policy = None
     for scenario in scenarios:
@@ -156,11 +161,14 @@ def run_comparison(methods: Iterable[str] = METHODS, scenarios: Iterable[str] = 
                 rows.append(row)
                 if on_episode is not None:
                     on_episode(row)
+    settings = {"methods": methods, "scenarios": scenarios, "seeds": seeds,
+                "quick": quick, "model": model, "algo": algo if model else None,
+                "pso": dataclasses.asdict(QUICK_PSO if quick else PSOSettings()),
+                "rrt": dataclasses.asdict(RRTSettings())}
+    if env:
+        settings["env"] = dict(env)
     return {
-        "settings": {"methods": methods, "scenarios": scenarios, "seeds": seeds,
-                     "quick": quick, "model": model, "algo": algo if model else None,
-                     "pso": dataclasses.asdict(QUICK_PSO if quick else PSOSettings()),
-                     "rrt": dataclasses.asdict(RRTSettings())},
+        "settings": settings,
         "episodes": rows,
         "summary": summarize_rows(rows, methods, scenarios),
     }
@@ -232,10 +240,11 @@ def run_and_report(methods, scenarios, episodes: int, seed: int, *, quick: bool 
                    model: str | None = None, algo: str = "PPO", columns=COLUMNS,
                    title: str = "comparison", json_path: str | None = None,
                    plot_path: str | None = None, video_path: str | None = None,
-                   progress: bool = True, quiet: bool = False) -> dict:
+                   progress: bool = True, quiet: bool = False, env: dict | None = None) -> dict:
     """What ``baselines/compare.py`` and ``agents/evaluate.py`` do: :func:`run_comparison`
     with a progress bar, the table on stdout, and optionally the report as JSON, a Fig. 13
-    style PNG and one video per method (first scenario, first seed); returns the report."""
+    style PNG and one video per method (first scenario, first seed); ``env``: env
+    arguments of every scenario (the grid); returns the report."""
     import json
     import sys
     from pathlib import Path
@@ -251,7 +260,7 @@ def run_and_report(methods, scenarios, episodes: int, seed: int, *, quick: bool 
             bar.update()
 
         report = run_comparison(methods, scenarios, episodes, seed, quick, model, algo,
-                                on_episode=tick)
+                                on_episode=tick, env=env)
     if not quiet:
         print(f"{title} over seeds {report['settings']['seeds']}"
               f"{' (quick mode)' if quick else ''}: mean [95% interval]")
@@ -265,18 +274,20 @@ def run_and_report(methods, scenarios, episodes: int, seed: int, *, quick: bool 
         print(f"wrote {plot_fig13(report, plot_path)}")
     if video_path:
         for path in record_methods(report["settings"]["methods"], scenarios[0], seed,
-                                   video_path, model=model, algo=algo):
+                                   video_path, model=model, algo=algo, env=env):
             print(f"wrote {path}")
     return report
 
 
 def record_methods(methods, scenario: str, seed: int, path, model: str | None = None,
-                   algo: str = "PPO", **options) -> list:
+                   algo: str = "PPO", env: dict | None = None, **options) -> list:
     """One video per method of ``scenario`` with ``seed`` (the policy registry's names,
-    ``sb3`` with ``model``), written to ``path`` with ``_<method>`` added; the paths."""
+    ``sb3`` with ``model``; ``env``: env arguments such as the grid), written to ``path``
+    with ``_<method>`` added; the paths."""
     from swarm_env.evaluation.video import method_video_path, record_scenario
 
-    config = make_config(**get_scenario(scenario).env_kwargs(seed))
+    env = dict(env or {})
+    config = make_config(**get_scenario(scenario).env_kwargs(seed, **env))
     return [record_scenario(make_policy(method, config, seed=seed, model=model, algo=algo),
-                            scenario, seed, method_video_path(path, method), **options)
+                            scenario, seed, method_video_path(path, method), env, **options)
             for method in methods]

@@ -50,10 +50,12 @@ def record_episode(policy, env_kwargs: Mapping, seed: int, path: str | Path, *,
     return path
 
 
-def record_scenario(policy, scenario: str, seed: int, path: str | Path, **options) -> Path:
-    """:func:`record_episode` of the named ``scenario`` with ``seed``."""
-    return record_episode(policy, get_scenario(scenario).env_kwargs(seed), seed, path,
-                          **options)
+def record_scenario(policy, scenario: str, seed: int, path: str | Path,
+                    env: Mapping | None = None, **options) -> Path:
+    """:func:`record_episode` of the named ``scenario`` with ``seed`` (``env``: env
+    arguments such as the grid)."""
+    return record_episode(policy, get_scenario(scenario).env_kwargs(seed, **(env or {})),
+                          seed, path, **options)
 
 
 def method_video_path(path: str | Path, method: str) -> Path:

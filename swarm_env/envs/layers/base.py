@@ -75,9 +75,10 @@ def _known_fields(owner: str, cls: type, data) -> dict:
     return dict(data)
 
 
-def real_actions(values, what: str = "learned actions") -> np.ndarray:
-    """``values`` as an array of real numbers (bool, int or float dtype, not converted);
-    ValueError for strings, objects, ragged lists and complex numbers."""
+def number_array(values, what: str = "learned actions") -> np.ndarray:
+    """``values`` as an array of numbers, not converted (bool, int, float, or complex:
+    :meth:`ActionLayer.check` names the agent of a complex one); ValueError for strings,
+    objects and ragged lists."""
     try:
         arr = np.asarray(values)
     except (TypeError, ValueError) as exc:
@@ -129,7 +130,7 @@ class ActionLayer(ABC):
         changed nothing yet. Dead UAVs' actions are ignored, even non-finite ones, as the
         engine ignores them.
         """
-        a = real_actions(learned)
+        a = number_array(learned)
         expected = tuple(geo.alive.shape) + (self.action_dim,)
         if a.shape != expected:
             raise ValueError(f"learned actions must have shape {expected} (swarms, UAVs, "
@@ -156,7 +157,7 @@ class ActionLayer(ABC):
         (checked: :meth:`check`); ``cand``: :meth:`candidates` of ``geo`` if already
         computed (ignored for a one-swarm view)."""
         if geo.alive.ndim == 1:  # one swarm's view (parallel_env().geometry)
-            return self(geo.batched(), real_actions(learned)[None])[0]
+            return self(geo.batched(), number_array(learned)[None])[0]
         learned = np.clip(self.check(geo, learned), -1.0, 1.0)
         out = self.map_actions(geo, learned, self.candidates(geo) if cand is None else cand)
         out[~geo.alive] = 0.0
@@ -208,4 +209,4 @@ class ActionLayer(ABC):
         return np.zeros(geo.alive.shape, dtype=bool)
 
 
-__all__ = ["ActionLayer", "LayerSettings", "real_actions"]
+__all__ = ["ActionLayer", "LayerSettings", "number_array"]

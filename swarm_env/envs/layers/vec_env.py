@@ -25,16 +25,16 @@ from __future__ import annotations
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnvWrapper
 
-from swarm_env.envs.layers.base import ActionLayer, LayerSettings
+from swarm_env.envs.layers.base import ActionLayer, LayerSettings, number_array
 from swarm_env.envs.layers.registry import make_layer
 from swarm_env.envs.vec_env import SwarmVecEnv
-from swarm_env.sim.engine import real_array
 
 
 def learned_actions(venv: SwarmVecEnv, actions, k: int) -> np.ndarray:
     """Learned actions (B * N, k) or (B, N, k) of a layer wrapper as (B, N, k); ValueError
-    for another shape or a non-real dtype."""
-    a = real_array(actions)
+    for another shape or an array of anything but numbers (the layer's check names the
+    agent of a complex, NaN or inf value)."""
+    a = number_array(actions, "actions")
     if a.shape not in ((venv.num_envs, k), (venv.num_swarms, venv.num_uavs, k)):
         raise ValueError(f"actions must have shape ({venv.num_envs}, {k}) (one row per "
                          f"slot), got {a.shape}")
@@ -48,7 +48,8 @@ class LayerVecEnv(VecEnvWrapper):
     config, a layer's settings, or a registered layer name (its default settings).
     """
 
-    def __init__(self, venv: SwarmVecEnv, layer: ActionLayer | LayerSettings | str = "residual"):
+    def __init__(self, venv: SwarmVecEnv,
+                 layer: ActionLayer | LayerSettings | str = "residual"):
         if not isinstance(venv, SwarmVecEnv):
             raise TypeError(f"LayerVecEnv wraps a SwarmVecEnv, got {type(venv).__name__}")
         self.layer = make_layer(venv.config, layer)
