@@ -30,6 +30,7 @@ from swarm_env.cli import (
     run_cli,
 )
 from swarm_env.cli import seed as seed_type
+from swarm_env.config import TARGETING_MODES
 from swarm_env.scenarios import EVAL_SEEDS
 
 TRAINING_ENV_DEFAULTS = {
@@ -116,8 +117,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--strike-rate", type=non_negative_float, help="strikes per second")
     e.add_argument("--uavs-per-strike", type=positive_int)
     e.add_argument("--strike-start", type=non_negative_float, help="first strike time (s)")
-    e.add_argument("--strike-targeting",
-                   choices=("random", "interior", "region", "cluster", "leading"))
+    e.add_argument("--strike-targeting", choices=TARGETING_MODES)
     e.add_argument("--env-kwargs", type=json_object, metavar="JSON",
                    help="more parallel_env keyword arguments, e.g. "
                         "'{\"reward_weights\": {\"holes\": 2.0}}'")

@@ -42,6 +42,7 @@ from swarm_env.parameters import (  # noqa: F401 - gathered here for users
     MAX_UAVS_NUMPY,
     RANGES,
     RK4_STABILITY,
+    TARGETING,
     TARGETING_MODES,
     TORCH_DTYPES,
     AttitudeGains,

@@ -28,7 +28,17 @@ from swarm_env.validation import (
 
 INITIAL_CONDITIONS = ("formed", "paper", "scatter")
 ACTION_MODES = ("acceleration", "thrust_torque")
-TARGETING_MODES = ("random", "interior", "region", "cluster", "leading")
+TARGETING: dict[str, str] = {
+    "random": "uniformly among the alive UAVs",
+    "interior": "among alive UAVs whose slot is off the grid border",
+    "region": "among alive UAVs whose slot is in `region` (slot numbers or names; only with "
+              "this targeting)",
+    "cluster": "one random alive UAV and its nearest alive UAVs",
+    "leading": "among alive UAVs on the leading edge (farthest along the heading)",
+}
+"""How a random strike picks its victims: mode -> description (``StrikeConfig.targeting``;
+the rules are ``swarm_env.sim.strikes.TARGET_RULES``, the docs' table comes from here)."""
+TARGETING_MODES = tuple(TARGETING)
 BACKENDS = ("auto", "numba", "numpy", "torch")
 TORCH_DTYPES = ("float64", "float32")  # EnvConfig.dtype, torch backend only
 DISTURBANCE_PHASES = ("random", "zero")
@@ -195,14 +205,8 @@ class StrikeConfig(PlainFields):
     event fires at the first control step whose time is >= ``t_seconds``. The random process
     fires at ``rate`` strikes per second (at most ``MAX_STRIKE_RATE``) after ``start_time``
     (at most ``max_strikes``), each destroying ``uavs_per_strike`` alive UAVs chosen by
-    ``targeting``:
-
-    - ``random``: uniformly among alive UAVs;
-    - ``interior``: among alive UAVs whose slot is not on the grid border;
-    - ``region``: among alive UAVs whose slot is in ``region`` (slot names or 1-based
-      numbers; given only with this targeting);
-    - ``cluster``: one random alive UAV plus its nearest alive UAVs (adjacent slots);
-    - ``leading``: among alive UAVs on the leading edge (slots farthest along the heading).
+    ``targeting``, one of :data:`TARGETING` (``random``, ``interior``, ``region`` with
+    ``region`` slot names or 1-based numbers, ``cluster``, ``leading``).
 
     Names (``"uav_26"``) are stored as numbers and the schedule sorted by time.
     """

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import math
 import zlib
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -90,18 +91,20 @@ class ScenarioGrid:
 
 @dataclass(frozen=True)
 class Scenario:
-    """A named strike scenario: env kwargs per seed and the episode length."""
+    """A named strike scenario: env kwargs per seed and the episode length; ``build(rng,
+    grid)`` draws one seed's env kwargs (the strikes) on a :class:`ScenarioGrid`."""
 
     name: str
     description: str
     duration: float  # s, on the default 6 x 6 formation (longer on larger ones)
+    build: Callable[[np.random.Generator, ScenarioGrid], dict[str, Any]]
 
     def env_kwargs(self, seed: int, **overrides: Any) -> dict[str, Any]:
         """``parallel_env`` keyword arguments for ``seed`` (``overrides`` win; the grid they
         give sets the victims and the episode length, module docstring)."""
         rng = np.random.default_rng([zlib.crc32(self.name.encode()), int(seed)])
         grid = ScenarioGrid.of(overrides)
-        kwargs = dict(_BUILDERS[self.name](rng, grid))
+        kwargs = dict(self.build(rng, grid))
         control_dt = overrides.get("control_dt", 0.1)
         kwargs["max_cycles"] = int(round(self.duration * grid.duration_scale() / control_dt))
         kwargs.update(overrides)
@@ -174,20 +177,18 @@ def _repeated(rng, grid):
     return {"strikes": [(t, [k]) for t, k in zip((5.0, 25.0, 45.0), victims)]}
 
 
-_BUILDERS = {"paper": _paper, "single": _single, "several": _several, "cluster": _cluster,
-             "leading": _leading, "overload": _overload, "repeated": _repeated}
-
-SCENARIOS: dict[str, Scenario] = {
-    "paper": Scenario("paper", "eq. 31 start, UAV 26 struck at 120 s (the paper's case)",
-                      160.0),
-    "single": Scenario("single", "one random interior UAV struck at 5 s", 35.0),
-    "several": Scenario("several", "three non-adjacent interior UAVs struck at 5 s", 40.0),
-    "cluster": Scenario("cluster", "an interior UAV and its 3 nearest neighbours at 5 s",
-                        45.0),
-    "leading": Scenario("leading", "two leading-edge UAVs struck at 5 s", 40.0),
-    "overload": Scenario("overload", "eight random UAVs struck at 5 s", 60.0),
-    "repeated": Scenario("repeated", "one interior UAV at 5 s, 25 s and 45 s", 70.0),
-}
+SCENARIOS: dict[str, Scenario] = {s.name: s for s in (
+    Scenario("paper", "eq. 31 start, UAV 26 struck at 120 s (the paper's case)", 160.0,
+             _paper),
+    Scenario("single", "one random interior UAV struck at 5 s", 35.0, _single),
+    Scenario("several", "three non-adjacent interior UAVs struck at 5 s", 40.0, _several),
+    Scenario("cluster", "an interior UAV and its 3 nearest neighbours at 5 s", 45.0,
+             _cluster),
+    Scenario("leading", "two leading-edge UAVs struck at 5 s", 40.0, _leading),
+    Scenario("overload", "eight random UAVs struck at 5 s", 60.0, _overload),
+    Scenario("repeated", "one interior UAV at 5 s, 25 s and 45 s", 70.0, _repeated),
+)}
+"""Scenario name -> :class:`Scenario` (adding one is one entry here and a builder)."""
 
 
 def get_scenario(name: str) -> Scenario:

@@ -7,7 +7,7 @@ cannot drift.
 A generated block sits between ``<!-- generated: NAME -->`` and ``<!-- end generated -->``
 in a Markdown file; NAME is a key of :func:`tables`. A generated file is written whole
 (:func:`generated_files`): the BenchMARL task ``swarm/train``'s yaml, from the training
-distribution.
+distribution, and one task yaml per named scenario.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from swarm_env.config import FIELD_DOCS, RANGES, EnvConfig, make_config  # noqa: E402
+from swarm_env.config import FIELD_DOCS, RANGES, TARGETING, EnvConfig, make_config  # noqa: E402
 from swarm_env.scenarios import SCENARIOS  # noqa: E402
 from swarm_env.sim.engine import EPISODE_METRICS, STEP_METRICS  # noqa: E402
 from swarm_env.sim.geometry import GEOMETRY_FIELDS  # noqa: E402
@@ -33,7 +33,12 @@ from swarm_env.sim.observation import (  # noqa: E402
     STATE_UAV_LAYOUT,
 )
 from swarm_env.sim.reward import REWARD_DESCRIPTIONS, REWARD_TERMS  # noqa: E402
-from swarm_env.training.benchmarl.tasks import TRAIN_TASK_YAML, train_task_yaml  # noqa: E402
+from swarm_env.training.benchmarl.tasks import (  # noqa: E402
+    TASK_YAML_DIR,
+    TRAIN_TASK_YAML,
+    scenario_task_yaml,
+    train_task_yaml,
+)
 
 BLOCK = re.compile(r"(<!-- generated: (\w+) -->\n)(.*?)(<!-- end generated -->)", re.S)
 
@@ -93,9 +98,11 @@ def tables() -> dict[str, str]:
                            [(f"`{k}`", "(" + ", ".join(s) + ")", m)
                             for k, s, _, m in GEOMETRY_FIELDS]),
         "config": _table(("argument", "default", "accepted", "meaning"), _config_rows()),
-        "scenarios": _table(("scenario", "length (s)", "strikes"),
+        "scenarios": _table(("scenario", "length on 6 x 6 (s)", "strikes"),
                             [(f"`{s.name}`", f"{s.duration:g}", s.description)
                              for s in SCENARIOS.values()]),
+        "targeting": _table(("targeting", "victims"),
+                            [(f"`{name}`", text) for name, text in TARGETING.items()]),
     }
 
 
@@ -111,7 +118,9 @@ def render(text: str, generated: dict[str, str]) -> str:
 
 def generated_files() -> dict[Path, str]:
     """The files written whole from the code: path -> text."""
-    return {ROOT / TRAIN_TASK_YAML: train_task_yaml()}
+    return {ROOT / TRAIN_TASK_YAML: train_task_yaml(),
+            **{ROOT / TASK_YAML_DIR / f"{name}.yaml": scenario_task_yaml(name)
+               for name in SCENARIOS}}
 
 
 def current_texts() -> dict[Path, str]:

@@ -16,7 +16,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from swarm_env.config import StrikeConfig
+from swarm_env.config import TARGETING, StrikeConfig
 
 _DUE = 1e-9  # s, tolerance of "the step's time is >= the event's time"
 
@@ -101,26 +101,52 @@ class StrikeProcess:
         return np.flatnonzero(hit & alive)
 
     def _draw_targets(self, alive, slot_of, positions) -> np.ndarray:
-        cfg, rng = self.config, self._rng
-        slots = slot_of
-        if cfg.targeting == "interior":
-            candidates = alive & ~self._border[slots]
-        elif cfg.targeting == "region":
-            candidates = alive & self._region[slots]
-        elif cfg.targeting == "leading":
-            along = np.where(alive, self._along[slots], -np.inf)
-            candidates = alive & (along >= along.max() - 1e-6)
-        else:
-            candidates = alive.copy()
-        idx = np.flatnonzero(candidates)
-        k = min(cfg.uavs_per_strike, idx.size)
-        if k == 0:
-            return idx
-        if cfg.targeting != "cluster":
-            return np.sort(rng.choice(idx, size=k, replace=False))
-        centre = rng.choice(idx)
-        dist = np.linalg.norm(positions[idx] - positions[centre], axis=-1)
-        return np.sort(idx[np.argsort(dist, kind="stable")[:k]])
+        rule = TARGET_RULES[self.config.targeting]
+        return rule(self, alive, slot_of, positions, self.config.uavs_per_strike, self._rng)
+
+
+def _pick(candidates: np.ndarray, k: int, rng: np.random.Generator) -> np.ndarray:
+    """``k`` of the ``candidates`` (N,) bool uniformly, sorted (all of them if fewer)."""
+    idx = np.flatnonzero(candidates)
+    k = min(k, idx.size)
+    return idx if k == 0 else np.sort(rng.choice(idx, size=k, replace=False))
+
+
+def _random(p: StrikeProcess, alive, slots, positions, k, rng) -> np.ndarray:
+    return _pick(alive, k, rng)
+
+
+def _interior(p: StrikeProcess, alive, slots, positions, k, rng) -> np.ndarray:
+    return _pick(alive & ~p._border[slots], k, rng)
+
+
+def _region(p: StrikeProcess, alive, slots, positions, k, rng) -> np.ndarray:
+    return _pick(alive & p._region[slots], k, rng)
+
+
+def _leading(p: StrikeProcess, alive, slots, positions, k, rng) -> np.ndarray:
+    along = np.where(alive, p._along[slots], -np.inf)
+    return _pick(alive & (along >= along.max() - 1e-6), k, rng)
+
+
+def _cluster(p: StrikeProcess, alive, slots, positions, k, rng) -> np.ndarray:
+    idx = np.flatnonzero(alive)
+    k = min(k, idx.size)
+    if k == 0:
+        return idx
+    centre = rng.choice(idx)
+    dist = np.linalg.norm(positions[idx] - positions[centre], axis=-1)
+    return np.sort(idx[np.argsort(dist, kind="stable")[:k]])
+
+
+TARGET_RULES = {"random": _random, "interior": _interior, "region": _region,
+                "cluster": _cluster, "leading": _leading}
+"""``StrikeConfig.targeting`` -> ``rule(process, alive, slot_of, positions, k, rng)``: the
+sorted 0-based victims of one random strike among the ``alive`` (N,) UAVs (owned slots,
+positions (N, 3)), drawn from the swarm's generator. One entry per mode of
+:data:`swarm_env.config.TARGETING` (its description)."""
+if set(TARGET_RULES) != set(TARGETING):
+    raise RuntimeError("TARGET_RULES and swarm_env.config.TARGETING disagree")
 
 
 def per_swarm_strikes(strikes, count: int, num_uavs: int) -> list[StrikeConfig | None]:
