@@ -105,16 +105,23 @@ def check_seed(seed, what: str = "seed") -> int | None:
     return int(seed)
 
 
-def real_array(values, what: str = "actions") -> np.ndarray:
-    """``values`` as a float64 array; ValueError naming ``what`` unless they are real
-    numbers (bool, int, float: not strings, complex numbers, objects or ragged lists)."""
+def number_array(values, what: str = "actions", kinds: str = "biuf") -> np.ndarray:
+    """``values`` as an array, not converted; ValueError naming ``what`` unless its dtype
+    kind is one of ``kinds`` (default bool, int, float: not strings, complex numbers,
+    objects or ragged lists)."""
     try:
         arr = np.asarray(values)
     except (TypeError, ValueError) as exc:
         raise ValueError(f"{what} must be an array of real numbers: {exc}") from None
-    if arr.dtype.kind not in "biuf":
+    if arr.dtype.kind not in kinds:
         raise ValueError(f"{what} must be real numbers, got an array of dtype {arr.dtype}")
-    return arr.astype(float, copy=False)
+    return arr
+
+
+def real_array(values, what: str = "actions") -> np.ndarray:
+    """``values`` as a float64 array; ValueError naming ``what`` unless they are real
+    numbers (:func:`number_array`)."""
+    return number_array(values, what).astype(float, copy=False)
 
 
 class SwarmEngine:

@@ -29,6 +29,7 @@ import numpy as np
 from gymnasium import spaces
 
 from swarm_env.config import EnvConfig
+from swarm_env.sim.engine import number_array
 from swarm_env.sim.geometry import Geometry
 from swarm_env.validation import PlainFields
 
@@ -75,17 +76,11 @@ def _known_fields(owner: str, cls: type, data) -> dict:
     return dict(data)
 
 
-def number_array(values, what: str = "learned actions") -> np.ndarray:
+def learned_array(values, what: str = "learned actions") -> np.ndarray:
     """``values`` as an array of numbers, not converted (bool, int, float, or complex:
     :meth:`ActionLayer.check` names the agent of a complex one); ValueError for strings,
     objects and ragged lists."""
-    try:
-        arr = np.asarray(values)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{what} must be an array of real numbers: {exc}") from None
-    if arr.dtype.kind not in "biufc":
-        raise ValueError(f"{what} must be real numbers, got an array of dtype {arr.dtype}")
-    return arr
+    return number_array(values, what, kinds="biufc")
 
 
 class ActionLayer(ABC):
@@ -130,7 +125,7 @@ class ActionLayer(ABC):
         changed nothing yet. Dead UAVs' actions are ignored, even non-finite ones, as the
         engine ignores them.
         """
-        a = number_array(learned)
+        a = learned_array(learned)
         expected = tuple(geo.alive.shape) + (self.action_dim,)
         if a.shape != expected:
             raise ValueError(f"learned actions must have shape {expected} (swarms, UAVs, "
@@ -157,7 +152,7 @@ class ActionLayer(ABC):
         (checked: :meth:`check`); ``cand``: :meth:`candidates` of ``geo`` if already
         computed (ignored for a one-swarm view)."""
         if geo.alive.ndim == 1:  # one swarm's view (parallel_env().geometry)
-            return self(geo.batched(), number_array(learned)[None])[0]
+            return self(geo.batched(), learned_array(learned)[None])[0]
         learned = np.clip(self.check(geo, learned), -1.0, 1.0)
         out = self.map_actions(geo, learned, self.candidates(geo) if cand is None else cand)
         out[~geo.alive] = 0.0
@@ -209,4 +204,4 @@ class ActionLayer(ABC):
         return np.zeros(geo.alive.shape, dtype=bool)
 
 
-__all__ = ["ActionLayer", "LayerSettings", "number_array"]
+__all__ = ["ActionLayer", "LayerSettings", "learned_array"]

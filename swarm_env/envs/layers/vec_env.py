@@ -25,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnvWrapper
 
-from swarm_env.envs.layers.base import ActionLayer, LayerSettings, number_array
+from swarm_env.envs.layers.base import ActionLayer, LayerSettings, learned_array
 from swarm_env.envs.layers.registry import make_layer
 from swarm_env.envs.vec_env import SwarmVecEnv
 
@@ -34,7 +34,7 @@ def learned_actions(venv: SwarmVecEnv, actions, k: int) -> np.ndarray:
     """Learned actions (B * N, k) or (B, N, k) of a layer wrapper as (B, N, k); ValueError
     for another shape or an array of anything but numbers (the layer's check names the
     agent of a complex, NaN or inf value)."""
-    a = number_array(actions, "actions")
+    a = learned_array(actions, "actions")
     if a.shape not in ((venv.num_envs, k), (venv.num_swarms, venv.num_uavs, k)):
         raise ValueError(f"actions must have shape ({venv.num_envs}, {k}) (one row per "
                          f"slot), got {a.shape}")
