@@ -143,6 +143,15 @@ def test_a_new_layer_is_one_class_and_one_registry_line_and_every_face_takes_it(
     assert env.action_space("uav_1").shape == (3,)
     with pytest.raises(ValueError, match="uav_6"):
         env.step({"uav_6": np.array([np.nan, 0.0, 0.0])})
+    reference = swarm_env.parallel_env(**STRIKE)
+    reference.reset(seed=0)
+    for _ in range(5):
+        _, rewards, *_ = env.step({a: np.full(3, 0.5) for a in env.agents})
+        _, plain_rewards, *_ = reference.step({a: np.full(3, 0.2) for a in reference.agents})
+        assert rewards.keys() == plain_rewards.keys()
+        for agent, reward in rewards.items():
+            assert reward == pytest.approx(plain_rewards[agent] - 0.01 * 3 * 0.5 ** 2)
+    np.testing.assert_array_equal(env.unwrapped.engine.state, reference.unwrapped.engine.state)
     # TorchRL and its policy adapter
     tenv = SwarmTorchRLEnv(num_swarms=2, seed=0, action_layer=gain_layer, **STRIKE)
     check_env_specs(tenv)

@@ -211,7 +211,7 @@ def test_a_residual_inside_the_deadband_leaves_the_guidance_alone():
     assert np.flatnonzero(moved).tolist() == np.flatnonzero(layer.surplus(geo)[0]).tolist()
 
 
-def test_shift_vec_env_appends_features_and_quiets_passive_slots():
+def test_layer_vec_env_with_the_shift_layer_appends_features_and_quiets_passive_slots():
     pytest.importorskip("stable_baselines3")
     from swarm_env.envs.layers.vec_env import LayerVecEnv
     from swarm_env.envs.vec_env import SwarmVecEnv

@@ -6,7 +6,8 @@ and torch backends mirror it, guarded by ``tests/test_kernels.py`` and
 ``tests/test_torch_backend.py``), and the :class:`~swarm_env.sim.geometry.Geometry` carries
 them as ``adjacency`` (B, N, N) bool, symmetric. Everything downstream reads them from
 there: connectivity and cut vertices, the observations' neighbour blocks, the consensus
-laws of the action layers (:mod:`swarm_env.envs.residual`, :mod:`swarm_env.envs.shift`),
+laws of the action layers (:mod:`swarm_env.envs.layers.formation`, for the residual and
+shift layers),
 and CCC and the Fig. 13 planners (:mod:`swarm_env.policies.tracking`). So a link the sim
 does not have is absent for every one of them (``tests/test_links.py``).
 
