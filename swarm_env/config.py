@@ -42,6 +42,7 @@ from swarm_env.parameters import (  # noqa: F401 - gathered here for users
     MAX_UAVS_NUMPY,
     RANGES,
     RK4_STABILITY,
+    TARGETING,
     TARGETING_MODES,
     TORCH_DTYPES,
     AttitudeGains,
@@ -122,6 +123,11 @@ class EnvConfig(PlainFields):
     def num_uavs(self) -> int:
         """Number of UAVs (= grid slots)."""
         return self.rows * self.cols
+
+    @property
+    def act_dim(self) -> int:
+        """Components of one UAV's env action: 3 accelerations, or thrust and 3 torques."""
+        return 3 if self.action_mode == "acceleration" else 4
 
     @property
     def accel_limits(self) -> tuple[float, float, float]:
