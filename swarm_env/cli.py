@@ -2,12 +2,16 @@
 ``tools/`` (the package's top layer: no module of the package imports this one).
 
 The rule for every script: a user error (a bad flag, a bad value, a missing or corrupt
-file, an output path that cannot be written) is one line ``error: ...`` on stderr and exit
-status 2, never a traceback. argparse does that for flags (the number types below apply
-the same range rules as every ``validate()``, :mod:`swarm_env.validation`); :func:`run_cli`
-does it for the errors the library raises (``ValueError``, ``TypeError``, ``OSError``,
-``ImportError`` of a missing extra), and :func:`check_output` checks output paths before
-any work starts. Set ``SWARM_ENV_DEBUG=1`` to get the traceback instead.
+file, an output path that cannot be written) is one line ``<script>: error: ...`` on
+stderr and exit status 2, never a traceback. Every script builds its parser with
+:class:`ArgumentParser` (one line, without argparse's usage block) in a
+``build_parser()`` function, so that the tests can generate bad values for every flag
+(tests/test_campaign_cli.py); the number types below carry their range for that and apply
+the same rules as every ``validate()`` (:mod:`swarm_env.validation`). :func:`run_cli`
+does the same for the errors the library raises (``ValueError``, ``TypeError``,
+``OSError``, ``ImportError`` of a missing extra), and :func:`check_outputs` checks the
+output paths declared with :func:`add_output` before any work starts (creating nothing).
+Set ``SWARM_ENV_DEBUG=1`` to get the traceback instead.
 """
 
 from __future__ import annotations
@@ -17,7 +21,8 @@ import math
 import os
 import sys
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 from swarm_env.evaluation.video import VIDEO_SUFFIXES
@@ -28,10 +33,26 @@ from swarm_env.validation import describe_range, in_range
 USER_ERRORS = (ValueError, TypeError, OSError, ImportError)
 
 
+def one_line(message: object) -> str:
+    """``message`` as text on one line (newlines and runs of spaces become one space)."""
+    return " ".join(str(message).split())
+
+
+class ArgumentParser(argparse.ArgumentParser):
+    """argparse's parser with the scripts' error rule: a flag error is one line
+    ``<prog>: error: <message>`` on stderr and exit status 2 (argparse prints its usage
+    block first; ``--help`` shows it here)."""
+
+    def error(self, message: str):
+        """Print ``message`` as one error line and exit with status 2."""
+        self.exit(2, f"{self.prog}: error: {one_line(message)}\n")
+
+
 def number_type(kind: type, low: float, strict: bool = False,
                 high: float | None = None) -> Callable[[str], float]:
     """An argparse type: text -> ``kind`` (int or float) >= ``low`` (> ``low`` if
-    ``strict``) and <= ``high`` when given."""
+    ``strict``) and <= ``high`` when given; the range is kept on the function
+    (``kind``, ``low``, ``strict``, ``high``)."""
     noun = "an integer" if kind is int else "a number"
 
     def parse(text: str):
@@ -47,6 +68,45 @@ def number_type(kind: type, low: float, strict: bool = False,
         return value
 
     parse.__name__ = f"{'positive' if strict or low > 0 else 'non_negative'}_{kind.__name__}"
+    parse.kind, parse.low, parse.strict, parse.high = kind, low, strict, high
+    return parse
+
+
+def number_list(kind: type, low: float, strict: bool = False,
+                high: float | None = None) -> Callable[[str], list]:
+    """An argparse type: comma-separated numbers (``1,64,256``), each one as
+    :func:`number_type` of the same arguments wants it; at least one."""
+    item = number_type(kind, low, strict, high)
+
+    def parse(text: str) -> list:
+        parts = [part.strip() for part in text.split(",") if part.strip()]
+        if not parts:
+            raise argparse.ArgumentTypeError(f"expected comma-separated numbers like "
+                                             f"1,64,256, got {text!r}")
+        return [item(part) for part in parts]
+
+    parse.__name__ = f"{item.__name__}_list"
+    parse.kind, parse.low, parse.strict, parse.high = kind, low, strict, high
+    parse.separator = ","
+    return parse
+
+
+def choice_list(choices: Sequence[str], none: str | None = None) -> Callable[[str], list]:
+    """An argparse type: comma-separated names among ``choices`` (``none``, when given,
+    alone stands for the empty list); at least one."""
+    words = ", ".join(choices) + (f" or {none!r} alone" if none else "")
+
+    def parse(text: str) -> list[str]:
+        names = [name for name in text.split(",") if name]
+        if none is not None and names == [none]:
+            return []
+        if not names or set(names) - set(choices):
+            raise argparse.ArgumentTypeError(f"expected comma-separated names among "
+                                             f"{words}, got {text!r}")
+        return names
+
+    parse.__name__ = "name_list"
+    parse.choices = tuple(choices)
     return parse
 
 
@@ -62,11 +122,59 @@ seed = number_type(int, 0, high=MAX_SEED)
 """argparse type: a seed, an integer in [0, 2**63 - 1]."""
 
 
+@dataclass(frozen=True)
+class OutputRule:
+    """What an output flag must name: a file ending in one of ``suffixes`` (any when
+    empty), or a folder."""
+
+    suffixes: tuple[str, ...] = ()
+    directory: bool = False
+
+
+def add_output(parser, *flags: str, suffix: str | Iterable[str] | None = None,
+               directory: bool = False, **kwargs) -> argparse.Action:
+    """``parser.add_argument(*flags, **kwargs)`` for a path the script writes:
+    :func:`check_outputs` probes it before the work starts (``suffix``: the file name's
+    ending or endings; ``directory``: a folder)."""
+    action = parser.add_argument(*flags, **kwargs)
+    suffixes = () if suffix is None else (suffix,) if isinstance(suffix, str) else tuple(suffix)
+    action.output = OutputRule(suffixes, directory)
+    return action
+
+
+def add_input(parser, *flags: str, **kwargs) -> argparse.Action:
+    """``parser.add_argument(*flags, **kwargs)`` for a file the script reads (the CLI
+    tests give it missing, empty and corrupt files)."""
+    action = parser.add_argument(*flags, **kwargs)
+    action.input = True
+    return action
+
+
+def flag_name(action: argparse.Action) -> str:
+    """The longest option string of ``action`` (``--output`` rather than ``-o``)."""
+    return max(action.option_strings, key=len) if action.option_strings else action.dest
+
+
+def check_outputs(parser: argparse.ArgumentParser, args: argparse.Namespace,
+                  dests: Iterable[str] | None = None) -> None:
+    """:func:`check_output` for every flag declared with :func:`add_output` that has a
+    value (only those whose ``dest`` is in ``dests``, when given)."""
+    wanted = None if dests is None else set(dests)
+    for action in parser._actions:
+        rule = getattr(action, "output", None)
+        value = getattr(args, action.dest, None)
+        if rule is None or value is None or (wanted is not None and action.dest not in wanted):
+            continue
+        check_output(parser, flag_name(action), str(value), suffix=rule.suffixes or None,
+                     directory=rule.directory)
+
+
 def check_output(parser: argparse.ArgumentParser, flag: str, path: str | None,
                  suffix: str | tuple[str, ...] | None = None, directory: bool = False) -> None:
-    """``parser.error`` unless ``path`` (the value of ``flag``) can be written: its folder
-    exists or can be made and is writable, it is not a folder (unless ``directory``) and it
-    ends in ``suffix`` (one of them, when a tuple)."""
+    """``parser.error`` unless ``path`` (the value of ``flag``) can be written: it ends in
+    ``suffix`` (one of them, when a tuple), it is not a folder (a folder if
+    ``directory``), and its nearest existing folder is writable. Nothing is created:
+    the writers make the missing folders."""
     if path is None:
         return
     target = Path(path)
@@ -76,9 +184,12 @@ def check_output(parser: argparse.ArgumentParser, flag: str, path: str | None,
     if target.exists() and target.is_dir() != directory:
         parser.error(f"{flag}: {path!r} is {'not ' if directory else ''}a folder")
     folder = target if directory else target.parent
-    try:  # the only sure test is to write: a probe file in the (new) folder
-        folder.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=folder, prefix=".write-check-"):
+    nearest = next(p for p in (folder, *folder.parents) if p.exists() or p == p.parent)
+    if not nearest.is_dir():
+        parser.error(f"{flag}: cannot write to {path!r} ({str(nearest)!r} is a file, "
+                     "not a folder)")
+    try:  # the only sure test is to write: a probe file in the nearest existing folder
+        with tempfile.NamedTemporaryFile(dir=nearest, prefix=".write-check-"):
             pass
     except OSError as exc:
         parser.error(f"{flag}: cannot write to {path!r} ({exc.strerror or exc})")
@@ -90,14 +201,15 @@ def add_comparison_flags(parser: argparse.ArgumentParser, plot_help: str) -> Non
     """The flags every comparison script shares: ``--model``/``--algo`` (an SB3 model as
     method 'sb3'), ``--json``, ``--plot`` (a PNG), ``--video`` and ``--no-progress``;
     :func:`check_comparison_flags` checks them."""
-    parser.add_argument("--model", metavar="PATH",
-                        help="an SB3 model file to add as method 'sb3' (pickle: trusted only)")
+    add_input(parser, "--model", metavar="PATH",
+              help="an SB3 model file to add as method 'sb3' (pickle: trusted only)")
     parser.add_argument("--algo", default="PPO", choices=ALGORITHMS,
                         help="SB3 algorithm of --model (default PPO)")
-    parser.add_argument("--json", metavar="PATH", help="write the report as JSON")
-    parser.add_argument("--plot", metavar="PATH", help=plot_help)
-    parser.add_argument("--video", metavar="PATH", help="one episode per method (first "
-                        "scenario, first seed) as PATH_<method>.mp4 or .gif")
+    add_output(parser, "--json", metavar="PATH", help="write the report as JSON")
+    add_output(parser, "--plot", metavar="PATH", suffix=".png", help=plot_help)
+    add_output(parser, "--video", metavar="PATH", suffix=VIDEO_SUFFIXES,
+               help="one episode per method (first scenario, first seed) as "
+                    "PATH_<method>.mp4 or .gif")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -107,20 +219,20 @@ def check_comparison_flags(parser: argparse.ArgumentParser, args: argparse.Names
     if args.model is not None and not Path(args.model).is_file() and \
             not Path(args.model + ".zip").is_file():
         parser.error(f"--model: no file at {args.model}")
-    check_output(parser, "--json", args.json)
-    check_output(parser, "--plot", args.plot, suffix=".png")
-    check_output(parser, "--video", args.video, suffix=VIDEO_SUFFIXES)
+    check_outputs(parser, args)
 
 
 def run_cli(main: Callable[[list[str] | None], object], argv: list[str] | None = None) -> int:
-    """Call ``main(argv)``; turn a user error into ``error: ...`` on stderr and status 2."""
+    """Call ``main(argv)``; turn a user error into one line ``<script>: error: ...`` on
+    stderr and status 2."""
     try:
         main(argv)
     except USER_ERRORS as exc:
         if os.environ.get("SWARM_ENV_DEBUG"):
             raise
-        message = " ".join(str(exc).split()) or type(exc).__name__
-        print(f"error: {message} (SWARM_ENV_DEBUG=1 shows the traceback)", file=sys.stderr)
+        prog = os.path.basename(sys.argv[0]) or "swarm-env"
+        print(f"{prog}: error: {one_line(exc) or type(exc).__name__} (SWARM_ENV_DEBUG=1 "
+              "shows the traceback)", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
@@ -128,6 +240,8 @@ def run_cli(main: Callable[[list[str] | None], object], argv: list[str] | None =
     return 0
 
 
-__all__ = ["USER_ERRORS", "add_comparison_flags", "check_comparison_flags", "check_output",
-           "non_negative_float", "non_negative_int", "number_type", "positive_float",
+__all__ = ["USER_ERRORS", "ArgumentParser", "OutputRule", "add_comparison_flags",
+           "add_input", "add_output", "check_comparison_flags", "check_output",
+           "check_outputs", "choice_list", "flag_name", "non_negative_float",
+           "non_negative_int", "number_list", "number_type", "one_line", "positive_float",
            "positive_int", "run_cli", "seed"]

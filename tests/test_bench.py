@@ -1,19 +1,53 @@
-"""The benchmark script runs end to end in --quick mode (no timing assertions)."""
+"""The bench harness keeps its rules, and the bench scripts run end to end in their quick
+modes (no timing assertions)."""
 
-import importlib.util
+import importlib
 from pathlib import Path
 
 import pytest
+from conftest import load_script
 
-BENCH = Path(__file__).resolve().parents[1] / "bench" / "bench_env.py"
+from swarm_env.benchmarking import harness
+from swarm_env.cli import run_cli
 
 
 @pytest.fixture(scope="module")
 def bench():
-    spec = importlib.util.spec_from_file_location("bench_env", BENCH)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("bench/bench_env.py")
+
+
+def test_interleaved_takes_medians_of_repeats_taken_in_turn(monkeypatch):
+    """Each repeat times every entry once, in turn; the result is the median per call."""
+    now = [0.0]
+    monkeypatch.setattr(harness.time, "perf_counter", lambda: now[0])
+    order, costs = [], {"a": iter([1.0, 1.0, 9.0, 1.0]), "b": iter([2.0, 2.0, 2.0, 50.0])}
+
+    def entry(name):
+        def call():
+            order.append(name)
+            now[0] += next(costs[name])
+        return call
+
+    t = harness.interleaved({"a": entry("a"), "b": entry("b")}, repeats=3, seconds=0.5)
+    # one warm-up call each (it picks one call per repeat: 0.5 s / 1 s rounds to 1), then
+    # the repeats take turns: a b a b a b
+    assert order == ["a", "b", "a", "b", "a", "b", "a", "b"]
+    assert t == {"a": 1.0, "b": 2.0}  # medians: the outliers 9 and 50 do not count
+
+
+def test_a_peer_that_does_not_import_is_an_error_naming_it():
+    with pytest.raises(ImportError, match="'no_such_peer' was asked for.*--no-peers"):
+        harness.require_peer("no_such_peer")
+
+
+def test_results_go_to_the_record_only_when_asked(tmp_path):
+    record, runs = tmp_path / "RESULTS.md", tmp_path / "runs"
+    assert harness.results_path("x", record, runs, None, True, False) == record
+    assert harness.results_path("x", record, runs, tmp_path / "o.md", False, True) == \
+        tmp_path / "o.md"
+    assert harness.results_path("x", record, runs, None, False, True) is None
+    new = harness.results_path("x", record, runs, None, False, False)
+    assert new.parent == runs and new.name.startswith("x-") and new.suffix == ".md"
 
 
 def test_quick_run_with_ppo_writes_a_results_table(bench, tmp_path):
@@ -35,15 +69,14 @@ def test_quick_run_without_peers_and_bad_arguments(bench):
     result = bench.main(["--quick", "--no-peers", "--sizes", "2"])
     assert [row["B"] for row in result["batched"]] == [2] and "vmas" not in result["batched"][0]
     assert "mpe2" not in result["single"]
-    for bad in (["--sizes", "0"], ["--sizes", "a,b"], ["--repeats", "0"]):
+    for bad in (["--sizes", "0"], ["--sizes", "a,b"], ["--repeats", "0"],
+                ["--seconds", "nan"], ["--seconds", "inf"]):
         with pytest.raises(SystemExit):
             bench.main(bad)
 
 
-def test_a_requested_peer_that_does_not_import_is_an_error(bench, monkeypatch):
+def test_a_requested_peer_that_does_not_import_is_an_error(bench, monkeypatch, capsys):
     """The MPE2 row silently disappeared when mpe2 1.2 renamed its env: never again."""
-    import importlib
-
     real = importlib.import_module
 
     def broken(name, *args):
@@ -51,9 +84,12 @@ def test_a_requested_peer_that_does_not_import_is_an_error(bench, monkeypatch):
             raise ImportError("No module named 'mpe2'")
         return real(name, *args)
 
-    monkeypatch.setattr(bench.importlib, "import_module", broken)
+    monkeypatch.setattr(importlib, "import_module", broken)
     with pytest.raises(ImportError, match="--no-peers"):
         bench.main(["--quick", "--sizes", "1"])
+    assert run_cli(bench.main, ["--quick", "--sizes", "1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "error: the benchmark peer 'mpe2'" in err[0]
 
 
 def test_the_committed_record_is_written_only_when_asked(bench, monkeypatch, tmp_path):
@@ -66,19 +102,12 @@ def test_the_committed_record_is_written_only_when_asked(bench, monkeypatch, tmp
     assert (tmp_path / "RESULTS.md").exists()
 
 
-def _load(name):
-    path = BENCH.with_name(f"{name}.py")
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-def test_torch_bench_quick_run_and_missing_peers(tmp_path):
-    """bench/bench_torch.py end to end on the CPU (no timing assertions); a requested peer
-    that does not import is an error, not a silent gap."""
+def test_torch_bench_quick_run_and_bad_devices_and_peers(tmp_path, capsys):
+    """bench/bench_torch.py end to end on the CPU (no timing assertions); a device the
+    torch backend cannot use and a peer that is not one are one-line errors before any
+    work (no results file of failed rows)."""
     torch = pytest.importorskip("torch")
-    module = _load("bench_torch")
+    module = load_script("bench/bench_torch.py")
     threads = torch.get_num_threads()
     out = tmp_path / "torch.md"
     try:
@@ -90,7 +119,33 @@ def test_torch_bench_quick_run_and_missing_peers(tmp_path):
     assert result["breakdown"]["eager"]["physics"]["launches"] > 1000
     text = out.read_text()
     assert "## Where the time goes" in text and "Device: `cpu`" in text
-    with pytest.raises(SystemExit, match="peer 'no_such_peer' was requested"):
-        module.check_peers(["no_such_peer"])
-    with pytest.raises(SystemExit):
-        module.main(["--quick", "--peers", "mpe2"])
+    capsys.readouterr()
+    bad = tmp_path / "bad.md"
+    for argv in (["--quick", "--peers", "mpe2"], ["--quick", "--device", "tpu"],
+                 ["--quick", "--device", "cpu:0"], ["--quick", "--seconds", "nan"]):
+        with pytest.raises(SystemExit) as exc:
+            module.main([*argv, "--output", str(bad)])
+        assert exc.value.code == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and ": error: " in err[0], err
+    if not torch.cuda.is_available():  # the default device is cuda, --quick's the CPU
+        with pytest.raises(SystemExit, match="2"):
+            module.main(["--output", str(bad)])
+        assert "--device cuda" in capsys.readouterr().err
+    assert not bad.exists()
+
+
+def test_collocation_scaling_rows(capsys):
+    module = load_script("bench/collocation_scaling.py")
+    rows = module.main(["--sizes", "3", "--solvers", "SLSQP", "--time-limit", "30"])
+    assert [(r["form"], r["pairs"]) for r in rows] == [
+        ("movers", "near"), ("movers", "all"), ("all UAVs", "near"), ("all UAVs", "all")]
+    assert all(r["uavs"] == 8 and r["feasible"] for r in rows)
+    assert capsys.readouterr().out.count("\n") == 2 + len(rows)
+
+
+def test_bench_scripts_keep_no_logic_of_their_own():
+    """The measuring lives in swarm_env.benchmarking; a bench script is its command line."""
+    for path in sorted(Path(__file__).resolve().parents[1].glob("bench/*.py")):
+        text = path.read_text()
+        assert "time.perf_counter() - t0" not in text and "statistics" not in text, path
