@@ -22,10 +22,10 @@ SB3 model files are pickles: they can run code when loaded. Load only trusted mo
 
 from __future__ import annotations
 
-import argparse
 import sys
 
 from swarm_env.cli import (
+    ArgumentParser,
     add_comparison_flags,
     check_comparison_flags,
     positive_int,
@@ -51,8 +51,9 @@ def run(model: str | None = None, algo: str = "PPO", methods=DEFAULT_BASELINES,
                           quiet=quiet)
 
 
-def main(argv=None) -> dict:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def build_parser() -> ArgumentParser:
+    """The command line (``--help``)."""
+    p = ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--methods", nargs="+", choices=BASELINES, default=list(DEFAULT_BASELINES),
                    help="baselines next to the model (default: ccc no-repair random)")
     p.add_argument("--scenarios", nargs="+", choices=sorted(SCENARIOS),
@@ -62,6 +63,12 @@ def main(argv=None) -> dict:
     p.add_argument("--seed", type=seed_type, default=EVAL_SEEDS[0], help="first seed (10000)")
     p.add_argument("--quick", action="store_true", help="25 s episodes, for smoke tests")
     add_comparison_flags(p, plot_help="write a comparison PNG")
+    return p
+
+
+def main(argv=None) -> dict:
+    """Evaluate (``--help``); returns the report."""
+    p = build_parser()
     args = p.parse_args(argv)
     check_comparison_flags(p, args)
     return run(args.model, args.algo, args.methods, args.scenarios, args.episodes, args.seed,

@@ -19,11 +19,10 @@ Needs the ``marl`` extra (``pip install 'swarm-env[marl]'``).
 
 from __future__ import annotations
 
-import argparse
 import os
 import sys
 
-from swarm_env.cli import check_output, positive_int, run_cli
+from swarm_env.cli import ArgumentParser, add_output, check_outputs, positive_int, run_cli
 from swarm_env.cli import seed as seed_type
 from swarm_env.scenarios import EVAL_SEEDS, SCENARIOS
 from swarm_env.training.benchmarl.benchmark import (
@@ -51,10 +50,11 @@ def run(settings: BenchmarkSettings, out: str, report: str | None = None,
     return results
 
 
-def main(argv=None) -> dict:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--out", default="runs/marl", help="folder of the runs and reports "
-                   "(default runs/marl)")
+def build_parser() -> ArgumentParser:
+    """The command line (``--help``)."""
+    p = ArgumentParser(description=__doc__.splitlines()[0])
+    add_output(p, "--out", default="runs/marl", directory=True,
+               help="folder of the runs and reports (default runs/marl)")
     p.add_argument("--algorithms", nargs="+", choices=ALGORITHMS, default=list(ALGORITHMS),
                    help="BenchMARL algorithms (default: mappo ippo masac)")
     p.add_argument("--seeds", nargs="+", type=seed_type, default=list(DEFAULT_SEEDS),
@@ -85,16 +85,21 @@ def main(argv=None) -> dict:
     p.add_argument("--task", choices=("train", "wrapped"), default="train",
                    help="train: the native TorchRL env (default); wrapped: TorchRL's "
                         "PettingZoo wrapper around parallel_env")
-    p.add_argument("--report", metavar="PATH", help="the markdown report (default "
-                   "OUT/report.md)")
-    p.add_argument("--plots", metavar="DIR", help="folder of the PNG plots (default OUT)")
+    add_output(p, "--report", metavar="PATH", suffix=".md",
+               help="the markdown report (default OUT/report.md)")
+    add_output(p, "--plots", metavar="DIR", directory=True,
+               help="folder of the PNG plots (default OUT)")
     p.add_argument("--no-progress", action="store_true", help="no progress lines")
+    return p
+
+
+def main(argv=None) -> dict:
+    """Run or resume the benchmark (``--help``); returns the results."""
+    p = build_parser()
     args = p.parse_args(argv)
     if args.no_progress:
         os.environ["TQDM_DISABLE"] = "1"  # BenchMARL's progress bar
-    check_output(p, "--out", args.out, directory=True)
-    check_output(p, "--report", args.report, suffix=".md")
-    check_output(p, "--plots", args.plots, directory=True)
+    check_outputs(p, args)
     settings = BenchmarkSettings(
         algorithms=tuple(args.algorithms), seeds=tuple(args.seeds), frames=args.frames,
         frames_per_batch=args.frames_per_batch, n_envs=args.envs,

@@ -13,29 +13,37 @@ policy leaves fewer hole-seconds than CCC on an episode, and the baselines.
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from pathlib import Path
 
-from swarm_env.cli import run_cli
+from swarm_env.cli import ArgumentParser, add_input, add_output, check_outputs, run_cli
 from swarm_env.evaluation.seed_report import format_seed_report, load_report, seed_report
 
 
-def main(argv=None) -> dict:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--learned", nargs="+", required=True, metavar="JSON",
-                   help="one evaluate.py --json report per training seed")
-    p.add_argument("--baselines", required=True, metavar="JSON",
-                   help="evaluate.py --json report of the baselines on the same seeds")
+def build_parser() -> ArgumentParser:
+    """The command line (``--help``)."""
+    p = ArgumentParser(description=__doc__.splitlines()[0])
+    add_input(p, "--learned", nargs="+", required=True, metavar="JSON",
+              help="one evaluate.py --json report per training seed")
+    add_input(p, "--baselines", required=True, metavar="JSON",
+              help="evaluate.py --json report of the baselines on the same seeds")
     p.add_argument("--labels", nargs="+", metavar="NAME",
                    help="column names of the --learned reports (default: seed 0, seed 1, ...)")
-    p.add_argument("--json", help="write the report as JSON here")
+    add_output(p, "--json", help="write the report as JSON here")
+    return p
+
+
+def main(argv=None) -> dict:
+    """Print the seed table (``--help``); returns the report."""
+    p = build_parser()
     args = p.parse_args(argv)
+    check_outputs(p, args)
     report = seed_report([load_report(f) for f in args.learned], load_report(args.baselines),
                          labels=args.labels)
     print(format_seed_report(report), end="")
     if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(report, indent=2))
         print(f"wrote {args.json}")
     return report

@@ -16,9 +16,21 @@ import argparse
 import dataclasses
 import sys
 
-from swarm_env.cli import positive_int, run_cli
+from swarm_env.cli import (
+    ArgumentParser,
+    add_input,
+    add_output,
+    check_outputs,
+    non_negative_int,
+    number_type,
+    positive_float,
+    positive_int,
+    run_cli,
+)
 from swarm_env.cli import seed as seed_type
+from swarm_env.config import RANGES
 from swarm_env.envs.shift import ShiftSettings
+from swarm_env.scenarios import SCENARIOS
 from swarm_env.sim.reward import REWARD_TERMS
 from swarm_env.training.distribution import CURRICULA, DEFAULT_CURRICULUM, PhaseConfig
 from swarm_env.training.sb3.config import ACTION_LAYERS, TrainConfig
@@ -38,6 +50,7 @@ def _name_value(names: tuple[str, ...]):
     return parse
 
 
+STRIKE_RATE = RANGES["StrikeConfig.rate"]
 SHIFT_SETTINGS = tuple(f.name for f in dataclasses.fields(ShiftSettings) if f.name != "consensus")
 
 
@@ -67,10 +80,12 @@ def build_config(args: argparse.Namespace) -> TrainConfig:
         n_epochs=d.n_epochs).validate()
 
 
-def main(argv=None):
+def build_parser() -> ArgumentParser:
+    """The command line (``--help``)."""
     d = TrainConfig()
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--output", required=True, help="folder for the model, logs and config")
+    p = ArgumentParser(description=__doc__.splitlines()[0])
+    add_output(p, "--output", required=True, directory=True,
+               help="folder for the model, logs and config")
     p.add_argument("--timesteps", type=positive_int, default=d.total_timesteps,
                    help=f"total agent-steps (default {d.total_timesteps:,})")
     p.add_argument("--num-swarms", type=positive_int, default=d.num_swarms,
@@ -81,7 +96,8 @@ def main(argv=None):
                         "surplus UAVs + learned residual, formation UAVs may step into an "
                         "adjacent hole (swarm_env.envs.shift); raw: the env's "
                         "acceleration action (default residual)")
-    p.add_argument("--residual-scale", type=float, default=d.residual_scale,
+    p.add_argument("--residual-scale", type=number_type(float, 0.0, high=1.0),
+                   default=d.residual_scale,
                    help="residual range of attached UAVs, fraction of the limits "
                         "(default 0: they fly the consensus law alone)")
     p.add_argument("--shift-setting", type=_name_value(SHIFT_SETTINGS), action="append",
@@ -90,14 +106,16 @@ def main(argv=None):
                         "separation_radius=3); repeatable; model.json keeps them all")
     p.add_argument("--uavs-per-strike", type=positive_int, default=4,
                    help="UAVs per strike in the second curriculum phase (default 4)")
-    p.add_argument("--strike-rate", type=float, default=0.5,
+    p.add_argument("--strike-rate", type=number_type(float, STRIKE_RATE.low,
+                                                     high=STRIKE_RATE.high), default=0.5,
                    help="strikes per second after t = 2 s, one strike per episode (0.5)")
     p.add_argument("--no-curriculum", action="store_true",
                    help="train on --uavs-per-strike holes from the start")
     p.add_argument("--curriculum", choices=sorted(CURRICULA), default="default",
                    help="default: 2 then --uavs-per-strike UAVs per strike; suite: the "
                         "suite's patterns in turn (2, cluster of 4, leading 2, 8, 3)")
-    p.add_argument("--eval-scenarios", nargs="+", default=list(d.eval_scenarios),
+    p.add_argument("--eval-scenarios", nargs="+", choices=sorted(SCENARIOS),
+                   default=list(d.eval_scenarios),
                    help="validation scenarios for model selection (default single several)")
     p.add_argument("--max-cycles", type=positive_int, default=d.max_cycles,
                    help=f"episode length in control steps (default {d.max_cycles})")
@@ -105,27 +123,34 @@ def main(argv=None):
                    metavar="NAME=VALUE",
                    help=f"override a reward weight ({', '.join(REWARD_TERMS)}); repeatable")
     p.add_argument("--seed", type=seed_type, default=d.seed, help="seed of the whole run (0)")
-    p.add_argument("--resume", metavar="MODEL",
-                   help="continue from a saved model .zip, at the curriculum phase its "
+    add_input(p, "--resume", metavar="MODEL",
+              help="continue from a saved model .zip, at the curriculum phase its "
                         "timesteps reached")
     p.add_argument("--n-steps", type=positive_int, default=d.n_steps,
                    help=f"PPO rollout length per slot (default {d.n_steps})")
     p.add_argument("--batch-size", type=positive_int, default=None,
                    help="PPO minibatch (default: an eighth of a rollout)")
-    p.add_argument("--learning-rate", type=float, default=d.learning_rate)
-    p.add_argument("--eval-freq", type=int, default=d.eval_freq,
+    p.add_argument("--learning-rate", type=positive_float, default=d.learning_rate)
+    p.add_argument("--eval-freq", type=non_negative_int, default=d.eval_freq,
                    help="timesteps between validation evaluations, 0 for none")
     p.add_argument("--eval-episodes", type=positive_int, default=d.eval_episodes,
                    help="validation seeds per scenario in each evaluation")
-    p.add_argument("--checkpoint-freq", type=int, default=d.checkpoint_freq,
+    p.add_argument("--checkpoint-freq", type=non_negative_int, default=d.checkpoint_freq,
                    help="timesteps between checkpoints, 0 for none")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--verbose", type=int, default=0, choices=(0, 1, 2))
+    return p
+
+
+def main(argv=None):
+    """Train (``--help``); returns the path of the final model."""
+    p = build_parser()
     args = p.parse_args(argv)
     try:
         config = build_config(args)
     except ValueError as exc:
         p.error(str(exc))
+    check_outputs(p, args)
     from swarm_env.training.sb3.trainer import ResumeError, train
     try:
         path = train(config, args.output, resume=args.resume, progress=not args.no_progress,

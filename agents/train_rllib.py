@@ -23,8 +23,13 @@ import sys
 from pathlib import Path
 
 from swarm_env.cli import (
+    ArgumentParser,
+    add_input,
+    add_output,
+    check_outputs,
     non_negative_float,
     non_negative_int,
+    number_type,
     positive_float,
     positive_int,
     run_cli,
@@ -62,16 +67,16 @@ def json_object(text):
     return value
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser() -> ArgumentParser:
     """The command-line interface (see the module docstring)."""
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
-                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    p.add_argument("--evaluate", metavar="CHECKPOINT", type=Path,
-                   help="evaluate this checkpoint instead of training")
+    p = ArgumentParser(description=__doc__.split("\n\n")[0],
+                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    add_input(p, "--evaluate", metavar="CHECKPOINT", type=Path,
+              help="evaluate this checkpoint instead of training")
     p.add_argument("--episodes", type=positive_int, default=10,
                    help="evaluation episodes (seeds SEED .. SEED+EPISODES-1)")
-    p.add_argument("--json", type=Path, metavar="FILE",
-                   help="evaluation: also write per-episode metrics and the summary here")
+    add_output(p, "--json", type=Path, metavar="FILE",
+               help="evaluation: also write per-episode metrics and the summary here")
     p.add_argument("--seed", type=seed_type,
                    help=f"training seed (default 0) or first evaluation seed "
                         f"(default {DEFAULT_EVAL_SEED})")
@@ -81,7 +86,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="training iterations (default 20 when --timesteps is not given)")
     t.add_argument("--timesteps", type=positive_int,
                    help="stop once this many env steps were sampled")
-    t.add_argument("--output", type=Path, default=Path("runs/rllib"), help="output folder")
+    add_output(t, "--output", type=Path, default=Path("runs/rllib"), directory=True,
+               help="output folder")
     t.add_argument("--checkpoint-every", type=positive_int, default=10, metavar="N",
                    help="checkpoint every N iterations (and at the end)")
     t.add_argument("--address", help="join this Ray cluster (e.g. 'auto' or HOST:6379) "
@@ -102,7 +108,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="per-UAV samples per SGD minibatch (<= --train-batch-size)")
     t.add_argument("--num-epochs", type=positive_int, default=5, help="SGD passes per batch")
     t.add_argument("--lr", type=positive_float, default=3e-4, help="learning rate")
-    t.add_argument("--gamma", type=positive_float, default=0.99, help="discount factor")
+    t.add_argument("--gamma", type=number_type(float, 0.0, strict=True, high=1.0),
+                   default=0.99, help="discount factor, in (0, 1]")
     t.add_argument("--hidden", type=positive_int, nargs="+", default=[256, 256],
                    help="hidden layer sizes of the policy and value networks")
 
@@ -156,6 +163,7 @@ def _finite_or_null(value):
 
 def evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     """--evaluate: the checkpoint's episode metrics on held-out seeds."""
+    check_outputs(parser, args, ["json"])
     from swarm_env import rllib
 
     try:
@@ -202,6 +210,7 @@ def train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
             gamma=args.gamma, hidden=args.hidden)
     except ValueError as exc:
         parser.error(str(exc))
+    check_outputs(parser, args, ["output"])
     args.output.mkdir(parents=True, exist_ok=True)
     saved = {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()}
     saved.update(env_kwargs_resolved=env_kwargs, seed=seed, iterations=iterations)

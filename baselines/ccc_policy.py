@@ -21,7 +21,6 @@ reproduces).
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
 import sys
@@ -29,7 +28,14 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from swarm_env.cli import check_output, positive_int, run_cli
+from swarm_env.cli import (
+    ArgumentParser,
+    add_output,
+    check_outputs,
+    number_type,
+    positive_int,
+    run_cli,
+)
 from swarm_env.cli import seed as seed_type
 from swarm_env.config import make_config
 from swarm_env.evaluation.metrics import strike_summary, summarize_episodes
@@ -108,9 +114,9 @@ def _print_report(report: dict, results) -> None:
         print(format_rows(report["paper_comparison"]))
 
 
-def main(argv=None) -> dict | None:
-    parser = argparse.ArgumentParser(description="The paper's CCC reference policy on "
-                                                 "swarm-env")
+def build_parser() -> ArgumentParser:
+    """The command line (``--help``)."""
+    parser = ArgumentParser(description="The paper's CCC reference policy on swarm-env")
     parser.add_argument("--eval", action="store_true",
                         help="run the evaluation (the paper's experiment by default)")
     parser.add_argument("--scenario", default="paper", choices=sorted(SCENARIOS),
@@ -119,23 +125,28 @@ def main(argv=None) -> dict | None:
                         help="episodes, on seeds --seed, --seed + 1, ... (default 1)")
     parser.add_argument("--seed", type=seed_type, default=EVAL_SEEDS[0],
                         help=f"first seed (default {EVAL_SEEDS[0]}, the first held-out seed)")
-    parser.add_argument("--json", metavar="PATH", help="write the report as JSON")
-    parser.add_argument("--plot", metavar="DIR", help="write Fig. 4-12 style PNGs of episode 1")
-    parser.add_argument("--control-dt", type=float, default=0.1,
-                        help="control period in s (default 0.1, the env's default)")
-    parser.add_argument("--video", metavar="PATH",
-                        help="write the first episode as a video (.mp4 or .gif)")
+    add_output(parser, "--json", metavar="PATH", help="write the report as JSON")
+    add_output(parser, "--plot", metavar="DIR", directory=True,
+               help="write Fig. 4-12 style PNGs of episode 1")
+    parser.add_argument("--control-dt", type=number_type(float, 0.0, strict=True, high=1.0),
+                        default=0.1,
+                        help="control period in s, in (0, 1] (default 0.1, the env's default)")
+    add_output(parser, "--video", metavar="PATH", suffix=VIDEO_SUFFIXES,
+               help="write the first episode as a video (.mp4 or .gif)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return parser
+
+
+def main(argv=None) -> dict | None:
+    """Evaluate CCC (``--help``); returns the report."""
+    parser = build_parser()
     args = parser.parse_args(argv)
     if not args.eval:
         parser.error("nothing to do: pass --eval")
-    if not 0 < args.control_dt <= 1.0:
-        parser.error("--control-dt must be in (0, 1] s")
-    check_output(parser, "--json", args.json)
-    check_output(parser, "--plot", args.plot, directory=True)
-    check_output(parser, "--video", args.video, suffix=VIDEO_SUFFIXES)
+    check_outputs(parser, args)
     return run(args.scenario, args.episodes, args.seed, args.json, args.plot,
                progress=not args.no_progress, control_dt=args.control_dt, video=args.video)
+
 
 if __name__ == "__main__":
     sys.exit(run_cli(main))

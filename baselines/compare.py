@@ -21,7 +21,6 @@ plans made), ``summary`` (method -> scenario -> metric -> mean / low / high / n)
 
 from __future__ import annotations
 
-import argparse
 import os
 import sys
 
@@ -32,6 +31,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 from swarm_env.cli import (  # noqa: E402
+    ArgumentParser,
     add_comparison_flags,
     check_comparison_flags,
     positive_int,
@@ -57,8 +57,9 @@ def run(methods=METHODS, scenarios=FIG13_SCENARIOS, episodes: int = 1,
                           quiet=quiet)
 
 
-def main(argv=None) -> dict:
-    parser = argparse.ArgumentParser(description="Fig. 13: CCC against whole-formation "
+def build_parser() -> ArgumentParser:
+    """The command line (``--help``)."""
+    parser = ArgumentParser(description="Fig. 13: CCC against whole-formation "
                                                  "reconfiguration planners on swarm-env")
     parser.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS,
                         metavar="METHOD", help=f"methods to run (default all: "
@@ -74,12 +75,17 @@ def main(argv=None) -> dict:
     parser.add_argument("--quick", action="store_true",
                         help="25 s episodes and a 20 x 20 PSO: a smoke test, not the paper")
     add_comparison_flags(parser, plot_help="write a Fig. 13 style PNG")
+    return parser
+
+
+def main(argv=None) -> dict:
+    """Run the comparison (``--help``); returns the report."""
+    parser = build_parser()
     args = parser.parse_args(argv)
     check_comparison_flags(parser, args)
     return run(args.methods, args.scenarios, args.episodes, args.seed, args.quick,
                args.model, args.algo, args.json, args.plot, progress=not args.no_progress,
                video=args.video)
-
 
 
 if __name__ == "__main__":

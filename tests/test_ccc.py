@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import load_script
 
 import swarm_env
 from swarm_env.config import make_config
@@ -149,11 +150,7 @@ def test_ccc_policy_eval_command_runs(tmp_path):
 
 
 def test_ccc_policy_run_several_episodes(tmp_path):
-    sys.path.insert(0, str(ROOT / "baselines"))
-    try:
-        import ccc_policy
-    finally:
-        sys.path.pop(0)
+    ccc_policy = load_script("baselines/ccc_policy.py")
     report = ccc_policy.run("single", episodes=2, seed=10_000, json_path=str(tmp_path / "r.json"),
                             progress=False, quiet=True)
     assert len(report["episodes"]) == 2

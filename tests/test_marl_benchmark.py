@@ -6,6 +6,7 @@ import sys
 
 import numpy as np
 import pytest
+from conftest import load_script
 
 from swarm_env.cli import run_cli
 from swarm_env.evaluation import stats
@@ -24,8 +25,7 @@ from swarm_env.training.benchmarl.report import (
     write_report,
 )
 
-sys.path.insert(0, "agents")
-import marl_benchmark as cli  # noqa: E402
+cli = load_script("agents/marl_benchmark.py")
 
 SCENARIOS = ("single", "several")
 

@@ -12,28 +12,27 @@ distribution.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import re
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from swarm_env.config import FIELD_DOCS, RANGES, EnvConfig, make_config  # noqa: E402
-from swarm_env.scenarios import SCENARIOS  # noqa: E402
-from swarm_env.sim.engine import EPISODE_METRICS, STEP_METRICS  # noqa: E402
-from swarm_env.sim.geometry import GEOMETRY_FIELDS  # noqa: E402
-from swarm_env.sim.observation import (  # noqa: E402
+from swarm_env.cli import ArgumentParser
+from swarm_env.config import FIELD_DOCS, RANGES, EnvConfig, make_config
+from swarm_env.scenarios import SCENARIOS
+from swarm_env.sim.engine import EPISODE_METRICS, STEP_METRICS
+from swarm_env.sim.geometry import GEOMETRY_FIELDS
+from swarm_env.sim.observation import (
     DECODED_STATE,
     OBSERVATION_LAYOUT,
     STATE_GLOBAL_LAYOUT,
     STATE_MASKS,
     STATE_UAV_LAYOUT,
 )
-from swarm_env.sim.reward import REWARD_DESCRIPTIONS, REWARD_TERMS  # noqa: E402
-from swarm_env.training.benchmarl.tasks import TRAIN_TASK_YAML, train_task_yaml  # noqa: E402
+from swarm_env.sim.reward import REWARD_DESCRIPTIONS, REWARD_TERMS
+from swarm_env.training.benchmarl.tasks import TRAIN_TASK_YAML, train_task_yaml
+
+ROOT = Path(__file__).resolve().parents[1]
 
 BLOCK = re.compile(r"(<!-- generated: (\w+) -->\n)(.*?)(<!-- end generated -->)", re.S)
 
@@ -130,10 +129,17 @@ def stale_files(texts: dict[Path, str] | None = None) -> list[Path]:
     return [p for p, text in texts.items() if not p.is_file() or p.read_text() != text]
 
 
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def build_parser() -> ArgumentParser:
+    """The command line (``--help``)."""
+    parser = ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--check", action="store_true", help="only report stale files")
-    args = parser.parse_args(argv)
+    return parser
+
+
+def main(argv=None) -> int:
+    """Rewrite the stale generated blocks and files (``--check``: only list them);
+    returns the exit status."""
+    args = build_parser().parse_args(argv)
     texts = current_texts()
     stale = stale_files(texts)
     if args.check:

@@ -17,7 +17,7 @@ import sys
 
 import numpy as np
 
-from swarm_env.cli import positive_int, run_cli
+from swarm_env.cli import ArgumentParser, positive_int, run_cli
 from swarm_env.config import make_config
 from swarm_env.envs.shift import ScriptedShiftPolicy, ShiftSettings
 from swarm_env.evaluation.runner import run_scenario
@@ -36,13 +36,20 @@ def _settings(parser: argparse.ArgumentParser, text: str) -> ShiftSettings:
         parser.error(f"--settings {text!r}: {exc}")
 
 
-def main(argv=None) -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def build_parser() -> ArgumentParser:
+    """The command line (``--help``)."""
+    p = ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--scenarios", nargs="+", choices=sorted(SCENARIOS),
                    default=["single", "several", "cluster", "leading", "overload", "repeated"])
     p.add_argument("--episodes", type=positive_int, default=4, help="validation seeds")
     p.add_argument("--settings", nargs="+", metavar="JSON",
                    help="ShiftSettings variants (guidance alone), e.g. '{\"cruise_climb\": 0}'")
+    return p
+
+
+def main(argv=None) -> None:
+    """Run the sweep and print one line per variant."""
+    p = build_parser()
     args = p.parse_args(argv)
     if args.settings:
         variants = [(text, {"settings": _settings(p, text), "shifts": False})
