@@ -1,10 +1,16 @@
 """The package's layers: imports point down, no circles, no oversized modules.
 
 Layers, bottom to top (docs/design.md): config -> sim -> control, planning -> envs,
-scenarios -> policies -> evaluation -> training -> cli. A module may import its own layer
-and the layers below, never above, lazily inside a function or not. The package faces
-that gather names from several layers (``swarm_env/__init__.py``, ``swarm_env/rllib.py``,
-``swarm_env/swarm_v0.py``) are exempt, and nothing inside the package imports them.
+scenarios -> policies -> evaluation -> training -> benchmarking -> cli. A module may import
+its own layer and the layers below, never above, lazily inside a function or not. The
+package faces that gather names from several layers (``swarm_env/__init__.py``,
+``swarm_env/rllib.py``, ``swarm_env/swarm_v0.py``) are exempt, and nothing inside the
+package imports them.
+
+The command-line scripts (``agents/``, ``baselines/``, ``bench/``, ``tools/``) sit above
+the package: they may import any of its layers and faces, the package never imports them,
+and they do not import each other (what two scripts share lives in the package); no module
+over 450 lines there either.
 """
 
 import ast
@@ -13,6 +19,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from conftest import SCRIPT_FOLDERS, script_paths
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "swarm_env"
@@ -25,7 +32,8 @@ LAYERS = {
     "swarm_env.policies": 4,
     "swarm_env.evaluation": 5,
     "swarm_env.training": 6,
-    "swarm_env.cli": 7,  # the scripts' helpers: nothing in the package imports them
+    "swarm_env.benchmarking": 7,  # the benchmarks behind bench/ (BenchMARL trains)
+    "swarm_env.cli": 8,  # the scripts' helpers: nothing in the package imports them
 }
 FACES = {"swarm_env", "swarm_env.rllib", "swarm_env.swarm_v0", "swarm_env.torchrl",
          "swarm_env.benchmarl", "swarm_env.benchmarl.__main__"}
@@ -147,3 +155,48 @@ def test_validation_imports_only_numpy_and_the_standard_library():
     roots |= {a.name.split(".")[0] for n in ast.walk(tree) if isinstance(n, ast.Import)
               for a in n.names}
     assert roots - {"__future__"} <= set(sys.stdlib_module_names) | {"numpy"}
+
+
+SCRIPTS = script_paths()
+SCRIPT_NAMES = {Path(p).stem for p in SCRIPTS} | set(SCRIPT_FOLDERS)
+
+
+def _outside_imports(path: Path) -> list[str]:
+    """What ``path`` reaches outside the installed packages: imports of a script (by its
+    module name or folder), ``sys.path`` edits and modules loaded from a file path."""
+    found = []
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            found += [a.name for a in node.names if a.name.split(".")[0] in SCRIPT_NAMES]
+        elif isinstance(node, ast.ImportFrom) and not node.level and node.module:
+            if node.module.split(".")[0] in SCRIPT_NAMES:
+                found.append(node.module)
+        elif isinstance(node, ast.Attribute) and isinstance(node.value, ast.Attribute) and \
+                isinstance(node.value.value, ast.Name) and node.value.value.id == "sys" and \
+                node.value.attr == "path":
+            found.append(f"sys.path.{node.attr}")
+        elif isinstance(node, ast.Attribute) and node.attr in ("spec_from_file_location",
+                                                               "run_path", "SourceFileLoader"):
+            found.append(node.attr)
+    return found
+
+
+def test_scripts_exist():
+    assert {Path(p).parts[0] for p in SCRIPTS} == set(SCRIPT_FOLDERS)
+
+
+@pytest.mark.parametrize("script", SCRIPTS)
+def test_a_script_imports_no_other_script(script):
+    """Scripts share code through the package only: no script imports another, edits
+    sys.path or loads a module from a file path."""
+    assert _outside_imports(ROOT / script) == []
+
+
+def test_the_package_never_imports_a_script():
+    found = {m: _outside_imports(p) for m, p in MODULES.items()}
+    assert {m: f for m, f in found.items() if f} == {}
+
+
+def test_no_script_is_oversized():
+    sizes = {p: len((ROOT / p).read_text().splitlines()) for p in SCRIPTS}
+    assert {p: n for p, n in sizes.items() if n > MAX_LINES} == {}
