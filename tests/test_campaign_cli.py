@@ -299,9 +299,12 @@ def _deadline(seconds: int):
 
 @pytest.mark.parametrize("case", [c for c in CASES if c.stage == "output"], ids=lambda c: c.id)
 def test_a_bad_output_is_refused_before_the_work(case, files, capsys, monkeypatch, tmp_path):
-    monkeypatch.chdir(tmp_path)  # the default outputs of the script land here
+    """Refused before the work, and before anything is written: neither in the working
+    folder (where default outputs go) nor beside the case's files."""
+    monkeypatch.chdir(tmp_path)
     monkeypatch.delenv("SWARM_ENV_DEBUG", raising=False)
     main = load_script(case.script).main
+    before = sorted(Path(files["tmp"]).rglob("*"))
     with _deadline(120):
         try:
             status = run_cli(main, resolve(case.argv, files))
@@ -309,7 +312,7 @@ def test_a_bad_output_is_refused_before_the_work(case, files, capsys, monkeypatc
             status = exc.code
     assert status == 2
     _one_error_line(capsys.readouterr().err, case, files)
-    assert not Path(files["file"], "sub").exists()
+    assert list(tmp_path.iterdir()) == [] and sorted(Path(files["tmp"]).rglob("*")) == before
 
 
 def _run(script: str, argv: list[str], cwd: Path) -> subprocess.CompletedProcess:
