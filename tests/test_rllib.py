@@ -99,6 +99,15 @@ def test_loaded_policy_is_a_deterministic_obs_dict_to_action_dict_callable(train
         policy({"uav_1": np.zeros(50)})
 
 
+def test_a_checkpoint_loads_from_a_relative_path(trained, monkeypatch):
+    """RLlib hands the path to pyarrow, which takes only absolute ones ("URI has empty
+    scheme"): docs/rllib.md evaluates runs/rllib/checkpoints/... from the repository."""
+    checkpoint = checkpoint_of(trained)
+    monkeypatch.chdir(checkpoint.parent)
+    policy = rllib.load_policy(Path(checkpoint.name))
+    assert policy.env_kwargs == rllib.load_policy(checkpoint).env_kwargs
+
+
 def test_cli_evaluates_a_checkpoint_on_held_out_seeds(trained, tmp_path, capsys):
     cli = load_cli()
     report = tmp_path / "eval.json"

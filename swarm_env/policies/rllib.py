@@ -103,7 +103,7 @@ def load_policy(checkpoint: str | Path) -> RLlibPolicy:
                          f"expected {_RLMODULE_SUBDIR / POLICY_ID} with metadata.json and "
                          "class_and_ctor_args.pkl in it")
     try:
-        module = RLModule.from_checkpoint(str(module_dir))
+        module = RLModule.from_checkpoint(str(module_dir.resolve()))  # pyarrow: absolute
     except Exception as exc:  # RLlib raises many types for broken files; name the file
         raise ValueError(f"cannot read the RLlib checkpoint {module_dir}: "
                          f"{type(exc).__name__}: {exc}") from exc
