@@ -188,3 +188,41 @@ def test_unfilled_reward_is_each_uavs_share_of_the_holes(backend):
     assert not env.geometry.holes.any()
     # the two surplus UAVs of the trailing corner (heading (4, 4)) paid it, nobody else
     assert payers == {"uav_1", "uav_2"} or payers == {"uav_1", "uav_7"}
+
+
+@pytest.mark.parametrize("backend", ["numpy", "numba"])
+def test_arrival_pays_the_potential_left_so_the_shaping_is_policy_invariant(backend):
+    """With ``repair`` and ``arrival`` of equal weight, a repair UAV's shaping sums to the
+    potential of its hole distance at the strike, whichever way it flies there: CCC's leap
+    and the scripted flight earn the same shaping on the same strike."""
+    import swarm_env
+    from swarm_env.policies import CCCPolicy
+    from swarm_env.policies.scripted import ScriptedRepairPolicy
+    from swarm_env.sim.reward import repair_potential
+
+    weights = {name: 0.0 for name in ("coverage", "holes", "formation", "collision",
+                                      "connectivity", "effort")}
+    weights.update(repair=1.0, arrival=1.0)
+    shaping = {}
+    for name, make in (("ccc", CCCPolicy.for_env), ("scripted", ScriptedRepairPolicy.for_env)):
+        env = swarm_env.parallel_env(strikes=[(1.0, ["uav_15"])], max_cycles=300,
+                                     backend=backend, reward_weights=weights)
+        policy = make(env)
+        observations, _ = env.reset(seed=2)
+        policy.reset(2)
+        total, start, arrivals, uav = 0.0, None, 0, None
+        while env.agents:
+            observations, _, _, _, infos = env.step(policy.act(observations, env))
+            g = env.geometry
+            if uav is None and (g.assigned >= 0).any():  # the strike step: the repair UAV
+                uav = int(np.flatnonzero(g.assigned >= 0)[0])
+                start = float(np.linalg.norm(g.slot_world[g.assigned[uav]] - g.pos[uav]))
+            if uav is not None:
+                terms = infos[f"uav_{uav + 1}"]["reward_terms"]
+                total += terms["repair"] + terms["arrival"]
+                arrivals += terms["arrival"] > 0
+        assert arrivals == 1 and not env.geometry.holes.any()
+        shaping[name] = total
+        # the strike step's progress is paid from the distance at the step's start
+        assert total == pytest.approx(float(repair_potential(start, 10.0, 0.5)), abs=0.3)
+    assert shaping["ccc"] == pytest.approx(shaping["scripted"], abs=1e-6)

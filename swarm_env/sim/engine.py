@@ -270,6 +270,11 @@ class SwarmEngine:
         """Each swarm's strike process (read-only; change them with ``reset(strikes=...)``)."""
         return tuple(self._strikes)
 
+    @property
+    def next_strike_time(self) -> np.ndarray:
+        """Time (s) of each swarm's next pending strike, inf when none is left (B,)."""
+        return self._next_strike.copy()
+
     def _swarm_indices(self, indices) -> np.ndarray:
         """Validated 1-D int64 array of swarm numbers; ValueError when out of range."""
         idx = np.atleast_1d(np.asarray(indices))

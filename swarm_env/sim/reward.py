@@ -25,6 +25,10 @@ REWARD_DESCRIPTIONS = {
                 "slot left the target shape) or away from its target slot (a hole). Summed "
                 "over the swarm it is minus the number of holes: each UAV's own share of "
                 "the hole-seconds",
+    "arrival": "+ Phi(d_after) of the repair term on the step a surplus UAV takes a target "
+               "slot: the potential the shaping leaves unpaid at the end of a repair, so that "
+               "with the repair term's weight the shaping sums to Phi at the start of the "
+               "flight whatever the flight (policy-invariant shaping); 0 for everyone else",
 }
 """What each reward term pays (the docs' reward table is generated from it)."""
 if tuple(REWARD_DESCRIPTIONS) != REWARD_TERMS:
@@ -51,26 +55,30 @@ def repair_potential(d: np.ndarray, spacing: float, fill_radius: float) -> np.nd
 
 
 def repair_progress(before: np.ndarray, assigned: np.ndarray, g_after: Geometry,
-                    spacing: float, fill_radius: float) -> np.ndarray:
-    """Potential-based repair shaping (B, N): Phi(d_before) - Phi(d_after), 0 when unassigned.
+                    spacing: float, fill_radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """Potential-based repair shaping (B, N): Phi(d_before) - Phi(d_after), and Phi(d_after)
+    itself (the potential left); both 0 when unassigned.
 
     ``Phi`` is :func:`repair_potential` of the distance to the assigned hole. ``before`` is
     :func:`assigned_distance` at the start of the step for the assignment ``assigned`` of
     that moment; the distance after is to the same slot (which moved with the formation).
-    A potential difference sums to ``Phi(start) - Phi(end)`` over a repair, so it changes
-    how fast PPO learns, not which policy is best.
+    A potential difference sums to ``Phi(start) - Phi(end)`` over a repair; paying the
+    ``Phi(end)`` left when the repair ends (the ``arrival`` term) makes it ``Phi(start)``,
+    the same for every flight, so it changes how fast a learner learns, not which policy
+    is best.
     """
-    gain = np.zeros(assigned.shape)
+    gain, left = np.zeros(assigned.shape), np.zeros(assigned.shape)
     has = assigned >= 0
     if has.any():
         after = assigned_distance(g_after, assigned)
-        gain[has] = (repair_potential(before[has], spacing, fill_radius)
-                     - repair_potential(after[has], spacing, fill_radius))
-    return gain
+        left[has] = repair_potential(after[has], spacing, fill_radius)
+        gain[has] = repair_potential(before[has], spacing, fill_radius) - left[has]
+    return gain, left
 
 
 def reward_terms(g: Geometry, actions: np.ndarray, weights: RewardWeights, spacing: float,
-                 receives: np.ndarray, progress: np.ndarray) -> dict[str, np.ndarray]:
+                 receives: np.ndarray, progress: np.ndarray,
+                 left: np.ndarray) -> dict[str, np.ndarray]:
     """Weighted reward terms, each (B, N), from the engine's geometry snapshot ``g``.
 
     ``coverage``: + coverage fraction (shared by the swarm); ``holes``: - holes / target
@@ -81,7 +89,8 @@ def reward_terms(g: Geometry, actions: np.ndarray, weights: RewardWeights, spaci
     ``repair``: ``progress`` (B, N), a surplus UAV's progress towards its assigned hole during
     the step (:func:`repair_progress`; 0 for everyone else); ``unfilled``: - 1 for a UAV
     alive after the step whose slot is outside the target shape or a hole (summed over the
-    swarm: - holes).
+    swarm: - holes); ``arrival``: ``left`` (B, N), the potential left of the repair term
+    (:func:`repair_progress`), for a UAV that flew a repair and now holds a target slot.
     ``receives`` (B, N) marks the agents rewarded this step (alive at its start); the
     others get 0.
     """
@@ -98,6 +107,7 @@ def reward_terms(g: Geometry, actions: np.ndarray, weights: RewardWeights, spaci
         "repair": progress,
         "unfilled": -(g.alive & (~in_target | np.take_along_axis(g.holes, g.slot_of, axis=1))
                       ).astype(float),
+        "arrival": np.where(in_target, left, 0.0),
     }
     return {name: getattr(weights, name) * np.where(receives, raw[name], 0.0)
             for name in REWARD_TERMS}

@@ -57,7 +57,7 @@ OBS_BLOCKS = ("slot_error", "velocity_error", "attitude", "angular_rate", "neigh
 NEIGHBOUR_BLOCK = 7
 
 if REWARD_TERMS != ("coverage", "holes", "formation", "collision", "connectivity", "effort",
-                    "repair", "unfilled"):
+                    "repair", "unfilled", "arrival"):
     raise RuntimeError("reward terms changed: update swarm_env.sim.backends.numba.kernels.rewards")
 
 
@@ -102,7 +102,7 @@ def rewards(b, g, c, actions, receives, repair_slot, repair_before, terms, out):
     hole_fraction = n_holes / max(n_target, 1)
     split = 0.0 if g.connected[b] else 1.0
     spacing = c[C_SPACING]
-    raw = np.zeros(8)
+    raw = np.zeros(9)
     for i in range(n):
         raw[:] = 0.0
         if receives[b, i]:
@@ -125,10 +125,12 @@ def rewards(b, g, c, actions, receives, repair_slot, repair_before, terms, out):
                 dy = g.slot_world[b, h, 1] - g.pos[b, i, 1]
                 dz = g.slot_world[b, h, 2] - g.pos[b, i, 2]
                 after = np.sqrt(dx * dx + dy * dy + dz * dz)
-                raw[6] = (_repair_potential(repair_before[b, i], spacing, c[C_FILL_RADIUS])
-                          - _repair_potential(after, spacing, c[C_FILL_RADIUS]))
+                left = _repair_potential(after, spacing, c[C_FILL_RADIUS])
+                raw[6] = _repair_potential(repair_before[b, i], spacing, c[C_FILL_RADIUS]) - left
+                if g.target[b, g.slot_of[b, i]]:
+                    raw[8] = left
         total = 0.0
-        for k in range(8):
+        for k in range(9):
             terms[k, b, i] = c[C_WEIGHTS + k] * raw[k]
             total += terms[k, b, i]
         out[b, i] = total

@@ -79,9 +79,10 @@ class NumpyBackend(Backend):
             lock_radius=cov.FRAME_LOCK_RADII * cfg.fill_radius)
         a.origin[:], a.frame_locked[:] = origin, locked
         self.refresh(np.arange(self.num_swarms))
-        progress = repair_progress(self.repair_before, self.repair_slot, g, cfg.spacing,
-                                   cfg.fill_radius)
-        terms = reward_terms(g, self.clipped, cfg.reward, cfg.spacing, self.receives, progress)
+        progress, left = repair_progress(self.repair_before, self.repair_slot, g, cfg.spacing,
+                                         cfg.fill_radius)
+        terms = reward_terms(g, self.clipped, cfg.reward, cfg.spacing, self.receives, progress,
+                             left)
         self._accumulate()
         return StepOutput(sum(terms.values()), np.stack([terms[n] for n in REWARD_TERMS]),
                           lost)

@@ -117,16 +117,18 @@ def assigned_distance(g, assigned: Tensor) -> Tensor:
 
 
 def repair_progress(before: Tensor, assigned: Tensor, g_after, spacing: float,
-                    fill_radius: float) -> Tensor:
-    """``reward.repair_progress``: Phi(before) - Phi(after), 0 where unassigned."""
+                    fill_radius: float) -> tuple[Tensor, Tensor]:
+    """``reward.repair_progress``: Phi(before) - Phi(after) and Phi(after), 0 where
+    unassigned."""
     after = assigned_distance(g_after, assigned)
-    gain = (repair_potential(before, spacing, fill_radius)
-            - repair_potential(after, spacing, fill_radius))
-    return torch.where(assigned >= 0, gain, 0.0)
+    left = repair_potential(after, spacing, fill_radius)
+    gain = repair_potential(before, spacing, fill_radius) - left
+    has = assigned >= 0
+    return torch.where(has, gain, 0.0), torch.where(has, left, 0.0)
 
 
 def reward_terms(g, actions: Tensor, weights, spacing: float, receives: Tensor,
-                 progress: Tensor) -> tuple[Tensor, Tensor]:
+                 progress: Tensor, left: Tensor) -> tuple[Tensor, Tensor]:
     """``reward.reward_terms``: the weighted terms (T, B, N) and their sum (B, N)."""
     dtype = g.pos.dtype
     n_target = g.target.sum(-1).clamp_min(1).to(dtype)
@@ -142,6 +144,7 @@ def reward_terms(g, actions: Tensor, weights, spacing: float, receives: Tensor,
         "effort": -(actions * actions).sum(-1),
         "repair": progress,
         "unfilled": -(g.alive & (~in_target | torch.gather(g.holes, 1, g.slot_of))).to(dtype),
+        "arrival": torch.where(in_target, left, zero),
     }
     terms = torch.stack([getattr(weights, name) * torch.where(receives, raw[name], zero)
                          for name in REWARD_TERMS])

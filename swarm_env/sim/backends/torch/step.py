@@ -176,10 +176,10 @@ class Stages:
         """Reward terms (T, B, N), rewards (B, N) and the accumulators after this step
         (``NumpyBackend._accumulate``), as a new :class:`~.base.Accumulators`."""
         cfg, dt, f64 = self.config, self.config.control_dt, torch.float64
-        progress = to.repair_progress(repair_before, repair_slot, g, cfg.spacing,
-                                      cfg.fill_radius)
+        progress, left = to.repair_progress(repair_before, repair_slot, g, cfg.spacing,
+                                            cfg.fill_radius)
         terms, rewards = to.reward_terms(g, clipped, cfg.reward, cfg.spacing, receives,
-                                         progress)
+                                         progress, left)
         n_holes = g.holes.sum(-1)
         hole_time = n_holes.to(f64) * dt
         onsets = g.near & ~prev_near
