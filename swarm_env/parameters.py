@@ -280,7 +280,7 @@ class RewardWeights(PlainFields):
     effort: float = 0.01  # - |normalised action|^2
     repair: float = 1.0  # + a surplus UAV's progress towards its hole (reward.repair_potential)
     unfilled: float = 0.0  # - 1 per step while a UAV fills no target slot of its own
-    arrival: float = 0.0  # + the repair potential left on the step a repair UAV takes a slot
+    rematch: float = 0.0  # + the repair potential left when a UAV's matched hole changes
 
     def validate(self) -> RewardWeights:
         """Check every weight is a finite number in RANGES['RewardWeights.*']; return self."""

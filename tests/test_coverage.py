@@ -191,8 +191,8 @@ def test_unfilled_reward_is_each_uavs_share_of_the_holes(backend):
 
 
 @pytest.mark.parametrize("backend", ["numpy", "numba"])
-def test_arrival_pays_the_potential_left_so_the_shaping_is_policy_invariant(backend):
-    """With ``repair`` and ``arrival`` of equal weight, a repair UAV's shaping sums to the
+def test_rematch_pays_the_potential_left_so_the_shaping_is_policy_invariant(backend):
+    """With ``repair`` and ``rematch`` of equal weight, a repair UAV's shaping sums to the
     potential of its hole distance at the strike, whichever way it flies there: CCC's leap
     and the scripted flight earn the same shaping on the same strike."""
     import swarm_env
@@ -202,7 +202,7 @@ def test_arrival_pays_the_potential_left_so_the_shaping_is_policy_invariant(back
 
     weights = {name: 0.0 for name in ("coverage", "holes", "formation", "collision",
                                       "connectivity", "effort")}
-    weights.update(repair=1.0, arrival=1.0)
+    weights.update(repair=1.0, rematch=1.0)
     shaping = {}
     for name, make in (("ccc", CCCPolicy.for_env), ("scripted", ScriptedRepairPolicy.for_env)):
         env = swarm_env.parallel_env(strikes=[(1.0, ["uav_15"])], max_cycles=300,
@@ -210,7 +210,7 @@ def test_arrival_pays_the_potential_left_so_the_shaping_is_policy_invariant(back
         policy = make(env)
         observations, _ = env.reset(seed=2)
         policy.reset(2)
-        total, start, arrivals, uav = 0.0, None, 0, None
+        total, start, settled, uav = 0.0, None, 0, None
         while env.agents:
             observations, _, _, _, infos = env.step(policy.act(observations, env))
             g = env.geometry
@@ -219,9 +219,9 @@ def test_arrival_pays_the_potential_left_so_the_shaping_is_policy_invariant(back
                 start = float(np.linalg.norm(g.slot_world[g.assigned[uav]] - g.pos[uav]))
             if uav is not None:
                 terms = infos[f"uav_{uav + 1}"]["reward_terms"]
-                total += terms["repair"] + terms["arrival"]
-                arrivals += terms["arrival"] > 0
-        assert arrivals == 1 and not env.geometry.holes.any()
+                total += terms["repair"] + terms["rematch"]
+                settled += terms["rematch"] > 0
+        assert settled == 1 and not env.geometry.holes.any()  # paid once, at the arrival
         shaping[name] = total
         # the strike step's progress is paid from the distance at the step's start
         assert total == pytest.approx(float(repair_potential(start, 10.0, 0.5)), abs=0.3)

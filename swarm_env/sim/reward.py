@@ -25,10 +25,12 @@ REWARD_DESCRIPTIONS = {
                 "slot left the target shape) or away from its target slot (a hole). Summed "
                 "over the swarm it is minus the number of holes: each UAV's own share of "
                 "the hole-seconds",
-    "arrival": "+ Phi(d_after) of the repair term on the step a surplus UAV takes a target "
-               "slot: the potential the shaping leaves unpaid at the end of a repair, so that "
-               "with the repair term's weight the shaping sums to Phi at the start of the "
-               "flight whatever the flight (policy-invariant shaping); 0 for everyone else",
+    "rematch": "+ Phi(d) to the hole the repair term measured minus Phi(d) to the hole "
+               "matched after the step (0 when unmatched), for a UAV that was matched: the "
+               "potential the repair term leaves when a UAV's matched hole changes or its "
+               "repair ends, so that repair + rematch is a difference of one potential of the "
+               "state and the shaping sums to Phi at the start of a repair whatever the "
+               "flight (policy-invariant shaping); 0 for everyone else",
 }
 """What each reward term pays (the docs' reward table is generated from it)."""
 if tuple(REWARD_DESCRIPTIONS) != REWARD_TERMS:
@@ -56,23 +58,28 @@ def repair_potential(d: np.ndarray, spacing: float, fill_radius: float) -> np.nd
 
 def repair_progress(before: np.ndarray, assigned: np.ndarray, g_after: Geometry,
                     spacing: float, fill_radius: float) -> tuple[np.ndarray, np.ndarray]:
-    """Potential-based repair shaping (B, N): Phi(d_before) - Phi(d_after), and Phi(d_after)
-    itself (the potential left); both 0 when unassigned.
+    """Potential-based repair shaping (B, N): Phi(d_before) - Phi(d_after), and the
+    potential it leaves, Phi(d_after) - Phi(d_now); both 0 when unassigned.
 
     ``Phi`` is :func:`repair_potential` of the distance to the assigned hole. ``before`` is
     :func:`assigned_distance` at the start of the step for the assignment ``assigned`` of
-    that moment; the distance after is to the same slot (which moved with the formation).
-    A potential difference sums to ``Phi(start) - Phi(end)`` over a repair; paying the
-    ``Phi(end)`` left when the repair ends (the ``arrival`` term) makes it ``Phi(start)``,
-    the same for every flight, so it changes how fast a learner learns, not which policy
-    is best.
+    that moment; ``d_after`` is the distance after the step to the same slot (which moved
+    with the formation), ``d_now`` to the slot ``g_after.assigned`` matches the UAV to after
+    the step (no potential when unmatched, e.g. it took its slot). The progress alone sums
+    to ``Phi(start) - Phi(end)`` over a repair without a change of match; with the potential
+    left (the ``rematch`` term) the two are the difference of one potential of the state,
+    summing to ``Phi(start)`` for every flight, so they change how fast a learner learns,
+    not which policy is best.
     """
     gain, left = np.zeros(assigned.shape), np.zeros(assigned.shape)
     has = assigned >= 0
     if has.any():
-        after = assigned_distance(g_after, assigned)
-        left[has] = repair_potential(after[has], spacing, fill_radius)
-        gain[has] = repair_potential(before[has], spacing, fill_radius) - left[has]
+        phi_after = repair_potential(assigned_distance(g_after, assigned)[has], spacing,
+                                     fill_radius)
+        gain[has] = repair_potential(before[has], spacing, fill_radius) - phi_after
+        now = g_after.assigned
+        phi_now = repair_potential(assigned_distance(g_after, now), spacing, fill_radius)
+        left[has] = phi_after - np.where(now >= 0, phi_now, 0.0)[has]
     return gain, left
 
 
@@ -89,8 +96,8 @@ def reward_terms(g: Geometry, actions: np.ndarray, weights: RewardWeights, spaci
     ``repair``: ``progress`` (B, N), a surplus UAV's progress towards its assigned hole during
     the step (:func:`repair_progress`; 0 for everyone else); ``unfilled``: - 1 for a UAV
     alive after the step whose slot is outside the target shape or a hole (summed over the
-    swarm: - holes); ``arrival``: ``left`` (B, N), the potential left of the repair term
-    (:func:`repair_progress`), for a UAV that flew a repair and now holds a target slot.
+    swarm: - holes); ``rematch``: ``left`` (B, N), the potential the repair term leaves
+    (:func:`repair_progress`).
     ``receives`` (B, N) marks the agents rewarded this step (alive at its start); the
     others get 0.
     """
@@ -107,7 +114,7 @@ def reward_terms(g: Geometry, actions: np.ndarray, weights: RewardWeights, spaci
         "repair": progress,
         "unfilled": -(g.alive & (~in_target | np.take_along_axis(g.holes, g.slot_of, axis=1))
                       ).astype(float),
-        "arrival": np.where(in_target, left, 0.0),
+        "rematch": left,
     }
     return {name: getattr(weights, name) * np.where(receives, raw[name], 0.0)
             for name in REWARD_TERMS}

@@ -57,7 +57,7 @@ OBS_BLOCKS = ("slot_error", "velocity_error", "attitude", "angular_rate", "neigh
 NEIGHBOUR_BLOCK = 7
 
 if REWARD_TERMS != ("coverage", "holes", "formation", "collision", "connectivity", "effort",
-                    "repair", "unfilled", "arrival"):
+                    "repair", "unfilled", "rematch"):
     raise RuntimeError("reward terms changed: update swarm_env.sim.backends.numba.kernels.rewards")
 
 
@@ -125,10 +125,18 @@ def rewards(b, g, c, actions, receives, repair_slot, repair_before, terms, out):
                 dy = g.slot_world[b, h, 1] - g.pos[b, i, 1]
                 dz = g.slot_world[b, h, 2] - g.pos[b, i, 2]
                 after = np.sqrt(dx * dx + dy * dy + dz * dz)
-                left = _repair_potential(after, spacing, c[C_FILL_RADIUS])
-                raw[6] = _repair_potential(repair_before[b, i], spacing, c[C_FILL_RADIUS]) - left
-                if g.target[b, g.slot_of[b, i]]:
-                    raw[8] = left
+                phi_after = _repair_potential(after, spacing, c[C_FILL_RADIUS])
+                raw[6] = (_repair_potential(repair_before[b, i], spacing, c[C_FILL_RADIUS])
+                          - phi_after)
+                now = g.assigned[b, i]  # the potential left, to the hole matched now
+                phi_now = 0.0
+                if now >= 0:
+                    dx = g.slot_world[b, now, 0] - g.pos[b, i, 0]
+                    dy = g.slot_world[b, now, 1] - g.pos[b, i, 1]
+                    dz = g.slot_world[b, now, 2] - g.pos[b, i, 2]
+                    phi_now = _repair_potential(np.sqrt(dx * dx + dy * dy + dz * dz), spacing,
+                                                c[C_FILL_RADIUS])
+                raw[8] = phi_after - phi_now
         total = 0.0
         for k in range(9):
             terms[k, b, i] = c[C_WEIGHTS + k] * raw[k]

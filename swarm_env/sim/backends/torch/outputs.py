@@ -118,11 +118,13 @@ def assigned_distance(g, assigned: Tensor) -> Tensor:
 
 def repair_progress(before: Tensor, assigned: Tensor, g_after, spacing: float,
                     fill_radius: float) -> tuple[Tensor, Tensor]:
-    """``reward.repair_progress``: Phi(before) - Phi(after) and Phi(after), 0 where
-    unassigned."""
-    after = assigned_distance(g_after, assigned)
-    left = repair_potential(after, spacing, fill_radius)
-    gain = repair_potential(before, spacing, fill_radius) - left
+    """``reward.repair_progress``: Phi(before) - Phi(after) and the potential left,
+    Phi(after) - Phi(now), 0 where unassigned."""
+    phi_after = repair_potential(assigned_distance(g_after, assigned), spacing, fill_radius)
+    gain = repair_potential(before, spacing, fill_radius) - phi_after
+    now = g_after.assigned
+    phi_now = repair_potential(assigned_distance(g_after, now), spacing, fill_radius)
+    left = phi_after - torch.where(now >= 0, phi_now, 0.0)
     has = assigned >= 0
     return torch.where(has, gain, 0.0), torch.where(has, left, 0.0)
 
@@ -144,7 +146,7 @@ def reward_terms(g, actions: Tensor, weights, spacing: float, receives: Tensor,
         "effort": -(actions * actions).sum(-1),
         "repair": progress,
         "unfilled": -(g.alive & (~in_target | torch.gather(g.holes, 1, g.slot_of))).to(dtype),
-        "arrival": torch.where(in_target, left, zero),
+        "rematch": left,
     }
     terms = torch.stack([getattr(weights, name) * torch.where(receives, raw[name], zero)
                          for name in REWARD_TERMS])
