@@ -24,6 +24,19 @@ metres (:meth:`ScenarioGrid.duration_scale`: 1.8 times on 10 x 10, never shorter
 ``overload``   in formation, eight random UAVs at once (beyond local repair)
 ``repeated``   in formation, one random interior UAV at 5 s, 25 s and 45 s
 =============  ===================================================================
+
+Training distributions (:data:`TRAINING_SCENARIOS`, the rungs of the learning ladder): each
+seed picks one member scenario and plays its strikes with the first one moved to
+``first_strike`` (0.5 s: no control step is spent waiting), the episode shortened by the
+same amount. They draw their seeds from :data:`TRAIN_SEEDS`, disjoint from the validation
+and held-out seeds, and :func:`get_scenario` finds them too.
+
+================  ===============================================================
+``repair-one``    ``single``: one hole
+``repair-three``  ``several``: three holes, no two adjacent
+``repair-cluster`` ``cluster``: four adjacent holes
+``repair-suite``  the six suite scenarios (``single`` ... ``overload``) in equal shares
+================  ===============================================================
 """
 
 from __future__ import annotations
@@ -42,6 +55,7 @@ from swarm_env.sim.topology import slot_offsets
 
 EVAL_SEEDS = tuple(range(10_000, 10_020))  # held out: never used for training or selection
 VALIDATION_SEEDS = tuple(range(20_000, 20_020))  # model selection during training
+TRAIN_SEEDS = range(0, 10_000)  # training episodes: disjoint from the two sets above
 
 
 @dataclass(frozen=True)
@@ -191,13 +205,76 @@ SCENARIOS: dict[str, Scenario] = {s.name: s for s in (
 """Scenario name -> :class:`Scenario` (adding one is one entry here and a builder)."""
 
 
-def get_scenario(name: str) -> Scenario:
-    """The scenario called ``name``; ValueError listing the valid names otherwise."""
-    try:
-        return SCENARIOS[name]
-    except KeyError:
+FIRST_STRIKE = 5.0
+"""s: the first strike of every suite scenario (the formation has flown 5 s)."""
+
+
+@dataclass(frozen=True)
+class TrainingScenario:
+    """A training distribution over member scenarios (module docstring), with the
+    interface of :class:`Scenario`."""
+
+    name: str
+    description: str
+    members: tuple[str, ...]
+    first_strike: float = 0.5  # s, when the first strike of every member fires
+
+    @property
+    def duration(self) -> float:
+        """Longest episode (s) on the default formation."""
+        return max(SCENARIOS[m].duration for m in self.members) - self.shift
+
+    @property
+    def shift(self) -> float:
+        """How much earlier (s) the members' strikes fire."""
+        return FIRST_STRIKE - self.first_strike
+
+    def member(self, seed: int) -> str:
+        """The member scenario ``seed`` plays (uniform over the members)."""
+        rng = np.random.default_rng([zlib.crc32(self.name.encode()), int(seed)])
+        return self.members[int(rng.integers(len(self.members)))]
+
+    def env_kwargs(self, seed: int, **overrides: Any) -> dict[str, Any]:
+        """``parallel_env`` keyword arguments for ``seed``: the member's for that seed, its
+        strikes and episode :attr:`shift` s earlier (``overrides`` win)."""
+        kwargs = SCENARIOS[self.member(seed)].env_kwargs(seed, **overrides)
+        if "strikes" not in overrides:
+            kwargs["strikes"] = [(t - self.shift, v) for t, v in kwargs["strikes"]]
+        if "max_cycles" not in overrides:
+            kwargs["max_cycles"] -= int(round(self.shift / overrides.get("control_dt", 0.1)))
+        return kwargs
+
+
+SUITE = ("single", "several", "cluster", "leading", "repeated", "overload")
+"""The six strike scenarios learned policies are scored on (``paper`` is CCC's own case)."""
+TRAINING_SCENARIOS: dict[str, TrainingScenario] = {s.name: s for s in (
+    TrainingScenario("repair-one", "one hole (single), first strike at 0.5 s", ("single",)),
+    TrainingScenario("repair-three", "three holes, no two adjacent (several), at 0.5 s",
+                     ("several",)),
+    TrainingScenario("repair-cluster", "four adjacent holes (cluster), at 0.5 s",
+                     ("cluster",)),
+    TrainingScenario("repair-suite", "the six suite scenarios in equal shares, first "
+                                     "strike at 0.5 s", SUITE),
+)}
+"""The rungs of the learning ladder, easiest first (module docstring)."""
+if any(min(t for t, _ in SCENARIOS[m].env_kwargs(0)["strikes"]) != FIRST_STRIKE
+       for t_s in TRAINING_SCENARIOS.values() for m in t_s.members):
+    raise RuntimeError("a training scenario's member does not strike first at FIRST_STRIKE")
+
+
+def get_scenario(name: str) -> Scenario | TrainingScenario:
+    """The scenario (or training scenario) called ``name``; ValueError listing the valid
+    names otherwise."""
+    found = SCENARIOS.get(name) or TRAINING_SCENARIOS.get(name)
+    if found is None:
         raise ValueError(f"unknown scenario {name!r}; choose from "
-                         f"{', '.join(SCENARIOS)}") from None
+                         f"{', '.join([*SCENARIOS, *TRAINING_SCENARIOS])}")
+    return found
+
+
+def is_training(name: str) -> bool:
+    """Whether ``name`` is a training distribution (its seeds: :data:`TRAIN_SEEDS`)."""
+    return name in TRAINING_SCENARIOS
 
 
 def scenario_kwargs(name: str, seed: int, **overrides: Any) -> dict[str, Any]:

@@ -19,6 +19,7 @@ from swarm_env.benchmarl import SwarmTask, TaskConfig  # noqa: E402
 from swarm_env.evaluation.runner import run_episode  # noqa: E402
 from swarm_env.scenarios import SCENARIOS, scenario_kwargs  # noqa: E402
 from swarm_env.torchrl import SwarmTorchRLEnv, TorchRLPolicy, load_benchmarl_policy  # noqa: E402
+from swarm_env.training.distribution import REPAIR_TASKS  # noqa: E402
 from swarm_env.training.sb3.config import TrainConfig  # noqa: E402
 
 STRIKE = {"strikes": [(0.1, ["uav_15"])]}  # fires on the first control step
@@ -78,10 +79,24 @@ def test_partial_reset_leaves_the_other_swarms_untouched():
     assert env.engine.steps.tolist() == [steps[0], 0, steps[2]]
     assert env.engine.alive[1].all() and not env.engine.alive[[0, 2], U15].any()
     assert td["uav", "mask"][1].all() and not td["uav", "mask"][[0, 2], U15].any()
-    assert env.last_episode_metrics[1]["length"] == 3
+    assert env.last_episode_metrics == [None] * 3  # an interrupted episode did not finish
     # the time limit resets every swarm without a Python request: the collectors' path
     td = env.step_and_maybe_reset(td.update(_zeros(env)))[1]
     assert env.engine.steps.tolist() == [steps[0] + 1, 1, steps[2] + 1]
+
+
+def test_last_episode_metrics_are_the_finished_episodes_at_once():
+    """Filled on the step an episode ends (no reset needed), never for an episode that was
+    reset before its end (check_env_specs' probe, say)."""
+    env = SwarmTorchRLEnv(num_swarms=2, seed=3, max_cycles=5, **STRIKE)
+    check_env_specs(env)
+    assert env.last_episode_metrics == [None, None]
+    td = env.reset()
+    for _ in range(5):
+        td = env.step(td.update(_zeros(env)))["next"]
+    assert td["done"].all()
+    assert [m["length"] for m in env.last_episode_metrics] == [5, 5]
+    assert all(m["strikes"][0]["uavs"] == ["uav_15"] for m in env.last_episode_metrics)
 
 
 def test_same_trajectory_as_parallel_env():
@@ -259,10 +274,13 @@ def test_task_configs():
     assert {**default.grid(), **train["env"]} == default.env_kwargs(default.curriculum[-1])
     assert swarm_env.make_config(**train["env"]) == \
         swarm_env.make_config(**default.env_kwargs(default.curriculum[-1]))
-    assert {t.name.lower() for t in SwarmTask} == {"train", *SCENARIOS}
+    assert {t.name.lower() for t in SwarmTask} == {"train", *SCENARIOS, *REPAIR_TASKS}
     for task in SwarmTask:
         config = task.get_from_yaml().config
-        assert config["scenario"] == (None if task is SwarmTask.TRAIN else task.name.lower())
+        name = task.name.lower()
+        expected = REPAIR_TASKS[name].scenario if name in REPAIR_TASKS else \
+            (None if task is SwarmTask.TRAIN else name)
+        assert config["scenario"] == expected
     with pytest.raises(ValueError, match="colour"):
         SwarmTask.TRAIN.get_task({"colour": "red"})
     with pytest.raises(ValueError, match="nope"):

@@ -33,9 +33,11 @@ from swarm_env.sim.reward import REWARD_DESCRIPTIONS, REWARD_TERMS
 from swarm_env.training.benchmarl.tasks import (
     TASK_YAML_DIR,
     TRAIN_TASK_YAML,
+    repair_task_yaml,
     scenario_task_yaml,
     train_task_yaml,
 )
+from swarm_env.training.distribution import REPAIR_TASKS  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -119,7 +121,9 @@ def generated_files() -> dict[Path, str]:
     """The files written whole from the code: path -> text."""
     return {ROOT / TRAIN_TASK_YAML: train_task_yaml(),
             **{ROOT / TASK_YAML_DIR / f"{name}.yaml": scenario_task_yaml(name)
-               for name in SCENARIOS}}
+               for name in SCENARIOS},
+            **{ROOT / TASK_YAML_DIR / f"{name}.yaml": repair_task_yaml(name)
+               for name in REPAIR_TASKS}}
 
 
 def current_texts() -> dict[Path, str]:

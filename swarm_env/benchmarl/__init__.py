@@ -50,8 +50,8 @@ except ImportError as exc:  # pragma: no cover - exercised only without the extr
     raise ImportError("swarm_env.benchmarl needs BenchMARL and TorchRL: pip install -e "
                       f"'.[marl]' (missing: {exc.name})") from exc
 
-from swarm_env.envs.torchrl import GROUP, SwarmTorchRLEnv
-from swarm_env.scenarios import SCENARIOS
+from swarm_env.envs.torchrl import SwarmTorchRLEnv
+from swarm_env.scenarios import SCENARIOS, TRAINING_SCENARIOS
 
 ENV_NAME = "swarm"
 """The environment's name in BenchMARL (``task=swarm/<task>``)."""
@@ -63,15 +63,16 @@ CONF_DIR = Path(__file__).resolve().parent / "conf"
 class TaskConfig:
     """A swarm task's config (the yaml's fields; BenchMARL's typed task schema)."""
 
-    scenario: str | None = None  # a name of swarm_env.scenarios, or None
+    scenario: str | None = None  # a (training) scenario of swarm_env.scenarios, or None
     seeds: list[int] | None = None  # episode seeds (None: the scenario's EVAL_SEEDS)
     env: dict[str, Any] = field(default_factory=dict)  # parallel_env keyword arguments
 
     def check(self) -> dict:
         """The config as a dict; ValueError naming a bad field or scenario."""
-        if self.scenario is not None and self.scenario not in SCENARIOS:
+        names = [*SCENARIOS, *TRAINING_SCENARIOS]
+        if self.scenario is not None and self.scenario not in names:
             raise ValueError(f"TaskConfig.scenario: unknown scenario {self.scenario!r}; "
-                             f"choose from {', '.join(SCENARIOS)}")
+                             f"choose from {', '.join(names)}")
         if not isinstance(self.env, dict):
             raise ValueError(f"TaskConfig.env must be a mapping of parallel_env keyword "
                              f"arguments (got {self.env!r})")
@@ -124,27 +125,34 @@ class SwarmTaskClass(TaskClass):
         return int(env.max_steps)
 
     def group_map(self, env: EnvBase) -> dict[str, list[str]]:
-        """One group ``uav`` of all UAVs ``uav_1`` .. ``uav_N``."""
-        return {GROUP: list(env.agent_names)}
+        """One group: ``uav`` (``uav_1`` .. ``uav_N``) or, with ``learners="repair"``,
+        ``repair`` (``repair_1`` .. ``repair_K``)."""
+        return {env.group: list(env.agent_names)}
 
     def observation_spec(self, env: EnvBase) -> Composite:
-        """``(uav, observation)`` (unbatched: [N, obs_dim]); the mask and state are not
-        policy inputs."""
+        """``(group, observation)`` (unbatched: [K, obs_dim]); the mask, the info and the
+        state are not policy inputs."""
         spec = env.full_observation_spec_unbatched.clone()
-        del spec[(GROUP, "mask")]
-        del spec["state"]
+        for key in ((env.group, "mask"), (env.group, "info"), "state"):
+            del spec[key]
         return spec
 
     def info_spec(self, env: EnvBase) -> Composite | None:
-        """None: the env writes no per-agent info."""
-        return None
+        """``(group, info)``: each agent's weighted reward terms of the step (BenchMARL
+        logs their means)."""
+        info = env.full_observation_spec_unbatched[(env.group, "info")].clone()
+        return Composite({env.group: Composite({"info": info}, shape=info.shape)})
 
     def state_spec(self, env: EnvBase) -> Composite | None:
-        """``state`` ([state_dim], the global state), for centralised critics."""
+        """``state`` ([state_dim], the global state) for centralised critics; None for
+        the repair roles, whose centralised critic reads every role's observation
+        instead (the global state cannot tell which role is idle)."""
+        if env.group != "uav":
+            return None
         return Composite({"state": env.full_observation_spec_unbatched["state"].clone()})
 
     def action_spec(self, env: EnvBase) -> Composite:
-        """``(uav, action)`` (unbatched: [N, act_dim])."""
+        """``(group, action)`` (unbatched: [K, act_dim])."""
         return env.full_action_spec_unbatched.clone()
 
     def action_mask_spec(self, env: EnvBase) -> Composite | None:
@@ -168,6 +176,10 @@ class SwarmTask(Task):
     LEADING = None
     OVERLOAD = None
     REPEATED = None
+    REPAIR_ONE = None
+    REPAIR_THREE = None
+    REPAIR_CLUSTER = None
+    REPAIR_SUITE = None
 
     @staticmethod
     def associated_class():

@@ -73,14 +73,17 @@ except ImportError as exc:  # pragma: no cover - exercised only without the extr
                       f"(missing: {exc.name})") from exc
 
 from swarm_env.config import StrikeConfig, make_config
+from swarm_env.envs.layers.base import learned_array
 from swarm_env.envs.layers.registry import layer_settings as settings_of_layer
 from swarm_env.envs.layers.registry import make_layer
-from swarm_env.scenarios import EVAL_SEEDS, get_scenario
+from swarm_env.envs.roles import make_learners, unsettled_uavs
+from swarm_env.scenarios import EVAL_SEEDS, TRAIN_SEEDS, get_scenario, is_training
 from swarm_env.sim.engine import SwarmEngine, check_seed
+from swarm_env.sim.reward import REWARD_TERMS
 from swarm_env.validation import FieldTypeError
 
 GROUP = "uav"
-"""The one agent group; its agents are ``uav_1`` .. ``uav_N``."""
+"""The agent group of ``learners="uav"``: ``uav_1`` .. ``uav_N`` (``"repair"``: ``repair``)."""
 _REAL_DTYPES = (torch.bool, torch.uint8, torch.int8, torch.int16, torch.int32, torch.int64,
                 torch.float16, torch.bfloat16, torch.float32, torch.float64)
 
@@ -103,10 +106,11 @@ class SwarmTorchRLEnv(EnvBase):
     """B swarms of N UAVs as one TorchRL env with ``batch_size=[B]`` (module docstring).
 
     Arguments: every ``parallel_env`` keyword, plus ``num_swarms`` (B), ``scenario`` (a
-    name of :mod:`swarm_env.scenarios`), ``seeds`` (episode seeds, a list), ``seed`` (for
-    :meth:`set_seed`), ``device`` (where the tensors live, and with ``backend="torch"``
-    the engine too; default: the torch backend's device, else the CPU), ``action_layer``
-    and ``layer_settings`` (module docstring).
+    name of :mod:`swarm_env.scenarios`, a training distribution included), ``seeds``
+    (episode seeds, a list), ``seed`` (for :meth:`set_seed`), ``device`` (where the tensors
+    live, and with ``backend="torch"`` the engine too; default: the torch backend's device,
+    else the CPU), ``action_layer`` and ``layer_settings``, ``learners`` and ``team_size``,
+    ``stop_when_restored`` (module docstring).
     """
 
     batch_locked = True
@@ -114,19 +118,25 @@ class SwarmTorchRLEnv(EnvBase):
     def __init__(self, num_swarms: int = 1, *, scenario: str | None = None,
                  seeds: Sequence[int] | None = None, seed: int | None = None,
                  device: str | torch.device | None = None, action_layer: str = "raw",
-                 layer_settings: dict | None = None, **kwargs):
+                 layer_settings: dict | None = None, learners: str = "uav",
+                 team_size: int | None = None, stop_when_restored: bool = False, **kwargs):
         if kwargs.get("backend") == "torch" and device is not None:
             kwargs["device"] = device  # one device for the engine and the tensors
         legacy = {k: kwargs.pop(k) for k in ("residual_scale", "shift_settings") if k in kwargs}
         settings = settings_of_layer(action_layer, layer_settings, owner="SwarmTorchRLEnv",
                                      **legacy)
+        if not isinstance(stop_when_restored, bool):
+            raise ValueError(f"stop_when_restored must be True or False, got "
+                             f"{stop_when_restored!r}")
         self.config = _env_config(scenario, kwargs)
         self.action_layer = action_layer
         self.layer = make_layer(self.config, settings)
         self._cand = None  # the layer's candidates of the geometry last observed
         self.scenario = scenario
+        self.stop_when_restored = stop_when_restored
         self._overrides = dict(kwargs)
-        if seeds is None and scenario is not None:
+        self._train_rng = None  # a training scenario's seed stream (set_seed seeds it)
+        if seeds is None and scenario is not None and not is_training(scenario):
             seeds = EVAL_SEEDS
         if seeds is not None:
             if isinstance(seeds, (str, bytes, int)) or not hasattr(seeds, "__len__") \
@@ -138,12 +148,16 @@ class SwarmTorchRLEnv(EnvBase):
         self.seeds = None if seeds is None else tuple(seeds)
         self.engine = SwarmEngine(self.config, num_swarms)  # ValueError naming num_swarms
         B, N = self.num_swarms, self.num_uavs = self.engine.num_swarms, self.engine.num_uavs
-        self._native = self.engine.backend.name == "torch" and self.layer.identity
+        self.learners = make_learners(learners, B, N, team_size,
+                                      self.config.formation_velocity)
+        self.group = self.learners.group
+        self._native = self.engine.backend.name == "torch" and self.layer.identity \
+            and learners == "uav"
         if device is None:
             device = self.engine.backend.device if self._native else "cpu"
         super().__init__(device=device, batch_size=torch.Size([B]))
-        self.agent_names = [f"uav_{k + 1}" for k in range(N)]
-        self.group_map = {GROUP: list(self.agent_names)}
+        self.agent_names = list(self.learners.agent_names)
+        self.group_map = {self.group: list(self.agent_names)}
         self._pending_seed: int | None = None
         self._cursor = 0  # episodes started, for ``seeds``
         self._strike_cache: dict[int, StrikeConfig] = {}  # seed -> the scenario's strikes
@@ -155,12 +169,12 @@ class SwarmTorchRLEnv(EnvBase):
 
     # ------------------------------------------------------------------ specs
     def _make_specs(self) -> None:
-        B, N, e = self.num_swarms, self.num_uavs, self.engine
+        B, K, e, group = self.num_swarms, self.learners.size, self.engine, self.group
         act_dim, extra = self.layer.action_dim, self.layer.num_features
         dev, clip = self.device, float(self.config.obs_clip)
         if extra:  # one bound for the env's entries and the layer's features
             clip = max(clip, float(self.layer.feature_bound))
-        agents, swarm = (B, N), (B,)
+        agents, swarm = (B, K), (B,)
 
         def flag(shape):
             return Categorical(2, shape=torch.Size(shape), dtype=torch.bool, device=dev)
@@ -168,23 +182,28 @@ class SwarmTorchRLEnv(EnvBase):
         def dones(shape):
             return {k: flag((*shape, 1)) for k in ("done", "terminated", "truncated")}
 
+        def real(shape):
+            return Unbounded(shape=shape, dtype=torch.float32, device=dev)
+
+        info = Composite({name: real(agents) for name in REWARD_TERMS}, shape=agents,
+                         device=dev)
         self.full_observation_spec = Composite(
-            {GROUP: Composite(
+            {group: Composite(
                 observation=Bounded(-clip, clip, shape=(*agents, e.obs_dim + extra),
                                     dtype=torch.float32, device=dev),
-                mask=flag(agents), shape=agents, device=dev),
-             "state": Unbounded(shape=(B, e.state_dim), dtype=torch.float32, device=dev)},
+                mask=flag(agents), info=info, shape=agents, device=dev),
+             "state": real((B, e.state_dim))},
             shape=swarm, device=dev)
         self.full_action_spec = Composite(
-            {GROUP: Composite(action=Bounded(-1.0, 1.0, shape=(*agents, act_dim),
+            {group: Composite(action=Bounded(-1.0, 1.0, shape=(*agents, act_dim),
                                              dtype=torch.float32, device=dev),
                               shape=agents, device=dev)},
             shape=swarm, device=dev)
         self.full_reward_spec = Composite(
-            {GROUP: Composite(reward=Unbounded(shape=(*agents, 1), dtype=torch.float32, device=dev),
-                              shape=agents, device=dev)}, shape=swarm, device=dev)
+            {group: Composite(reward=real((*agents, 1)), shape=agents, device=dev)},
+            shape=swarm, device=dev)
         self.full_done_spec = Composite(
-            {**dones(swarm), GROUP: Composite(dones(agents), shape=agents, device=dev)},
+            {**dones(swarm), group: Composite(dones(agents), shape=agents, device=dev)},
             shape=swarm, device=dev)
 
     # --------------------------------------------------------------- episodes
@@ -195,12 +214,19 @@ class SwarmTorchRLEnv(EnvBase):
             raise ValueError(f"seed {seed} + {self.num_swarms - 1} swarms is too large")
         self._pending_seed = seed
         self._cursor = 0
+        if self.scenario is not None and is_training(self.scenario):
+            self._train_rng = np.random.default_rng(seed)
 
     def _seeds_for(self, count: int) -> list[int | None]:
         if self.seeds is not None:
             picked = [self.seeds[(self._cursor + k) % len(self.seeds)] for k in range(count)]
             self._cursor += count
             return picked
+        if self._train_rng is not None or (self.scenario is not None
+                                           and is_training(self.scenario)):
+            if self._train_rng is None:  # never seeded: fresh entropy, as Gymnasium does
+                self._train_rng = np.random.default_rng()
+            return [int(s) for s in self._train_rng.choice(TRAIN_SEEDS, size=count)]
         if self._pending_seed is not None:
             first, self._pending_seed = self._pending_seed, None
             return [first + k for k in range(count)]
@@ -222,17 +248,16 @@ class SwarmTorchRLEnv(EnvBase):
         else:
             idx = np.flatnonzero(reset.reshape(self.num_swarms, -1).any(-1).cpu().numpy())
         if idx.size:
-            for b in idx[engine.steps[idx] > 0]:  # keep what the finished episodes measured
-                self.last_episode_metrics[b] = engine.episode_metrics(int(b))
             seeds = self._seeds_for(idx.size)
             strikes = None if self.scenario is None else [self._strikes_for(s) for s in seeds]
             engine.reset(seeds=seeds, indices=idx, strikes=strikes)
+            self.learners.reset(idx, engine.geometry)
             for b, s in zip(idx, seeds):
                 self.episode_seeds[b] = s
         return self._observe()
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
-        action = tensordict.get((GROUP, "action"))
+        action = tensordict.get((self.group, "action"))
         if self._native:  # torch backend: the tensor goes to the engine as it is
             if action.dtype not in _REAL_DTYPES:
                 raise ValueError(f"actions must be real numbers, got a tensor of dtype "
@@ -240,46 +265,79 @@ class SwarmTorchRLEnv(EnvBase):
             backend = self.engine.backend
             result = self.engine.step(action.detach().to(backend.device, backend.dtype),
                                       host=False)
-            return self._observe(torch.as_tensor(result.rewards))
+            return self._observe(result.rewards, result.terms)
         layer, geo = self.layer, self.engine.geometry  # the geometry last observed
-        learned = layer.check(geo, action.detach().cpu().numpy())  # ValueError naming the UAV
+        view = self.learners
+        learned = learned_array(action.detach().cpu().numpy())
+        if learned.shape[1:] != (view.size, layer.action_dim):
+            raise ValueError(f"actions must have shape ({self.num_swarms}, {view.size}, "
+                             f"{layer.action_dim}), got {tuple(learned.shape)}")
+        learned = layer.check(geo, view.scatter(learned, self.num_uavs))  # names the UAV
         penalty = layer.penalty(geo, learned)
         result = self.engine.step(layer(geo, learned, self._cand))
-        return self._observe(torch.as_tensor(result.rewards - penalty))
+        terms = {name: view.gather(term) for name, term in result.terms.items()}
+        rewards = view.gather(result.rewards - penalty)  # the roles held during the step
+        before = view.update(self.engine.geometry)
+        return self._observe(rewards, terms, before)
 
     def _engine_tensors(self):
-        """Alive mask (B, N), observations, global state and step counts (B,) as tensors:
-        the torch backend's own (no copy to the host), else views of the host arrays."""
+        """Observations (B, N, D), global state and step counts (B,) as tensors: the
+        torch backend's own (no copy to the host), else views of the host arrays."""
         engine = self.engine
         if self._native:
-            return (engine.backend.arrays.alive.clone(), engine.observations(host=False),
-                    engine.global_state(host=False), engine.backend.clock_steps)
+            return (engine.observations(host=False), engine.global_state(host=False),
+                    engine.backend.clock_steps)
         obs = engine.observations()
         self._cand = self.layer.candidates(engine.geometry)
         obs = self.layer.observe(engine.geometry, obs, self._cand)
-        return (torch.from_numpy(engine.alive.copy()), torch.from_numpy(obs),
-                torch.from_numpy(engine.global_state()), torch.from_numpy(engine.steps))
+        return (torch.from_numpy(obs), torch.from_numpy(engine.global_state()),
+                torch.from_numpy(engine.steps))
 
-    def _observe(self, rewards: torch.Tensor | None = None) -> TensorDictBase:
-        """Observations, state, mask and done flags of the current engine state (and the
-        step's rewards (B, N))."""
-        dev = self.device
-        alive, obs, state, steps = (x.to(dev) for x in self._engine_tensors())
-        obs = torch.where(alive.unsqueeze(-1), obs.to(torch.float32), 0.0)
-        timeout = steps >= self.engine.max_cycles
-        any_alive = alive.any(-1)
-        dead = (~alive).unsqueeze(-1)
-        late = (timeout[:, None] & alive).unsqueeze(-1)
-        over = (~any_alive).unsqueeze(-1)
-        out_of_time = (timeout & any_alive).unsqueeze(-1)
-        group = {"observation": obs, "mask": alive,
-                 "terminated": dead, "truncated": late, "done": dead | late}
+    def _restored(self) -> np.ndarray:
+        """Swarms whose repair is complete (``stop_when_restored``): every UAV settled on a
+        target slot of its own, no hole and no strike left, (B,) bool."""
+        geo = self.engine.geometry
+        unsettled = unsettled_uavs(geo, self.config.formation_velocity)
+        return (~unsettled.any(-1) & ~geo.holes.any(-1)
+                & ~np.isfinite(self.engine.next_strike_time) & (self.engine.steps > 0))
+
+    def _observe(self, rewards=None, terms=None, before=None) -> TensorDictBase:
+        """Observations, state, mask, info and done flags of the current engine state (and
+        the step's agent rewards (B, K), reward terms and role table ``before`` it)."""
+        dev, view, engine = self.device, self.learners, self.engine
+        obs, state, steps = (x.to(dev) for x in self._engine_tensors())
+        if self._native:
+            active = cont = engine.backend.arrays.alive.clone().to(dev)
+        else:
+            active = torch.from_numpy(view.active())
+            cont = active if before is None else torch.from_numpy(view.continuing(before))
+            obs = torch.from_numpy(view.gather(obs.numpy()))
+        obs = torch.where(active.unsqueeze(-1), obs.to(torch.float32), 0.0)
+        timeout = steps.to(dev) >= engine.max_cycles
+        over = ~torch.as_tensor(engine.alive.any(-1), device=dev)
+        if self.stop_when_restored:
+            over |= torch.as_tensor(self._restored(), device=dev)
+        ended = (~cont | over[:, None]).unsqueeze(-1)  # an agent's trajectory ends
+        late = (timeout[:, None] & cont & ~over[:, None]).unsqueeze(-1)
+        group = {"observation": obs, "mask": active,
+                 "terminated": ended, "truncated": late, "done": ended | late}
         if rewards is not None:
-            group["reward"] = rewards.to(dev, torch.float32).unsqueeze(-1)
-        return TensorDict({GROUP: TensorDict(group, batch_size=alive.shape, device=dev),
+            group["reward"] = torch.as_tensor(rewards, device=dev).to(torch.float32)[..., None]
+            group["info"] = TensorDict(
+                {k: torch.as_tensor(v, device=dev).to(torch.float32) for k, v in terms.items()},
+                batch_size=active.shape, device=dev)
+        else:
+            group["info"] = TensorDict({k: torch.zeros(active.shape, device=dev)
+                                        for k in REWARD_TERMS},
+                                       batch_size=active.shape, device=dev)
+        done = (over | timeout)
+        for b in np.flatnonzero(done.cpu().numpy()):  # the finished episodes' metrics
+            self.last_episode_metrics[b] = engine.episode_metrics(int(b))
+        return TensorDict({self.group: TensorDict(group, batch_size=active.shape, device=dev),
                            "state": state.to(torch.float32),
-                           "terminated": over, "truncated": out_of_time,
-                           "done": over | out_of_time},
+                           "terminated": over.unsqueeze(-1),
+                           "truncated": (timeout & ~over).unsqueeze(-1),
+                           "done": done.unsqueeze(-1)},
                           batch_size=self.batch_size, device=dev)
 
     # ----------------------------------------------------------------- extras

@@ -42,7 +42,7 @@ class Trace:
     formation_error_pct: list = field(default_factory=list)
     connected: list = field(default_factory=list)
 
-    def record(self, env) -> None:
+    def record(self, env, rewards=None) -> None:
         """Append the env's current step (from its public geometry view)."""
         g = env.unwrapped.geometry
         self.time.append(float(g.time))
@@ -77,6 +77,7 @@ class EpisodeResult:
     events: list = field(default_factory=list)  # planning policies' decisions
     env_kwargs: dict = field(default_factory=dict)
     wall_time: float = 0.0  # s, the whole episode including the policy
+    returns: dict = field(default_factory=dict)  # agent -> its summed reward
 
 
 def run_episode(policy, env_kwargs: Mapping, seed: int, *, scenario: str | None = None,
@@ -85,8 +86,10 @@ def run_episode(policy, env_kwargs: Mapping, seed: int, *, scenario: str | None 
     """Play one episode of ``parallel_env(**env_kwargs)`` seeded with ``seed`` (module doc).
 
     ``wrap(env)`` puts a wrapper (an action layer) around the env before the episode;
-    ``record`` keeps a :class:`Trace` of every step; ``on_step(env)`` is called after the
-    reset and after every step (a video recorder, say).
+    ``record`` keeps a :class:`Trace` of every step; ``on_step(env, rewards)`` is called
+    after the reset (``rewards`` empty) and after every step with the step's rewards
+    ``{agent: reward}`` (a video recorder, a role's return, say). The result's
+    ``returns`` are every agent's summed rewards.
     """
     started = time.perf_counter()
     env = parallel_env(**env_kwargs)
@@ -97,16 +100,19 @@ def run_episode(policy, env_kwargs: Mapping, seed: int, *, scenario: str | None 
     trace = Trace() if record else None
     hooks = [h for h in (trace.record if trace is not None else None, on_step) if h]
     for hook in hooks:
-        hook(env)
+        hook(env, {})
+    returns = dict.fromkeys(env.possible_agents, 0.0)
     while env.agents:
         live = {agent: observations[agent] for agent in env.agents}
-        observations, *_ = env.step(policy.act(live, env))
+        observations, rewards, *_ = env.step(policy.act(live, env))
+        for agent, reward in rewards.items():
+            returns[agent] += float(reward)
         for hook in hooks:
-            hook(env)
+            hook(env, rewards)
     return EpisodeResult(scenario, seed, env.unwrapped.episode_metrics(), trace,
                          list(getattr(policy, "history", [])),
                          list(getattr(policy, "events", [])), dict(env_kwargs),
-                         time.perf_counter() - started)
+                         time.perf_counter() - started, returns)
 
 
 def run_scenario(policy, scenario: str, seed: int, *, record: bool = False,

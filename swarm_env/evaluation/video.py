@@ -35,7 +35,7 @@ def record_episode(policy, env_kwargs: Mapping, seed: int, path: str | Path, *,
         raise ImportError("videos need imageio: pip install 'swarm-env[plot]'") from exc
     frames, count = [], [0]
 
-    def grab(env):
+    def grab(env, rewards):
         if count[0] % every == 0:
             frames.append(env.render())
         count[0] += 1

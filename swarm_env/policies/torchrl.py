@@ -6,8 +6,13 @@ Needs the ``marl`` extra. :class:`TorchRLPolicy` wraps any ``TensorDictModule`` 
 ``ExplorationType.DETERMINISTIC``: the mode of the action distribution), so that a
 trained actor plays :func:`swarm_env.evaluation.runner.run_episode` exactly like CCC.
 Dead UAVs are fed zero observations, as :class:`swarm_env.envs.torchrl.SwarmTorchRLEnv`
-gives them during training. :func:`load_benchmarl_policy` restores the actor of a
-BenchMARL checkpoint.
+gives them during training. An actor of the repair roles (``learners="repair"``, group
+``repair`` of ``team_size`` agents) acts for every UAV that would hold a role in training
+(:class:`~swarm_env.envs.roles.RepairRoles` with a role for every UAV, so no surplus UAV
+waits for one), fed to the actor in teams of ``team_size`` (its agent count: the actor is
+shared by the roles and each role reads its own observation, so the split changes nothing);
+every other UAV flies the layer's formation law. :func:`load_benchmarl_policy` restores the
+actor of a BenchMARL checkpoint.
 """
 
 from __future__ import annotations
@@ -26,7 +31,7 @@ except ImportError as exc:  # pragma: no cover - exercised only without the extr
                       f"(missing: {exc.name})") from exc
 
 from swarm_env.envs.layers.registry import layer_settings as settings_of_layer
-from swarm_env.envs.torchrl import GROUP
+from swarm_env.envs.roles import RepairRoles, make_learners
 from swarm_env.policies.layered import PolicyLayer
 
 
@@ -38,24 +43,31 @@ class TorchRLPolicy:
     ``action_layer``/``layer_settings``: the action layer the actor was trained through
     (the env's arguments of the same names; ``residual_scale``/``shift_settings``, their
     older spellings, are accepted too); its learned actions are mapped to env actions
-    here, so evaluate it on the plain env (no ``wrap``).
+    here, so evaluate it on the plain env (no ``wrap``). ``learners``/``team_size``: the
+    agents it was trained as (module docstring; ``group`` follows them by default).
     """
 
-    def __init__(self, module, *, group: str = GROUP, device: str | torch.device = "cpu",
-                 action_layer: str = "raw", layer_settings: dict | None = None,
-                 **legacy):
+    def __init__(self, module, *, group: str | None = None,
+                 device: str | torch.device = "cpu", action_layer: str = "raw",
+                 layer_settings: dict | None = None, learners: str = "uav",
+                 team_size: int | None = None, **legacy):
+        view = make_learners(learners, 1, max(team_size or 1, 1), team_size)  # checks both
         self.module = module
-        self.group = group
+        self.group = view.group if group is None else group
+        self.learners, self.team_size = learners, team_size
         self.device = torch.device(device)
         self.action_layer = action_layer
         self.settings = settings_of_layer(action_layer, layer_settings, owner="TorchRLPolicy",
                                           **legacy)
         self._layer = PolicyLayer(self.settings)
-        in_keys = getattr(module, "in_keys", [(group, "observation")])
+        self._roles: RepairRoles | None = None  # the acting UAVs of the repair roles
+        in_keys = getattr(module, "in_keys", [(self.group, "observation")])
         self._keys = {k if isinstance(k, str) else tuple(k) for k in in_keys}
 
     def reset(self, seed: int | None = None) -> None:
-        """Nothing to forget: the actor is stateless and deterministic."""
+        """Forget the last episode's repair roles (the actor is stateless and
+        deterministic)."""
+        self._roles = None
 
     def act(self, observations: Mapping[str, np.ndarray], env) -> dict[str, np.ndarray]:
         """Actions {agent: (act_dim,) float32 in [-1, 1]} for the live agents of ``env``."""
@@ -66,14 +78,40 @@ class TorchRLPolicy:
         mask = np.zeros(full.shape[:2], dtype=bool)
         mask[0, live] = True
         full[~mask] = 0.0  # as SwarmTorchRLEnv gives dead UAVs
-        data = {(self.group, "observation"): torch.from_numpy(full),
-                (self.group, "mask"): torch.from_numpy(mask)}
-        if "state" in self._keys:
-            data["state"] = torch.from_numpy(np.asarray(env.state(), np.float32)[None])
-        td = TensorDict(data, batch_size=[1]).to(self.device)
-        learned = np.clip(self.actions(td)[0], -1.0, 1.0)
-        actions = self._layer.actions(env, agents, learned[live], cand)
+        if self.learners == "repair":
+            learned = self._role_actions(env, full[0])
+        else:
+            data = {(self.group, "observation"): torch.from_numpy(full),
+                    (self.group, "mask"): torch.from_numpy(mask)}
+            if "state" in self._keys:
+                data["state"] = torch.from_numpy(np.asarray(env.state(), np.float32)[None])
+            learned = self.actions(TensorDict(data, batch_size=[1]).to(self.device))[0]
+        actions = self._layer.actions(env, agents, np.clip(learned, -1.0, 1.0)[live], cand)
         return {a: v.astype(np.float32) for a, v in actions.items()}
+
+    def _role_actions(self, env, obs: np.ndarray) -> np.ndarray:
+        """Learned actions (N, k) of the UAVs holding repair roles (zeros elsewhere) from
+        every UAV's observation (N, D): the actor on teams of ``team_size``."""
+        geo = env.unwrapped.geometry.batched()
+        n, k = obs.shape[0], int(self.team_size)
+        if self._roles is None:
+            self._roles = RepairRoles(1, n, n, env.unwrapped.config.formation_velocity)
+            self._roles.reset(np.arange(1), geo)
+        else:
+            self._roles.update(geo)
+        holders = self._roles.member[0][self._roles.member[0] >= 0]
+        out = np.zeros((n, self._layer.layer(env).action_dim))
+        if holders.size:
+            teams = -(-holders.size // k)
+            team_obs = np.zeros((teams * k, obs.shape[-1]), np.float32)
+            team_obs[:holders.size] = obs[holders]
+            data = {(self.group, "observation"):
+                    torch.from_numpy(team_obs.reshape(teams, k, -1)),
+                    (self.group, "mask"): torch.from_numpy(
+                        (np.arange(teams * k) < holders.size).reshape(teams, k))}
+            td = TensorDict(data, batch_size=[teams]).to(self.device)
+            out[holders] = self.actions(td).reshape(teams * k, -1)[:holders.size]
+        return out
 
     def actions(self, td: TensorDict) -> np.ndarray:
         """The module's deterministic ``(group, "action")`` for a tensordict, as numpy."""
@@ -82,13 +120,13 @@ class TorchRLPolicy:
         return out.get((self.group, "action")).detach().cpu().numpy()
 
 
-def load_benchmarl_policy(checkpoint: str | Path, group: str = GROUP) -> TorchRLPolicy:
+def load_benchmarl_policy(checkpoint: str | Path, group: str | None = None) -> TorchRLPolicy:
     """The actor of a BenchMARL checkpoint (``<experiment>/checkpoints/checkpoint_*.pt``).
 
     Rebuilds the experiment with ``Experiment.reload_from_file`` (it needs the
     ``config.pkl`` BenchMARL writes two folders above the checkpoint, and the task class,
     ``swarm_env.benchmarl``, importable) with loggers off, and wraps its policy with the
-    task's action layer.
+    task's action layer and learners (``group``: default, the task's).
     FileNotFoundError when the file is missing; the files are pickles: load only
     checkpoints from a source you trust.
     """
@@ -106,7 +144,9 @@ def load_benchmarl_policy(checkpoint: str | Path, group: str = GROUP) -> TorchRL
     legacy = {k: env_kwargs[k] for k in ("residual_scale", "shift_settings") if k in env_kwargs}
     return TorchRLPolicy(experiment.policy, group=group,
                          action_layer=env_kwargs.get("action_layer", "raw"),
-                         layer_settings=env_kwargs.get("layer_settings"), **legacy)
+                         layer_settings=env_kwargs.get("layer_settings"),
+                         learners=env_kwargs.get("learners", "uav"),
+                         team_size=env_kwargs.get("team_size"), **legacy)
 
 
 __all__ = ["TorchRLPolicy", "load_benchmarl_policy"]

@@ -84,5 +84,46 @@ def train_task_env() -> dict:
     return training_env_kwargs(DEFAULT_CURRICULUM[-1])
 
 
-__all__ = ["CURRICULA", "DEFAULT_CURRICULUM", "SUITE_CURRICULUM", "TRAINING_MAX_CYCLES",
+REPAIR_REWARD_WEIGHTS = {"coverage": 0.0, "holes": 0.0, "formation": 0.0, "collision": 1.0,
+                         "connectivity": 0.0, "effort": 0.0, "repair": 1.0, "unfilled": 0.05,
+                         "rematch": 1.0}
+"""Reward weights of the repair ladder: each repair role pays its own share of the
+hole-seconds (``unfilled``: 0.05 per step, 0.5 per second its slot is not filled), is paid
+its potential-based progress to the hole the env matched it to (``repair``) and the
+potential left when its match changes or its repair ends (``rematch``: with both, the
+shaping sums to the potential at the start, whatever the flight), and pays for near
+misses (``collision``). Everything shared (holes, coverage, connectivity) is off: a
+shared term pays a role for the others' repairs and, for connectivity, charges it for the
+split a repair flight makes (docs/learning.md)."""
+
+
+@dataclass(frozen=True)
+class RepairTask:
+    """One rung of the repair ladder: a training scenario and the roles per swarm."""
+
+    scenario: str  # a name of swarm_env.scenarios.TRAINING_SCENARIOS
+    team_size: int  # repair roles per swarm: the most surplus UAVs that fly at once
+
+    def env(self) -> dict:
+        """The task's ``SwarmTorchRLEnv`` keyword arguments (besides the scenario)."""
+        return {"learners": "repair", "team_size": self.team_size,
+                "action_layer": "residual", "layer_settings": {"residual_scale": 0.0},
+                "stop_when_restored": True, "reward_weights": dict(REPAIR_REWARD_WEIGHTS)}
+
+
+REPAIR_TASKS = {"repair_one": RepairTask("repair-one", 1),
+                "repair_three": RepairTask("repair-three", 3),
+                "repair_cluster": RepairTask("repair-cluster", 4),
+                "repair_suite": RepairTask("repair-suite", 8)}
+"""The repair ladder, easiest first: BenchMARL task name -> rung (module docstring)."""
+
+
+def repair_task_env(name: str) -> dict:
+    """The task config (scenario, seeds, env) of the repair rung ``name``."""
+    task = REPAIR_TASKS[name]
+    return {"scenario": task.scenario, "seeds": None, "env": task.env()}
+
+
+__all__ = ["CURRICULA", "REPAIR_REWARD_WEIGHTS", "REPAIR_TASKS", "RepairTask",
+           "repair_task_env", "DEFAULT_CURRICULUM", "SUITE_CURRICULUM", "TRAINING_MAX_CYCLES",
            "TRAINING_REWARD_WEIGHTS", "PhaseConfig", "train_task_env", "training_env_kwargs"]
