@@ -24,6 +24,12 @@ from swarm_env.training.benchmarl.report import (
     summarize_benchmark,
     write_report,
 )
+from swarm_env.training.benchmarl.runs import (
+    check_settings_key,
+    latest_checkpoint,
+    make_checkpoints_atomic,
+)
+from swarm_env.training.benchmarl.scoring import REFERENCES, reference_key
 
 cli = load_script("agents/marl_benchmark.py")
 
@@ -116,9 +122,10 @@ def test_finished_runs_are_skipped(tmp_path, monkeypatch, swarm_tasks):
     finished = {"algorithm": "mappo", "seed": 3, "frames": 2400, "curve": [], "train_returns": [],
                 "scores": {"single": {m: [1.0] for m in METRICS}}}
     (folder / "result.json").write_text(json.dumps(finished))
-    key = {"scenarios": ["single"], "seeds": settings.eval_seeds(), "rows": 6, "cols": 6}
-    refs = {"key": key, "scores": {r: {"single": {m: [2.0] for m in METRICS}}
-                                   for r in ("ccc", "no-repair", "scripted")}}
+    check_settings_key(folder, settings.run_key())
+    one = {r: {"single": {m: [2.0] for m in METRICS}} for r in REFERENCES}
+    refs = {"key": reference_key(settings),
+            "scores": {"final": one, "curve": one, "validation": one}}
     (tmp_path / "references.json").write_text(json.dumps(refs))
 
     def no_training(*args, **kwargs):
@@ -129,7 +136,7 @@ def test_finished_runs_are_skipped(tmp_path, monkeypatch, swarm_tasks):
     assert reference_scores(settings, tmp_path) == refs["scores"]
     lines = []
     results = run_benchmark(settings, tmp_path, progress=lines.append)
-    assert results["runs"]["mappo"][3] == finished
+    assert results["runs"]["mappo"][3] == finished and results["references"] == one
     assert lines == ["[1/1] mappo seed 3: done earlier, skipped; mean hole-seconds over "
                      "the suite 1.0"]
 
@@ -182,3 +189,70 @@ def test_tiny_run_end_to_end(tmp_path, swarm_tasks):
     again = train_and_evaluate("mappo", 0, settings, tmp_path)
     assert again["resumed"] and again["scores"] == run["scores"]
     assert {p.name for p in write_report(results, tmp_path)} >= {"marl_eval.json", "report.md"}
+
+
+def test_a_rerun_with_other_settings_is_refused_naming_them(tmp_path):
+    """A run folder keeps the settings it was made with; other settings are refused before
+    any work, naming the fields (issue: a 2400-frame run reported as 1200)."""
+    first = BenchmarkSettings(algorithms=("mappo",), seeds=(0,), frames=2400)
+    check_settings_key(run_dir(tmp_path, "mappo", 0), first.run_key())
+    check_settings_key(run_dir(tmp_path, "mappo", 0), first.run_key())  # the same: fine
+    other = BenchmarkSettings(algorithms=("mappo",), seeds=(0,), frames=1200,
+                              frames_per_batch=1200)
+    with pytest.raises(ValueError, match=r"frames 2400 \(now 1200\)"):
+        run_benchmark(other, tmp_path, progress=None)
+    # the settings that decide which runs to make are not part of a run's key
+    more = BenchmarkSettings(algorithms=("mappo", "ippo"), seeds=(0, 1), frames=2400)
+    assert more.run_key() == first.run_key()
+
+
+class _Saver:
+    """The parts of a BenchMARL experiment its checkpointing touches."""
+
+    def __init__(self, folder, keep=2):
+        from collections import deque
+        from types import SimpleNamespace
+
+        self.folder_name, self.total_frames = folder, 0
+        self._checkpointed_files = deque()
+        self.config = SimpleNamespace(keep_checkpoints_num=keep)
+        self.weights = torch.zeros(3)
+
+    def state_dict(self):
+        return {"weights": self.weights.clone(), "frames": self.total_frames}
+
+
+torch = pytest.importorskip("torch")
+
+
+def test_checkpoints_are_atomic_and_a_damaged_one_falls_back(tmp_path, monkeypatch):
+    (tmp_path / "exp").mkdir()  # BenchMARL's experiment folder
+    experiment = _Saver(tmp_path / "exp")
+    make_checkpoints_atomic(experiment)
+    for frames in (600, 1200, 1800):
+        experiment.total_frames = frames
+        experiment._save_experiment()
+    files = sorted(p.name for p in (tmp_path / "exp" / "checkpoints").iterdir())
+    assert files == ["checkpoint_1200.pt", "checkpoint_1800.pt"]  # the newest two
+    # a kill inside torch.save: no partial checkpoint appears, the previous ones stay
+    real_save = torch.save
+
+    def killed(obj, path, *args, **kwargs):
+        with open(path, "wb") as f:
+            f.write(b"\x00" * 10)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(torch, "save", killed)
+    experiment.total_frames = 2400
+    with pytest.raises(KeyboardInterrupt):
+        experiment._save_experiment()
+    monkeypatch.setattr(torch, "save", real_save)
+    assert not (tmp_path / "exp" / "checkpoints" / "checkpoint_2400.pt").exists()
+    assert latest_checkpoint(tmp_path).name == "checkpoint_1800.pt"
+    # a damaged newest checkpoint (an older release's non-atomic write): the one before
+    (tmp_path / "exp" / "checkpoints" / "checkpoint_1800.pt").write_bytes(b"truncated")
+    heard = []
+    assert latest_checkpoint(tmp_path, heard.append).name == "checkpoint_1200.pt"
+    assert heard and "checkpoint_1800.pt" in heard[0]
+    (tmp_path / "exp" / "checkpoints" / "checkpoint_1200.pt").write_bytes(b"")
+    assert latest_checkpoint(tmp_path) is None  # nothing loads: the run starts again

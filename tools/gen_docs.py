@@ -30,6 +30,7 @@ from swarm_env.sim.observation import (
     STATE_UAV_LAYOUT,
 )
 from swarm_env.sim.reward import REWARD_DESCRIPTIONS, REWARD_TERMS
+from swarm_env.training.benchmarl.recipe import CONFIG_FILES, config_yaml
 from swarm_env.training.benchmarl.tasks import (
     TASK_YAML_DIR,
     TRAIN_TASK_YAML,
@@ -37,9 +38,10 @@ from swarm_env.training.benchmarl.tasks import (
     scenario_task_yaml,
     train_task_yaml,
 )
-from swarm_env.training.distribution import REPAIR_TASKS  # noqa: E402
+from swarm_env.training.distribution import REPAIR_TASKS
 
 ROOT = Path(__file__).resolve().parents[1]
+CONF_DIR = Path(TASK_YAML_DIR).parents[1]  # swarm_env/benchmarl/conf
 
 BLOCK = re.compile(r"(<!-- generated: (\w+) -->\n)(.*?)(<!-- end generated -->)", re.S)
 
@@ -123,7 +125,8 @@ def generated_files() -> dict[Path, str]:
             **{ROOT / TASK_YAML_DIR / f"{name}.yaml": scenario_task_yaml(name)
                for name in SCENARIOS},
             **{ROOT / TASK_YAML_DIR / f"{name}.yaml": repair_task_yaml(name)
-               for name in REPAIR_TASKS}}
+               for name in REPAIR_TASKS},
+            **{ROOT / CONF_DIR / path: config_yaml(part) for part, path in CONFIG_FILES.items()}}
 
 
 def current_texts() -> dict[Path, str]:
@@ -160,6 +163,7 @@ def main(argv=None) -> int:
             print(f"stale: {path.relative_to(ROOT)} (run python tools/gen_docs.py)")
         return 1 if stale else 0
     for path in stale:
+        path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(texts[path])
         print(f"updated {path.relative_to(ROOT)}")
     return 0

@@ -26,9 +26,21 @@ its held-out seeds :data:`~swarm_env.scenarios.EVAL_SEEDS`. A task config
 ``env`` (``parallel_env`` keyword arguments); BenchMARL's ``num_envs`` becomes the number of
 swarms of one batched :class:`~swarm_env.envs.torchrl.SwarmTorchRLEnv`.
 
-The hydra runner: ``python -m swarm_env.benchmarl algorithm=mappo task=swarm/train``
+The repair ladder (``REPAIR_ONE``, ``REPAIR_THREE``, ``REPAIR_CLUSTER``, ``REPAIR_SUITE``:
+:data:`swarm_env.training.distribution.REPAIR_TASKS`) is the task variant standard MARL
+learns from scratch, with its tuned recipe (:mod:`swarm_env.training.benchmarl.recipe`)
+shipped as this package's hydra configs and loaded by :func:`tuned_configs`::
+
+    algorithm, experiment, model = tuned_configs("ippo")
+    Experiment(task=SwarmTask.REPAIR_SUITE.get_from_yaml(), algorithm_config=algorithm,
+               model_config=model, critic_model_config=model, seed=0,
+               config=experiment).run()
+
+The hydra runner: ``python -m swarm_env.benchmarl algorithm=ippo task=swarm/repair_suite``
 (BenchMARL's ``benchmarl/run.py`` with this package's config folder first on the search
-path, so every BenchMARL override works).
+path, so every BenchMARL override works; its defaults are the tuned recipe, and
+``experiment=base_experiment model=layers/mlp model@critic_model=layers/mlp`` gives
+BenchMARL's own).
 """
 
 from __future__ import annotations
@@ -218,4 +230,24 @@ def _register() -> None:
 
 _register()
 
-__all__ = ["CONF_DIR", "ENV_NAME", "SwarmTask", "SwarmTaskClass", "TaskConfig"]
+def tuned_configs(algorithm: str):
+    """The repair ladder's tuned recipe for ``algorithm`` (``mappo``, ``ippo``, ``masac``):
+    BenchMARL's algorithm config, ``ExperimentConfig`` and ``MlpConfig`` (actors and
+    critics) from this package's config files."""
+    from benchmarl.algorithms import IppoConfig, MappoConfig, MasacConfig
+    from benchmarl.experiment import ExperimentConfig
+    from benchmarl.models import MlpConfig
+
+    from swarm_env.training.benchmarl.recipe import CONFIG_FILES
+
+    classes = {"mappo": MappoConfig, "ippo": IppoConfig, "masac": MasacConfig}
+    if algorithm not in classes:
+        raise ValueError(f"unknown algorithm {algorithm!r}; the recipe has "
+                         f"{', '.join(classes)}")
+    return (classes[algorithm].get_from_yaml(str(CONF_DIR / CONFIG_FILES[algorithm])),
+            ExperimentConfig.get_from_yaml(str(CONF_DIR / CONFIG_FILES["experiment"])),
+            MlpConfig.get_from_yaml(str(CONF_DIR / CONFIG_FILES["model"])))
+
+
+__all__ = ["CONF_DIR", "ENV_NAME", "SwarmTask", "SwarmTaskClass", "TaskConfig",
+           "tuned_configs"]

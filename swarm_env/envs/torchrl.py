@@ -16,6 +16,9 @@ Key                             Shape            Meaning
 ``("uav", "terminated")``       [B, N, 1]        dead (struck, crashed, out of bounds)
 ``("uav", "truncated")``        [B, N, 1]        alive at the time limit
 ``("uav", "done")``             [B, N, 1]        terminated or truncated
+``("uav", "info", <term>)``     [B, N]           the UAV's weighted reward terms of the
+                                                 step (``REWARD_TERMS``; they sum to its
+                                                 reward before a layer's cost)
 ``"state"``                     [B, state_dim]   ``parallel_env().state()``, float32
 ``"terminated"``                [B, 1]           no UAV of the swarm left
 ``"truncated"``                 [B, 1]           time limit ``max_cycles`` with UAVs alive
@@ -29,6 +32,20 @@ resets it stays ``done`` and masked, with zero observation and zero reward, and 
 are ignored. The swarm is done when the time limit is reached or no UAV is left; TorchRL's
 collectors then reset that swarm alone (``"_reset"``), the others carry on untouched.
 
+Learners. ``learners="uav"`` (default): the agents are the N UAVs, as above.
+``learners="repair"`` with ``team_size=K``: the agents are K repair roles per swarm
+(group ``repair``, ``repair_1`` .. ``repair_K``, :class:`swarm_env.envs.roles.RepairRoles`):
+a surplus UAV holds a role from its strike until it has settled on a target slot, and only
+the role holders' learned actions reach the layer (everyone else gets a zero learned
+action: through the residual layer, the formation law alone). A role's observation and
+reward are its UAV's; an idle role has ``mask = False``, zero observation and reward and
+is ``done``; a role's trajectory is ``terminated`` on every step its holder changes (the
+UAV settled or died, or a new one took it), so no advantage runs from one UAV's flight
+into another's. ``stop_when_restored``: a swarm's episode ends (``terminated``) on the
+step every UAV has settled on a target slot, no hole is left and no strike is pending.
+Finished episodes' metrics land in ``last_episode_metrics[b]`` on the step they end, and
+in the queue ``finished_episodes`` (a training callback reads it).
+
 Seeding. ``set_seed(s)`` seeds the next reset: swarm ``b`` of a full reset gets ``s + b``
 (the swarms of a partial reset take ``s, s + 1, ...`` in order); later resets draw from
 each swarm's generator, so a seeded run is reproducible. With ``seeds`` (a list), episode
@@ -36,7 +53,9 @@ each swarm's generator, so a seeded run is reproducible. With ``seeds`` (a list)
 gets ``seeds[k % len(seeds)]`` and ``set_seed`` restarts the list. With ``scenario`` (a
 name of :mod:`swarm_env.scenarios`) each episode meets that scenario's strikes for its
 seed (default seeds: :data:`~swarm_env.scenarios.EVAL_SEEDS`), exactly as
-``run_scenario`` would play it.
+``run_scenario`` would play it; a *training* scenario
+(:data:`~swarm_env.scenarios.TRAINING_SCENARIOS`) draws each episode's seed from
+:data:`~swarm_env.scenarios.TRAIN_SEEDS` with a generator ``set_seed`` seeds.
 
 Action layers. ``action_layer`` (a name of :data:`~swarm_env.envs.layers.LAYERS`, default
 ``"raw"``: the learned action is the env's action) with ``layer_settings`` (a dict of the
@@ -59,6 +78,7 @@ other layers (numpy over the geometry), go through host arrays.
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Sequence
 
 import numpy as np
@@ -84,6 +104,9 @@ from swarm_env.validation import FieldTypeError
 
 GROUP = "uav"
 """The agent group of ``learners="uav"``: ``uav_1`` .. ``uav_N`` (``"repair"``: ``repair``)."""
+FINISHED_KEPT = 1000
+"""Finished episodes' metrics :attr:`SwarmTorchRLEnv.finished_episodes` keeps (the oldest
+go first): a training callback reads and clears them."""
 _REAL_DTYPES = (torch.bool, torch.uint8, torch.int8, torch.int16, torch.int32, torch.int64,
                 torch.float16, torch.bfloat16, torch.float32, torch.float64)
 
@@ -163,6 +186,7 @@ class SwarmTorchRLEnv(EnvBase):
         self._strike_cache: dict[int, StrikeConfig] = {}  # seed -> the scenario's strikes
         self.episode_seeds: list[int | None] = [None] * B
         self.last_episode_metrics: list[dict | None] = [None] * B
+        self.finished_episodes: deque[dict] = deque(maxlen=FINISHED_KEPT)
         self._make_specs()
         if seed is not None:
             self.set_seed(seed)
@@ -333,6 +357,7 @@ class SwarmTorchRLEnv(EnvBase):
         done = (over | timeout)
         for b in np.flatnonzero(done.cpu().numpy()):  # the finished episodes' metrics
             self.last_episode_metrics[b] = engine.episode_metrics(int(b))
+            self.finished_episodes.append(self.last_episode_metrics[b])
         return TensorDict({self.group: TensorDict(group, batch_size=active.shape, device=dev),
                            "state": state.to(torch.float32),
                            "terminated": over.unsqueeze(-1),

@@ -25,8 +25,9 @@ from pathlib import Path
 import numpy as np
 
 from swarm_env.evaluation import stats
+from swarm_env.evaluation.colors import color_of
 from swarm_env.evaluation.report import bootstrap_interval, format_interval, markdown_table
-from swarm_env.training.benchmarl.benchmark import METRICS, REFERENCES
+from swarm_env.training.benchmarl.scoring import METRICS, REFERENCES
 
 LOWER_IS_BETTER = {"hole_seconds": True, "hole_seconds_norm": True,
                    "restored_fraction": False, "collision_events": True}
@@ -93,6 +94,44 @@ def summarize_benchmark(results: dict) -> dict:
                                      "last": float(np.mean([r[-1] for r in returns]))}
         out["methods"][method] = entry
     out["curves"] = curves(results)
+    out["training_curves"] = training_curves(results)
+    out["selected"] = selected_runs(results)
+    return out
+
+
+def selected_runs(results: dict) -> dict:
+    """Per algorithm, the training seed model selection picks: the lowest suite IQM of
+    hole-seconds / no-repair on the *validation* seeds (never the held-out ones); {} when
+    the runs were not scored on validation seeds."""
+    refs = results.get("validation_references") or {}
+    if "no-repair" not in refs:
+        return {}
+    scenarios, base = results["settings"]["scenarios"], refs["no-repair"]
+    out = {}
+    for algorithm, runs in results["runs"].items():
+        scored = {int(seed): stats.iqm(_scores(run["validation"], scenarios,
+                                               "hole_seconds_norm", base))
+                  for seed, run in runs.items() if run.get("validation")}
+        if scored:
+            best = min(sorted(scored), key=lambda s: scored[s])
+            out[algorithm] = {"seed": best, "validation_iqm": scored[best],
+                              "all": {str(s): v for s, v in sorted(scored.items())}}
+    return out
+
+
+def training_curves(results: dict) -> dict:
+    """Per algorithm, per frame count, the mean over runs of the training episodes that
+    finished there (stochastic training policy, training distribution): hole-seconds and
+    restored fraction."""
+    out = {}
+    for algorithm, runs in results["runs"].items():
+        points: dict[int, list] = {}
+        for run in runs.values():
+            for p in run.get("training_curve", []):
+                points.setdefault(int(p["frames"]), []).append(p)
+        out[algorithm] = [{"frames": f, "runs": len(ps),
+                           **{m: float(np.mean([p[m] for p in ps])) for m in METRICS}}
+                          for f, ps in sorted(points.items())]
     return out
 
 
@@ -102,10 +141,13 @@ def curves(results: dict) -> dict:
     seeds as the baseline), and the references on the same seeds."""
     settings = results["settings"]
     scenarios, episodes = settings["scenarios"], settings["curve_episodes"]
-    base = results["references"]["no-repair"]
-    out = {"references": {name: float(np.mean(_scores(results["references"][name], scenarios,
+    # the curve's own seeds; results before the curves had their own were on the first
+    # held-out seeds
+    refs = results.get("curve_references") or results["references"]
+    base = refs["no-repair"]
+    out = {"references": {name: float(np.mean(_scores(refs[name], scenarios,
                                                       "hole_seconds_norm", base, episodes)))
-                          for name in results["references"]}, "algorithms": {}}
+                          for name in refs}, "algorithms": {}}
     for algorithm, runs in results["runs"].items():
         points = {}
         for run in runs.values():
@@ -172,6 +214,14 @@ def format_markdown(summary: dict, results: dict) -> str:
                             ([method] + [format_interval(e["per_scenario"][s], "{:.1f}")
                                          for s in summary["scenarios"]]
                              for method, e in methods.items()))
+    if summary.get("selected"):
+        lines += ["", "Model selection (the suite IQM of hole-seconds / no-repair on the "
+                  "validation seeds 20000+, never the held-out ones):", ""]
+        lines += markdown_table(["algorithm", "selected seed", "its validation IQM",
+                                 "every seed's"],
+                                ([a, str(e["seed"]), f"{e['validation_iqm']:.3f}",
+                                  ", ".join(f"{k}: {v:.3f}" for k, v in e["all"].items())]
+                                 for a, e in summary["selected"].items()))
     walls = [(m, e) for m, e in summary["methods"].items() if "wall_time" in e]
     if walls:
         lines += ["", "Wall time per run (s, mean over seeds): training (BenchMARL "
@@ -198,7 +248,7 @@ def plot_report(summary: dict, plot_dir: str | Path) -> list[Path]:
     plot_dir = Path(plot_dir)
     plot_dir.mkdir(parents=True, exist_ok=True)
     methods = list(summary["methods"])
-    colors = {m: f"C{k}" for k, m in enumerate(methods)}
+    colors = {m: color_of(m) for m in methods}
     fig, axes = plt.subplots(1, 3, figsize=(14, 4.2))
     for ax, metric in zip(axes[:2], ("hole_seconds_norm", "restored_fraction")):
         for k, method in enumerate(methods):
@@ -239,16 +289,37 @@ def plot_report(summary: dict, plot_dir: str | Path) -> list[Path]:
             ax.fill_between(f, [p["low"] for p in points], [p["high"] for p in points],
                             color=colors[method], alpha=0.2)
     for name, value in curves_["references"].items():
-        ax.axhline(value, ls="--", lw=1, color=colors.get(name, "k"), label=name)
-    ax.set(xlabel="training frames (env steps)", ylabel="IQM hole-seconds / no-repair",
-           title="sample efficiency (held-out curve seeds, 95 % CI)")
+        ax.axhline(value, ls="--", lw=1, color=color_of(name), label=name)
+    ax.set(xlabel="training frames (swarm steps)", ylabel="IQM hole-seconds / no-repair",
+           title="sample efficiency (curve seeds, 95 % CI over training seeds)")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     fig.tight_layout()
     curves_path = plot_dir / "marl_curves.png"
     fig.savefig(curves_path, dpi=110)
     plt.close(fig)
-    return [scores_path, curves_path]
+    paths = [scores_path, curves_path]
+    training = {m: pts for m, pts in summary.get("training_curves", {}).items() if pts}
+    if training:
+        fig, axes = plt.subplots(1, 2, figsize=(12, 4.2))
+        for method, pts in training.items():
+            frames = [p["frames"] for p in pts]
+            for ax, metric in zip(axes, ("hole_seconds", "restored_fraction")):
+                values = np.array([p[metric] for p in pts])
+                k = min(20, len(values))  # a running mean over 20 batches
+                smooth = np.convolve(values, np.ones(k) / k, mode="valid")
+                ax.plot(frames[k - 1:], smooth, color=color_of(method), label=method)
+        for ax, metric in zip(axes, ("hole_seconds", "restored_fraction")):
+            ax.set(xlabel="training frames (swarm steps)", ylabel=LABELS[metric],
+                   title=f"training episodes: {LABELS[metric]} (mean over seeds, running "
+                         "mean of 20 batches)")
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=8)
+        fig.tight_layout()
+        paths.append(plot_dir / "marl_training.png")
+        fig.savefig(paths[-1], dpi=110)
+        plt.close(fig)
+    return paths
 
 
 def write_report(results: dict, out: str | Path, report_path: str | Path | None = None,
@@ -269,4 +340,5 @@ def write_report(results: dict, out: str | Path, report_path: str | Path | None 
 
 
 __all__ = ["AGGREGATES", "LOWER_IS_BETTER", "curves", "format_markdown", "marl_eval_json",
-           "plot_report", "score_matrix", "summarize_benchmark", "write_report"]
+           "plot_report", "score_matrix", "selected_runs", "summarize_benchmark",
+           "training_curves", "write_report"]

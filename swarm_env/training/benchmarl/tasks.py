@@ -10,6 +10,8 @@
   wrapper cannot take the env's nested ``infos`` (dicts of dicts), so they are dropped.
 - ``vmas-navigation``: VMAS ``navigation`` with 36 agents (BenchMARL's own task), the
   vectorised reference of the throughput bench.
+- ``repair_one``, ``repair_three``, ``repair_cluster``, ``repair_suite``: the repair ladder
+  (``swarm/repair_*``, :data:`swarm_env.training.distribution.REPAIR_TASKS`).
 
 :func:`get_task` turns a name into a BenchMARL ``TaskClass``; a name outside ``TASKS``
 is a ValueError naming the valid ones, a missing library an ImportError naming the extra.
@@ -22,9 +24,10 @@ import math
 import re
 from collections.abc import Mapping
 
-from swarm_env.training.distribution import train_task_env
+from swarm_env.training.distribution import REPAIR_TASKS, train_task_env
 
-TASKS = ("train", "wrapped", "vmas-navigation")
+REPAIR_TASK_NAMES = tuple(REPAIR_TASKS)
+TASKS = ("train", "wrapped", "vmas-navigation", *REPAIR_TASK_NAMES)
 MARL_EXTRA = "pip install 'swarm-env[marl]'"
 TASK_YAML_DIR = "swarm_env/benchmarl/conf/task/swarm"
 TRAIN_TASK_YAML = f"{TASK_YAML_DIR}/train.yaml"
@@ -64,8 +67,8 @@ def get_task(name: str, config: dict | None = None):
         raise ValueError(f"unknown task {name!r}; choose from {', '.join(TASKS)}")
     _require_benchmarl()
     config = dict(config or {})
-    if name == "train":
-        task = registered_task("swarm/train").get_task()
+    if name == "train" or name in REPAIR_TASKS:
+        task = registered_task(f"swarm/{name}").get_task()
         task.config["env"].update(config)
         return task
     if name == "wrapped":  # the training distribution's env arguments, as the native task
@@ -146,6 +149,6 @@ def scenario_task_yaml(name: str) -> str:
         f"scenario: {name}", "seeds: null", "env: {}"]) + "\n"
 
 
-__all__ = ["MARL_EXTRA", "TASKS", "TASK_YAML_DIR", "TRAIN_TASK_YAML", "get_task",
-           "registered_task", "repair_task_yaml", "scenario_task_yaml", "train_task_config",
-           "train_task_yaml"]
+__all__ = ["MARL_EXTRA", "REPAIR_TASK_NAMES", "TASKS", "TASK_YAML_DIR", "TRAIN_TASK_YAML",
+           "get_task", "registered_task", "repair_task_yaml", "scenario_task_yaml",
+           "train_task_config", "train_task_yaml"]

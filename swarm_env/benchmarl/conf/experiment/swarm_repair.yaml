@@ -1,0 +1,57 @@
+# The repair ladder's tuned recipe (swarm_env.training.benchmarl.recipe). Generated
+# by tools/gen_docs.py: edit the Python definition, then run it.
+defaults:
+  - experiment_config
+  - _self_
+
+sampling_device: "cpu"
+train_device: "cpu"
+buffer_device: "cpu"
+share_policy_params: true
+prefer_continuous_actions: true
+collect_with_grad: false
+parallel_collection: false
+gamma: 0.99
+lr: 0.0003
+adam_eps: 1e-06
+adam_extra_kwargs: {}
+clip_grad_norm: true
+clip_grad_val: 5
+soft_target_update: true
+polyak_tau: 0.005
+hard_target_update_frequency: 5
+exploration_eps_init: 0.8
+exploration_eps_end: 0.01
+exploration_anneal_frames: null
+max_n_iters: null
+max_n_frames: 3000000
+on_policy_collected_frames_per_batch: 6000
+on_policy_n_envs_per_worker: 30
+on_policy_n_minibatch_iters: 8
+on_policy_minibatch_size: 1000
+off_policy_collected_frames_per_batch: 6000
+off_policy_n_envs_per_worker: 30
+off_policy_n_optimizer_steps: 200
+off_policy_train_batch_size: 512
+off_policy_memory_size: 300000
+off_policy_init_random_frames: 0
+off_policy_use_prioritized_replay_buffer: false
+off_policy_prb_alpha: 0.6
+off_policy_prb_beta: 0.4
+evaluation: false
+render: false
+evaluation_interval: 120000
+evaluation_episodes: 10
+evaluation_deterministic_actions: true
+evaluation_static: false
+loggers: ["csv"]
+project_name: "benchmarl"
+wandb_extra_kwargs: {}
+create_json: false
+save_folder: null
+restore_file: null
+restore_map_location: null
+checkpoint_interval: 300000
+checkpoint_at_end: true
+keep_checkpoints_num: 2
+exclude_buffer_from_checkpoint: true

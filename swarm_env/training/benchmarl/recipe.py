@@ -1,0 +1,161 @@
+"""The tuned recipe of the repair ladder: one set of BenchMARL settings for every rung.
+
+MAPPO, IPPO and MASAC learn the repair tasks (``swarm/repair_*``,
+:data:`swarm_env.training.distribution.REPAIR_TASKS`) with these settings; docs/learning.md
+says how they were found and what they give. They are BenchMARL configs: the experiment
+(budget, batch sizes, optimiser), each algorithm's loss settings and the MLP of actors and
+critics. This module is their one definition: ``tools/gen_docs.py`` writes them as the
+package's hydra configs (``conf/experiment/swarm_repair.yaml``,
+``conf/algorithm/{mappo,ippo,masac}.yaml``, ``conf/model/layers/swarm_mlp.yaml``), which
+``python -m swarm_env.benchmarl algorithm=ippo task=swarm/repair_suite`` uses by default,
+and :func:`swarm_env.benchmarl.tuned_configs` loads the same files for the ``Experiment``
+API. Imports no learning library.
+
+Why these values (measured on ``repair_suite``, docs/learning.md): per-agent rewards and
+roles make the problem a short-horizon navigation task, so BenchMARL's default learning
+rate (5e-5) is 6x too slow; 6,000 frames per iteration from 30 swarms keep every rung's
+rare strikes in each batch; 8 passes of 1,000-frame minibatches; GAE lambda 0.95.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+from swarm_env.scenarios import VALIDATION_SEEDS
+
+EXPERIMENT = {
+    "sampling_device": "cpu",
+    "train_device": "cpu",
+    "buffer_device": "cpu",
+    "share_policy_params": True,
+    "prefer_continuous_actions": True,
+    "collect_with_grad": False,
+    "parallel_collection": False,
+    "gamma": 0.99,
+    "lr": 0.0003,
+    "adam_eps": 0.000001,
+    "adam_extra_kwargs": {},
+    "clip_grad_norm": True,
+    "clip_grad_val": 5,
+    "soft_target_update": True,
+    "polyak_tau": 0.005,
+    "hard_target_update_frequency": 5,
+    "exploration_eps_init": 0.8,
+    "exploration_eps_end": 0.01,
+    "exploration_anneal_frames": None,
+    "max_n_iters": None,
+    "max_n_frames": 3_000_000,
+    "on_policy_collected_frames_per_batch": 6000,
+    "on_policy_n_envs_per_worker": 30,
+    "on_policy_n_minibatch_iters": 8,
+    "on_policy_minibatch_size": 1000,
+    "off_policy_collected_frames_per_batch": 6000,
+    "off_policy_n_envs_per_worker": 30,
+    "off_policy_n_optimizer_steps": 200,
+    "off_policy_train_batch_size": 512,
+    "off_policy_memory_size": 300_000,
+    "off_policy_init_random_frames": 0,
+    "off_policy_use_prioritized_replay_buffer": False,
+    "off_policy_prb_alpha": 0.6,
+    "off_policy_prb_beta": 0.4,
+    "evaluation": False,
+    "render": False,
+    "evaluation_interval": 120_000,
+    "evaluation_episodes": 10,
+    "evaluation_deterministic_actions": True,
+    "evaluation_static": False,
+    "loggers": ["csv"],
+    "project_name": "benchmarl",
+    "wandb_extra_kwargs": {},
+    "create_json": False,
+    "save_folder": None,
+    "restore_file": None,
+    "restore_map_location": None,
+    "checkpoint_interval": 300_000,
+    "checkpoint_at_end": True,
+    "keep_checkpoints_num": 2,
+    "exclude_buffer_from_checkpoint": True,
+}
+"""BenchMARL ``ExperimentConfig`` fields of the recipe (BenchMARL's evaluation off: the
+benchmark scores policies through the project's episode runner)."""
+
+_PPO = {"share_param_critic": True, "clip_epsilon": 0.2, "entropy_coef": 0.0,
+        "critic_coef": 1.0, "loss_critic_type": "l2", "lmbda": 0.95,
+        "scale_mapping": "biased_softplus_1.0", "use_tanh_normal": True,
+        "minibatch_advantage": False}
+ALGORITHMS = {
+    "mappo": dict(_PPO),
+    "ippo": dict(_PPO),
+    "masac": {"share_param_critic": True, "num_qvalue_nets": 2, "loss_function": "l2",
+              "delay_qvalue": True, "target_entropy": "auto", "discrete_target_entropy_weight":
+              0.2, "alpha_init": 1.0, "min_alpha": None, "max_alpha": None,
+              "fixed_alpha": False, "scale_mapping": "biased_softplus_1.0",
+              "use_tanh_normal": True, "coupled_discrete_values": True},
+}
+"""Each algorithm's BenchMARL config fields (``MappoConfig``, ``IppoConfig``, ``MasacConfig``)."""
+
+MODEL = {"name": "mlp", "num_cells": [128, 128], "layer_class": "torch.nn.Linear",
+         "activation_class": "torch.nn.Tanh", "activation_kwargs": None, "norm_class": None,
+         "norm_kwargs": None, "num_feature_dims": 1}
+"""The MLP of actors and critics (BenchMARL ``MlpConfig``)."""
+
+CONFIG_FILES = {"experiment": "experiment/swarm_repair.yaml",
+                **{name: f"algorithm/{name}.yaml" for name in ALGORITHMS},
+                "model": "model/layers/swarm_mlp.yaml"}
+"""Recipe part -> its hydra config file, relative to the package's ``conf`` folder."""
+_SCHEMAS = {"experiment": "experiment_config", "mappo": "mappo_config",
+            "ippo": "ippo_config", "masac": "masac_config"}  # the model has none
+
+
+def tuned_settings() -> dict:
+    """The recipe as :class:`~swarm_env.training.benchmarl.benchmark.BenchmarkSettings`
+    fields: the same numbers the config files hold, on ``repair_suite``, with the
+    evaluation protocol of docs/benchmark.md (curve and selection on validation seeds)."""
+    exp, ppo = EXPERIMENT, ALGORITHMS["ippo"]
+    return {
+        "task": "repair_suite", "frames": exp["max_n_frames"],
+        "n_envs": exp["on_policy_n_envs_per_worker"],
+        "frames_per_batch": exp["on_policy_collected_frames_per_batch"],
+        "minibatch_size": exp["on_policy_minibatch_size"],
+        "epochs": exp["on_policy_n_minibatch_iters"],
+        "off_policy_steps": exp["off_policy_n_optimizer_steps"],
+        "off_policy_batch": exp["off_policy_train_batch_size"],
+        "off_policy_memory": exp["off_policy_memory_size"],
+        "lr": exp["lr"], "gamma": exp["gamma"], "lmbda": ppo["lmbda"],
+        "hidden": tuple(MODEL["num_cells"]),
+        "checkpoint_every": exp["checkpoint_interval"]
+        // exp["on_policy_collected_frames_per_batch"],
+        "episodes": 20, "curve_points": 10, "curve_episodes": 1,
+        "curve_seed": VALIDATION_SEEDS[0], "validation_episodes": 4,
+    }
+
+
+def _yaml_value(value) -> str:
+    """A YAML flow scalar, list or mapping of the recipe's plain values."""
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, float)):
+        return repr(value)
+    if isinstance(value, str):
+        return f'"{value}"'
+    if isinstance(value, Mapping):
+        return "{" + ", ".join(f"{k}: {_yaml_value(v)}" for k, v in value.items()) + "}"
+    return "[" + ", ".join(_yaml_value(v) for v in value) + "]"
+
+
+def config_yaml(part: str) -> str:
+    """The text of the hydra config file of ``part`` (``experiment``, an algorithm name or
+    ``model``): BenchMARL's schema in the defaults list, then the recipe's fields."""
+    fields = {"experiment": EXPERIMENT, "model": MODEL, **ALGORITHMS}[part]
+    defaults = ["defaults:", f"  - {_SCHEMAS[part]}", "  - _self_", ""] \
+        if part in _SCHEMAS else []  # BenchMARL's model files have no defaults list
+    return "\n".join([
+        "# The repair ladder's tuned recipe (swarm_env.training.benchmarl.recipe). Generated",
+        "# by tools/gen_docs.py: edit the Python definition, then run it.", *defaults,
+        *(f"{key}: {_yaml_value(value)}" for key, value in fields.items())]) + "\n"
+
+
+__all__ = ["ALGORITHMS", "CONFIG_FILES", "EXPERIMENT", "MODEL", "config_yaml",
+           "tuned_settings"]
