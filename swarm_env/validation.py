@@ -73,6 +73,27 @@ class PlainFields:
             object.__setattr__(self, f.name, new)
 
 
+def as_array(values: Any) -> np.ndarray:
+    """``values`` as a numpy array, not converted; a tensor (anything with ``detach`` and
+    ``numpy``: torch's, on any device, with or without ``requires_grad``) is detached and
+    copied to host memory first, so a policy's output can be passed as an action as is.
+    TypeError/ValueError as ``np.asarray`` raises them."""
+    if callable(getattr(values, "detach", None)) and callable(getattr(values, "numpy", None)):
+        values = values.detach()
+        values = values.cpu() if callable(getattr(values, "cpu", None)) else values
+        values = values.numpy()
+    return np.asarray(values)
+
+
+def scalar(value: Any) -> Any:
+    """A 0-d array or tensor as its Python scalar (``np.array(5)``, ``torch.tensor(5)`` ->
+    ``5``); anything else as is. For fields that take one number."""
+    if getattr(value, "ndim", None) == 0 and callable(getattr(value, "item", None)) \
+            and not isinstance(value, (np.generic, str, bytes)):
+        return value.item()
+    return value
+
+
 def article(noun: str) -> str:
     """``"a noun"`` or ``"an noun"`` (by the first letter)."""
     return f"{'an' if noun[:1].lower() in 'aeiou' else 'a'} {noun}"

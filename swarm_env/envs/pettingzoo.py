@@ -42,6 +42,7 @@ from swarm_env.sim.engine import DEATH_CAUSES, SwarmEngine, check_seed
 from swarm_env.sim.geometry import Geometry
 from swarm_env.sim.observation import decode_state
 from swarm_env.sim.reward import REWARD_TERMS
+from swarm_env.validation import as_array
 
 
 class SwarmParallelEnv(ParallelEnv, EzPickle):
@@ -203,8 +204,8 @@ class SwarmParallelEnv(ParallelEnv, EzPickle):
             return batch
         try:  # the fast path: one array of real numbers of the right shape
             values = np.asarray([v for _, v in given])
-        except (TypeError, ValueError):
-            values = None  # ragged: find the culprit below
+        except (TypeError, ValueError, RuntimeError):
+            values = None  # ragged, or tensors that need detaching: one by one below
         if values is None or values.dtype.kind not in "biuf" or \
                 values.shape != (len(given), dim) or not np.isfinite(values).all():
             values = np.stack([check_agent_action(agent, action, dim)
@@ -275,10 +276,11 @@ class SwarmParallelEnv(ParallelEnv, EzPickle):
 
 def check_agent_action(agent: str, action, dim: int) -> np.ndarray:
     """``action`` of ``agent`` as a float array (dim,); ValueError naming the agent when it
-    is not an array of finite real numbers of that shape."""
+    is not an array of finite real numbers of that shape (a tensor is taken detached:
+    :func:`~swarm_env.validation.as_array`)."""
     try:
-        arr = np.asarray(action)
-    except (TypeError, ValueError) as exc:
+        arr = as_array(action)
+    except (TypeError, ValueError, RuntimeError) as exc:
         raise ValueError(f"action for {agent} is not an array of numbers: {exc}") from None
     if arr.dtype.kind not in "biuf":
         raise ValueError(f"action for {agent} must be real numbers, got {action!r} "

@@ -59,6 +59,7 @@ except ImportError as exc:  # pragma: no cover - depends on the install
 from swarm_env.config import make_config
 from swarm_env.sim.engine import DEATH_CAUSES, MAX_SEED, SwarmEngine, check_seed, real_array
 from swarm_env.sim.geometry import Geometry
+from swarm_env.validation import as_array, scalar
 
 
 class SwarmSlot:
@@ -236,17 +237,25 @@ class SwarmVecEnv(VecEnv):
         return SwarmSlot(self, index)
 
     def _slot_indices(self, indices) -> list[int]:
+        """``indices`` (None, an int or a 1-D sequence of ints) as a list of slot numbers;
+        ValueError naming ``indices`` otherwise or when one is out of range."""
         if indices is None:
             return list(range(self.num_envs))
-        if isinstance(indices, (int, np.integer)):
-            indices = [indices]
-        if not isinstance(indices, Iterable):
-            raise ValueError(f"indices must be None, an int or a sequence of ints, "
-                             f"got {indices!r}")
-        out = [int(k) for k in indices]
+        rule = "None, an int or a 1-D sequence of ints"
+        if isinstance(indices, (str, bytes)) or isinstance(scalar(indices), (bool, np.bool_)):
+            raise ValueError(f"indices must be {rule}, got {indices!r}")
+        try:
+            idx = np.atleast_1d(as_array(list(indices) if isinstance(indices, Iterable)
+                                         and not hasattr(indices, "ndim") else indices))
+        except (TypeError, ValueError, RuntimeError):
+            raise ValueError(f"indices must be {rule}, got {indices!r}") from None
+        if idx.ndim != 1 or (idx.size and idx.dtype.kind not in "iu"):
+            raise ValueError(f"indices must be {rule}, got {indices!r}")
+        out = [int(k) for k in idx]
         bad = [k for k in out if not 0 <= k < self.num_envs]
         if bad:
-            raise ValueError(f"slot indices must be in 0..{self.num_envs - 1}, got {bad}")
+            raise ValueError(f"indices must be slot indices in 0..{self.num_envs - 1}, "
+                             f"got {bad}")
         return out
 
     def get_attr(self, attr_name: str, indices=None) -> list[Any]:

@@ -41,6 +41,7 @@ from swarm_env.sim.geometry import Geometry
 from swarm_env.sim.initial import initial_states
 from swarm_env.sim.reward import REWARD_TERMS
 from swarm_env.sim.strikes import StrikeProcess, per_swarm_strikes
+from swarm_env.validation import as_array, scalar
 
 STEP_METRICS = (
     ("time", "s", "episode time"),
@@ -95,7 +96,9 @@ class StepResult:
 
 
 def check_seed(seed, what: str = "seed") -> int | None:
-    """``seed`` as an int in [0, 2**63 - 1] or None; ValueError naming ``what`` otherwise."""
+    """``seed`` as an int in [0, 2**63 - 1] or None (a 0-d integer array or tensor counts as
+    its integer); ValueError naming ``what`` otherwise."""
+    seed = scalar(seed)
     if seed is None:
         return None
     if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)):
@@ -106,12 +109,13 @@ def check_seed(seed, what: str = "seed") -> int | None:
 
 
 def number_array(values, what: str = "actions", kinds: str = "biuf") -> np.ndarray:
-    """``values`` as an array, not converted; ValueError naming ``what`` unless its dtype
+    """``values`` as an array, not converted (a tensor detached and on the host:
+    :func:`~swarm_env.validation.as_array`); ValueError naming ``what`` unless its dtype
     kind is one of ``kinds`` (default bool, int, float: not strings, complex numbers,
     objects or ragged lists)."""
     try:
-        arr = np.asarray(values)
-    except (TypeError, ValueError) as exc:
+        arr = as_array(values)
+    except (TypeError, ValueError, RuntimeError) as exc:
         raise ValueError(f"{what} must be an array of real numbers: {exc}") from None
     if arr.dtype.kind not in kinds:
         raise ValueError(f"{what} must be real numbers, got an array of dtype {arr.dtype}")
@@ -246,6 +250,7 @@ class SwarmEngine:
 
     def _seed_list(self, seeds, count: int) -> list[int | None]:
         """Validated per-swarm seeds (see :meth:`reset`)."""
+        seeds = scalar(seeds)
         if seeds is None or isinstance(seeds, (int, np.integer, bool, np.bool_)):
             first = check_seed(seeds)
             if first is not None and first + count - 1 > MAX_SEED:
