@@ -27,7 +27,7 @@ from pathlib import Path
 
 from swarm_env.evaluation.video import VIDEO_SUFFIXES
 from swarm_env.policies.sb3 import ALGORITHMS
-from swarm_env.sim.engine import MAX_SEED
+from swarm_env.sim.inputs import MAX_SEED
 from swarm_env.validation import describe_range, in_range
 
 USER_ERRORS = (ValueError, TypeError, OSError, ImportError)

@@ -109,3 +109,40 @@ def test_vec_env_takes_every_integer_form_of_indices(indices):
 
     agents = SwarmVecEnv(num_swarms=2, seed=0).get_attr("agent", indices=indices)
     assert agents[0] == "uav_4" and (len(agents) == 1 or agents[1] == "uav_5")
+
+
+# ------------------------------------- defect 14: sizes above what memory can hold
+@pytest.mark.parametrize("make", [
+    lambda n: SwarmEngine(make_config(), n),
+    lambda n: __import__("swarm_env.envs.vec_env", fromlist=["x"]).SwarmVecEnv(num_swarms=n),
+    lambda n: __import__("swarm_env.envs.torchrl", fromlist=["x"]).SwarmTorchRLEnv(
+        num_swarms=n),
+], ids=["engine", "vec_env", "torchrl"])
+@pytest.mark.parametrize("num_swarms", [10 ** 6, 10 ** 7, 3 * 10 ** 5])
+def test_a_swarm_count_beyond_memory_names_the_field_and_its_memory(make, num_swarms):
+    expect_error(lambda: make(num_swarms), "num_swarms", "[1, 116508]", "GiB")
+
+
+def test_the_swarm_bound_counts_uavs_so_small_swarms_may_be_more():
+    from swarm_env.sim.inputs import MAX_ENGINE_UAVS
+
+    expect_error(lambda: SwarmEngine(make_config(rows=2, cols=2), MAX_ENGINE_UAVS // 4 + 1),
+                 "num_swarms", f"[1, {MAX_ENGINE_UAVS // 4}]")
+    expect_error(lambda: SwarmEngine(make_config(), 3e5), "num_swarms")
+
+
+@pytest.mark.parametrize("make", [
+    lambda s: swarm_env.parallel_env(render_mode="rgb_array", render_size=s),
+    lambda s: __import__("swarm_env.envs.vec_env", fromlist=["x"]).SwarmVecEnv(
+        num_swarms=1, render_mode="rgb_array", render_size=s),
+], ids=["parallel_env", "vec_env"])
+@pytest.mark.parametrize("size", [10 ** 6, 8193, 63, 256.0, True])
+def test_a_render_size_out_of_range_names_the_field(make, size):
+    expect_error(lambda: make(size), "render_size", "[64, 8192]")
+
+
+def test_the_smallest_render_size_as_a_numpy_integer_renders_that_frame():
+    env = swarm_env.parallel_env(render_mode="rgb_array", render_size=np.int64(64))
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.shape == (64, 64, 3) and frame.dtype == np.uint8 and frame.std() > 0

@@ -38,8 +38,10 @@ from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 
 from swarm_env.config import make_config
-from swarm_env.sim.engine import DEATH_CAUSES, SwarmEngine, check_seed
+from swarm_env.envs.render import check_render_size
+from swarm_env.sim.engine import DEATH_CAUSES, SwarmEngine
 from swarm_env.sim.geometry import Geometry
+from swarm_env.sim.inputs import check_seed
 from swarm_env.sim.observation import decode_state
 from swarm_env.sim.reward import REWARD_TERMS
 from swarm_env.validation import as_array
@@ -60,8 +62,7 @@ class SwarmParallelEnv(ParallelEnv, EzPickle):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of "
                              f"{self.metadata['render_modes']}, got {render_mode!r}")
-        if not isinstance(render_size, int) or render_size < 64:
-            raise ValueError(f"render_size must be an integer >= 64, got {render_size!r}")
+        render_size = check_render_size(render_size)
         self._kwargs = dict(kwargs)
         self._build(make_config(**kwargs))
         self.render_mode = render_mode

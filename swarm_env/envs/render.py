@@ -14,6 +14,7 @@ import os
 import numpy as np
 
 from swarm_env.envs.glyphs import GLYPH_HEIGHT, draw_text, text_width
+from swarm_env.validation import is_integer
 
 WHITE = np.array([255, 255, 255], dtype=np.uint8)
 SLOT = np.array([225, 232, 240], dtype=np.uint8)
@@ -22,6 +23,23 @@ LINK = np.array([150, 150, 150], dtype=np.uint8)
 STRIKE = np.array([20, 20, 20], dtype=np.uint8)
 TEXT = np.array([30, 30, 30], dtype=np.uint8)
 STRIKE_MEMORY = 5.0  # seconds a strike stays drawn at least
+
+
+MAX_RENDER_SIZE = 8192
+"""Largest frame side in pixels: one 8192 x 8192 RGB frame takes 192 MiB."""
+
+
+def check_render_size(render_size) -> int:
+    """``render_size`` (pixels a side) as an int in [64, MAX_RENDER_SIZE]; ValueError naming
+    ``render_size``, its range and the memory of one frame otherwise."""
+    rule = f"an integer in [64, {MAX_RENDER_SIZE}] pixels"
+    if not is_integer(render_size) or render_size < 64:
+        raise ValueError(f"render_size must be {rule}, got {render_size!r}")
+    if render_size > MAX_RENDER_SIZE:
+        frame = 3 * int(render_size) ** 2 / 2 ** 30
+        raise ValueError(f"render_size must be {rule}, got {render_size!r} (one frame would "
+                         f"take {frame:,.1f} GiB)")
+    return int(render_size)
 
 
 def altitude_colour(dz: np.ndarray) -> np.ndarray:

@@ -98,7 +98,8 @@ from swarm_env.envs.layers.registry import layer_settings as settings_of_layer
 from swarm_env.envs.layers.registry import make_layer
 from swarm_env.envs.roles import make_learners, unsettled_uavs
 from swarm_env.scenarios import EVAL_SEEDS, TRAIN_SEEDS, get_scenario, is_training
-from swarm_env.sim.engine import SwarmEngine, check_seed
+from swarm_env.sim.engine import SwarmEngine
+from swarm_env.sim.inputs import check_seed
 from swarm_env.sim.reward import REWARD_TERMS
 from swarm_env.validation import FieldTypeError
 

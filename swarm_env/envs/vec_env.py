@@ -57,8 +57,10 @@ except ImportError as exc:  # pragma: no cover - depends on the install
                       "pip install 'swarm-env[rl]'") from exc
 
 from swarm_env.config import make_config
-from swarm_env.sim.engine import DEATH_CAUSES, MAX_SEED, SwarmEngine, check_seed, real_array
+from swarm_env.envs.render import check_render_size
+from swarm_env.sim.engine import DEATH_CAUSES, SwarmEngine
 from swarm_env.sim.geometry import Geometry
+from swarm_env.sim.inputs import MAX_SEED, check_seed, real_array
 from swarm_env.validation import as_array, scalar
 
 
@@ -116,8 +118,7 @@ class SwarmVecEnv(VecEnv):
                  render_mode: str | None = None, render_size: int = 256, **kwargs):
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
-        if not isinstance(render_size, int) or render_size < 64:
-            raise ValueError(f"render_size must be an integer >= 64, got {render_size!r}")
+        render_size = check_render_size(render_size)
         seed = check_seed(seed)
         self.config = make_config(**kwargs)
         self.engine = SwarmEngine(self.config, num_swarms)

@@ -39,9 +39,10 @@ from swarm_env.sim.backends import Grid, make_backend
 from swarm_env.sim.backends.base import DEATH_CAUSES, STRUCK
 from swarm_env.sim.geometry import Geometry
 from swarm_env.sim.initial import initial_states
+from swarm_env.sim.inputs import MAX_SEED, check_num_swarms, check_seed, real_array
 from swarm_env.sim.reward import REWARD_TERMS
 from swarm_env.sim.strikes import StrikeProcess, per_swarm_strikes
-from swarm_env.validation import as_array, scalar
+from swarm_env.validation import scalar
 
 STEP_METRICS = (
     ("time", "s", "episode time"),
@@ -79,9 +80,6 @@ EPISODE_METRICS = (
     ("unrestored_strikes", "", "strikes whose holes were not (or no longer) restored"),
 )
 """``episode_metrics(b)``: (key, unit, meaning); ``infos[agent]["episode"]`` at the end."""
-MAX_SEED = 2 ** 63 - 1  # numpy's SeedSequence takes non-negative integers; we cap at int64
-
-
 @dataclass
 class StepResult:
     """What one engine step returns (B swarms, N UAVs): numpy arrays, or with
@@ -95,39 +93,6 @@ class StepResult:
     cause: np.ndarray  # (B, N) int8, why: index into DEATH_CAUSES (0 for the living)
 
 
-def check_seed(seed, what: str = "seed") -> int | None:
-    """``seed`` as an int in [0, 2**63 - 1] or None (a 0-d integer array or tensor counts as
-    its integer); ValueError naming ``what`` otherwise."""
-    seed = scalar(seed)
-    if seed is None:
-        return None
-    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)):
-        raise ValueError(f"{what} must be an integer in [0, {MAX_SEED}] or None, got {seed!r}")
-    if not 0 <= int(seed) <= MAX_SEED:
-        raise ValueError(f"{what} must be an integer in [0, {MAX_SEED}], got {seed!r}")
-    return int(seed)
-
-
-def number_array(values, what: str = "actions", kinds: str = "biuf") -> np.ndarray:
-    """``values`` as an array, not converted (a tensor detached and on the host:
-    :func:`~swarm_env.validation.as_array`); ValueError naming ``what`` unless its dtype
-    kind is one of ``kinds`` (default bool, int, float: not strings, complex numbers,
-    objects or ragged lists)."""
-    try:
-        arr = as_array(values)
-    except (TypeError, ValueError, RuntimeError) as exc:
-        raise ValueError(f"{what} must be an array of real numbers: {exc}") from None
-    if arr.dtype.kind not in kinds:
-        raise ValueError(f"{what} must be real numbers, got an array of dtype {arr.dtype}")
-    return arr
-
-
-def real_array(values, what: str = "actions") -> np.ndarray:
-    """``values`` as a float64 array; ValueError naming ``what`` unless they are real
-    numbers (:func:`number_array`)."""
-    return number_array(values, what).astype(float, copy=False)
-
-
 class SwarmEngine:
     """B swarms of N quadrotors under strikes; see the module docstring."""
 
@@ -135,11 +100,8 @@ class SwarmEngine:
         if not isinstance(config, EnvConfig):
             raise TypeError(f"config must be an EnvConfig, got {type(config).__name__}")
         config.validate()
-        if isinstance(num_swarms, (bool, np.bool_)) or not isinstance(
-                num_swarms, (int, np.integer)) or num_swarms < 1:
-            raise ValueError(f"num_swarms must be an integer >= 1 (got {num_swarms!r})")
         self.config = cfg = config
-        self.num_swarms = B = int(num_swarms)
+        self.num_swarms = B = check_num_swarms(num_swarms, cfg.num_uavs)
         self.num_uavs = cfg.num_uavs
         self.grid = grid = Grid.of(cfg)
         self.offsets = grid.offsets
@@ -450,5 +412,5 @@ class SwarmEngine:
         }
 
 
-__all__ = ["DEATH_CAUSES", "MAX_SEED", "REWARD_TERMS", "StepResult", "SwarmEngine", "check_seed",
-           "real_array"]
+__all__ = ["DEATH_CAUSES", "MAX_SEED", "REWARD_TERMS", "StepResult", "SwarmEngine",
+           "check_seed", "real_array"]

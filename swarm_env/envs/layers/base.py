@@ -29,8 +29,8 @@ import numpy as np
 from gymnasium import spaces
 
 from swarm_env.config import EnvConfig
-from swarm_env.sim.engine import number_array
 from swarm_env.sim.geometry import Geometry
+from swarm_env.sim.inputs import number_array
 from swarm_env.validation import PlainFields
 
 
