@@ -22,9 +22,11 @@ The ``check_*`` helpers return the checked value as a plain Python object.
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import numbers
 from collections.abc import Mapping, Sequence
+from pathlib import Path
 from typing import Any, NoReturn
 
 import numpy as np
@@ -92,6 +94,16 @@ def scalar(value: Any) -> Any:
             and not isinstance(value, (np.generic, str, bytes)):
         return value.item()
     return value
+
+
+def read_json(path: str | Path, what: str) -> Any:
+    """The JSON value in the file ``path``; ValueError ``"cannot read the <what> <path>:
+    ..."`` for a missing or unreadable file, bad UTF-8, bad JSON, or JSON nested deeper
+    than the parser's recursion limit."""
+    try:
+        return json.loads(Path(path).read_text())
+    except (OSError, UnicodeDecodeError, RecursionError, json.JSONDecodeError) as exc:
+        raise ValueError(f"cannot read the {what} {path}: {exc}") from exc
 
 
 def article(noun: str) -> str:

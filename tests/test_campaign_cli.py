@@ -74,6 +74,15 @@ SEMANTIC = [
                             str(ROOT / "agents/models/ppo_repair.zip"), "--quick",
                             "--episodes", "1", "--scenarios", "single"], "A2C"),
     ("agents/seed_table.py", ["--learned", "{text}", "--baselines", "{text}"], "text.json"),
+    # issue 25: input files of another script, nested past the JSON parser, bad weights
+    ("agents/seed_table.py", ["--learned", "{report}", "--baselines", "{ccc_report}"],
+     "ccc_report.json"),
+    ("agents/seed_table.py", ["--learned", "{nested}", "--baselines", "{report}"],
+     "nested.json"),
+    ("agents/evaluate.py", ["--model", "{nested_model}", "--quick", "--episodes", "1",
+                            "--scenarios", "single", "--methods", "ccc"], "model.json"),
+    ("agents/train_ppo.py", ["--output", "{tmp}/run", "--timesteps", "1000", "--num-swarms",
+                             "1", "--no-progress", "--resume", "{garbage}"], "garbage.zip"),
     ("tools/shift_sweep.py", ["--settings", "{not json"], "--settings"),
     ("tools/shift_sweep.py", ["--settings", '{"nope": 1}'], "nope"),
     ("tools/shift_sweep.py", ["--settings", '{"brake_accel": -1}'], "brake_accel"),
@@ -162,7 +171,8 @@ def cases(script: str, parser: argparse.ArgumentParser) -> list[Case]:
                 out.append(Case(script, _with_base(script, flag, [flag, path]), flag,
                                 "output"))
         if getattr(action, "input", False):
-            for path in ("{tmp}/missing.zip", "{empty}", "{text}", "{junk}", "{folder}"):
+            for path in ("{tmp}/missing.zip", "{empty}", "{text}", "{junk}", "{folder}",
+                         "{nested}"):
                 out.append(Case(script, _with_base(script, flag, [flag, path]), "", "run"))
     return out
 
@@ -205,9 +215,25 @@ def files(tmp_path_factory) -> dict[str, str]:
     (tmp / "report.json").write_text(json.dumps({"settings": {"scenarios": ["single"],
                                                               "methods": ["ccc"]},
                                                  "episodes": []}))
+    depth = 100_000  # past the JSON parser's recursion limit
+    (tmp / "nested.json").write_text("[" * depth + "]" * depth)
+    (tmp / "ccc_report.json").write_text(json.dumps(  # what baselines/ccc_policy.py writes
+        {"scenario": "single", "seeds": [10000], "settings": {"scenario": "single"},
+         "episodes": [{"seed": 10000, "metrics": {"hole_seconds": 16.0}}], "summary": {}}))
+    model = ROOT / "agents/models/ppo_repair.zip"
+    (tmp / "beside").mkdir()
+    (tmp / "beside/model.zip").write_bytes(model.read_bytes())
+    (tmp / "beside/model.json").write_text('{"train": ' + "[" * depth + "]" * depth + "}")
+    with zipfile.ZipFile(model) as src, zipfile.ZipFile(tmp / "garbage.zip", "w") as z:
+        for name in src.namelist():  # SB3's own data, garbage where the weights belong
+            z.writestr(name, b"garbage weights" * 9 if name.endswith(".pth")
+                       else src.read(name))
     return {"tmp": str(tmp), "file": str(tmp / "file"), "empty": str(tmp / "empty.zip"),
             "text": str(tmp / "text.json"), "junk": str(tmp / "junk.zip"),
-            "folder": str(tmp / "folder.zip"), "report": str(tmp / "report.json")}
+            "folder": str(tmp / "folder.zip"), "report": str(tmp / "report.json"),
+            "nested": str(tmp / "nested.json"), "ccc_report": str(tmp / "ccc_report.json"),
+            "nested_model": str(tmp / "beside/model.zip"),
+            "garbage": str(tmp / "garbage.zip")}
 
 
 def resolve(argv, files) -> list[str]:
@@ -313,6 +339,29 @@ def test_a_bad_output_is_refused_before_the_work(case, files, capsys, monkeypatc
     assert status == 2
     _one_error_line(capsys.readouterr().err, case, files)
     assert list(tmp_path.iterdir()) == [] and sorted(Path(files["tmp"]).rglob("*")) == before
+
+
+FOREIGN_INPUTS = [c for c in CASES if c.stage == "run" and c.names.endswith((".json", ".zip"))
+                  and "{text}" not in c.argv]
+
+
+@pytest.mark.parametrize("case", FOREIGN_INPUTS, ids=lambda c: c.id)
+def test_a_foreign_or_damaged_input_file_is_one_error_line_naming_it(case, files, capsys,
+                                                                     monkeypatch, tmp_path):
+    """Issue 25, defects 11-13: another script's report, JSON nested past the parser and
+    an SB3 zip with garbage weights each end in one line naming the file, status 2, and
+    nothing written."""
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.delenv("SWARM_ENV_DEBUG", raising=False)
+    with _deadline(300):
+        try:
+            status = run_cli(load_script(case.script).main, resolve(case.argv, files))
+        except SystemExit as exc:  # a flag's error through parser.error
+            status = exc.code
+    assert status == 2
+    err = capsys.readouterr().err
+    _one_error_line(err, case, files)
+    assert list(tmp_path.iterdir()) == [] and not Path(files["tmp"], "run").exists()
 
 
 def _run(script: str, argv: list[str], cwd: Path) -> subprocess.CompletedProcess:

@@ -16,7 +16,6 @@ episodes). The across-run helpers it shares with the MARL benchmark's report are
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -29,16 +28,35 @@ from swarm_env.evaluation.stats import (
     mean_probability_of_improvement,
     stratified_bootstrap,
 )
+from swarm_env.validation import read_json
+
+REPORT_ROW_KEYS = ("method", "scenario", "seed", "hole_seconds", "unrestored",
+                   "collision_events", "min_distance")
+"""What every episode row of an ``agents/evaluate.py --json`` report has (and this reads)."""
 
 
 def load_report(path: str | Path) -> dict:
-    """An ``agents/evaluate.py --json`` report; ValueError naming the file if unreadable."""
-    try:
-        data = json.loads(Path(path).read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ValueError(f"cannot read the evaluation report {path}: {exc}") from exc
-    if not isinstance(data, dict) or "episodes" not in data:
-        raise ValueError(f"{path} is not an agents/evaluate.py --json report (no 'episodes')")
+    """An ``agents/evaluate.py --json`` report; ValueError naming the file and what it
+    expected if unreadable or of another format (a ``baselines/ccc_policy.py --json``
+    report, say)."""
+    data = read_json(path, "evaluation report")
+    expected = ("an agents/evaluate.py --json report (settings.methods, settings.scenarios "
+                f"and episode rows with {', '.join(REPORT_ROW_KEYS)})")
+    if isinstance(data, dict) and "scenario" in data and isinstance(data.get("episodes"), list) \
+            and all(isinstance(e, dict) and "metrics" in e for e in data["episodes"]):
+        raise ValueError(f"{path} is a baselines/ccc_policy.py --json report; expected "
+                         f"{expected}: run agents/evaluate.py --methods ccc ... --json")
+    settings = data.get("settings") if isinstance(data, dict) else None
+    episodes = data.get("episodes") if isinstance(data, dict) else None
+    if not isinstance(settings, dict) or not isinstance(settings.get("methods"), list) \
+            or not isinstance(settings.get("scenarios"), list) \
+            or not isinstance(episodes, list):
+        raise ValueError(f"{path} is not {expected}")
+    for k, row in enumerate(episodes):
+        missing = [key for key in REPORT_ROW_KEYS if not isinstance(row, dict) or key not in row]
+        if missing:
+            raise ValueError(f"{path}: episodes[{k}] lacks {', '.join(missing)}; expected "
+                             f"{expected}")
     return data
 
 

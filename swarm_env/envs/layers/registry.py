@@ -16,7 +16,6 @@ fields).
 
 from __future__ import annotations
 
-import json
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,6 +26,7 @@ from swarm_env.envs.layers.base import ActionLayer, LayerSettings
 from swarm_env.envs.layers.raw import RawLayer, RawSettings
 from swarm_env.envs.layers.residual import ResidualLayer, ResidualSettings
 from swarm_env.envs.layers.shift import ShiftLayer, ShiftSettings
+from swarm_env.validation import read_json
 
 
 @dataclass(frozen=True)
@@ -140,11 +140,7 @@ def layer_from_json(path: str | Path) -> LayerSettings:
     beside it: ``action_layer`` and ``layer_settings`` of its ``train`` block (or of the
     whole file without one; the training defaults where absent), and the older keys
     ``residual_scale`` and ``shift_settings``. ValueError if unreadable."""
-    path = Path(path)
-    try:
-        data = json.loads(path.read_text())
-    except (OSError, UnicodeDecodeError, RecursionError, json.JSONDecodeError) as exc:
-        raise ValueError(f"cannot read the training config {path}: {exc}") from exc
+    data = read_json(path, "training config")
     train = data.get("train", data) if isinstance(data, dict) else data
     if not isinstance(train, dict):
         raise ValueError(f"the training config {path} is not a JSON object with a 'train' "

@@ -45,6 +45,7 @@ from swarm_env.validation import (
     check_real,
     check_sequence,
     fail,
+    read_json,
 )
 
 __all__ = ["TrainConfig", "library_versions", "load_config", "save_config"]
@@ -236,10 +237,6 @@ def save_config(path: str | Path, config: TrainConfig, extra: dict | None = None
 
 def load_config(path: str | Path) -> TrainConfig:
     """The TrainConfig saved beside a model (``model.json`` next to ``model.zip``)."""
-    path = Path(path)
-    try:
-        data = json.loads(path.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ValueError(f"cannot read the training config {path}: {exc}") from exc
+    data = read_json(path, "training config")
     return TrainConfig.from_json(data["train"] if isinstance(data, dict) and "train" in data
                                  else data)
