@@ -210,6 +210,10 @@ def train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
             gamma=args.gamma, hidden=args.hidden)
     except ValueError as exc:
         parser.error(str(exc))
+    try:  # before anything is written: Ray itself retries a dead address for minutes
+        rllib.check_ray_address(args.address)
+    except (OSError, ValueError) as exc:
+        parser.error(f"--address: {exc}")
     check_outputs(parser, args, ["output"])
     args.output.mkdir(parents=True, exist_ok=True)
     saved = {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()}

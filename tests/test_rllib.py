@@ -191,6 +191,32 @@ def test_cli_rejects_bad_arguments_before_starting_ray(argv, message, capsys):
     assert not ray.is_initialized()
 
 
+def test_a_dead_ray_address_is_refused_at_once_before_anything_is_written(tmp_path, capsys):
+    """Issue 25, defect 7: Ray retried 127.0.0.1:1 for ten minutes; the probe answers in
+    seconds, with one line naming the address, and leaves --output unwritten."""
+    import socket
+    import time
+
+    start = time.monotonic()
+    with pytest.raises(SystemExit) as exit_info:
+        load_cli().main(["--address", "127.0.0.1:1", "--output", str(tmp_path / "run")])
+    assert exit_info.value.code == 2 and time.monotonic() - start < 30
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--address" in err[0] and "127.0.0.1:1" in err[0]
+    assert not (tmp_path / "run").exists()
+    import ray
+    assert not ray.is_initialized()
+    with pytest.raises(ValueError, match="HOST:PORT"):
+        rllib.check_ray_address("no-port-here")
+    with socket.socket() as server:  # a port that answers passes the probe
+        server.bind(("127.0.0.1", 0))
+        server.listen()
+        rllib.check_ray_address(f"127.0.0.1:{server.getsockname()[1]}", timeout=2)
+        rllib.check_ray_address(f"ray://127.0.0.1:{server.getsockname()[1]}", timeout=2)
+    for address in (None, "auto", "local"):
+        rllib.check_ray_address(address)  # Ray's own to resolve
+
+
 def test_api_rejects_bad_values_before_starting_ray(tmp_path):
     with pytest.raises(TypeError, match="bogus"):
         rllib.build_ppo_config({"bogus": 1})

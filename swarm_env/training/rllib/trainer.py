@@ -21,6 +21,7 @@ import contextlib
 import json
 import math
 import os
+import socket
 import time
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -125,12 +126,38 @@ def _check_ints(**checks: tuple[Any, int]) -> None:
 
 
 # ----------------------------------------------------------------------------- Ray
+RAY_CONNECT_TIMEOUT_S = 5.0
+"""How long :func:`check_ray_address` waits for a cluster's port to answer (s)."""
+
+
+def check_ray_address(address: str | None, timeout: float = RAY_CONNECT_TIMEOUT_S) -> None:
+    """Before ``ray.init``, which retries a dead address for minutes: for ``HOST:PORT`` and
+    ``ray://HOST:PORT``, ConnectionError naming the address unless a TCP connection opens
+    there within ``timeout`` s; ValueError for another form. None, ``"auto"`` and
+    ``"local"`` are Ray's to resolve."""
+    if address is None or address in ("auto", "local"):
+        return
+    host, sep, port = str(address).removeprefix("ray://").rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise ValueError(f"address must be 'auto', 'local', HOST:PORT or ray://HOST:PORT, "
+                         f"got {address!r}")
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout):
+            pass
+    except OSError as exc:
+        reason = "no answer" if isinstance(exc, TimeoutError) else exc.strerror or str(exc)
+        raise ConnectionError(f"no Ray cluster at {address}: {reason} (waited up to "
+                              f"{timeout:g} s; start one with 'ray start --head' or leave the "
+                              "address out for a local Ray)") from None
+
+
 @contextlib.contextmanager
 def ray_session(address: str | None = None, num_cpus: int | None = None) -> Iterator[bool]:
     """Use a running Ray, join the cluster at ``address``, or start an embedded local one.
 
     The local Ray has no dashboard and ``num_cpus`` logical CPUs (default: this machine's);
-    it is shut down on exit. Yields True when this call started or joined Ray.
+    it is shut down on exit. Yields True when this call started or joined Ray. A
+    ``HOST:PORT`` address that does not answer is refused at once (:func:`check_ray_address`).
     Ray worker processes get ``NUMBA_NUM_THREADS=1`` (see :func:`single_numba_thread`)
     and this process's ``PYTHONHASHSEED``, if set (runs repeat only with it set).
 
@@ -149,6 +176,7 @@ def ray_session(address: str | None = None, num_cpus: int | None = None) -> Iter
         ray.init(address="local", num_cpus=num_cpus or os.cpu_count() or 1, num_gpus=0,
                  include_dashboard=False, runtime_env=runtime_env, logging_level="warning")
     else:
+        check_ray_address(address)
         ray.init(address=address, runtime_env=runtime_env, logging_level="warning")
     try:
         yield True
@@ -346,6 +374,7 @@ def format_summary(summary: Mapping[str, Mapping]) -> str:
     return "\n".join(lines)
 
 
-__all__ = ["TrainingRun", "build_ppo_config", "evaluate_policy", "flatten_result",
+__all__ = ["RAY_CONNECT_TIMEOUT_S", "TrainingRun", "build_ppo_config", "check_ray_address",
+           "evaluate_policy", "flatten_result",
            "format_summary", "ray_session", "save_checkpoint", "single_numba_thread",
            "stop_algorithm", "train"]
