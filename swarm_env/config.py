@@ -9,12 +9,11 @@ Numpy numbers are accepted wherever Python numbers are, and stored as Python num
 
 Every physical field has a sane range, :data:`RANGES`, chosen so that every accepted config
 steps with finite states, observations and rewards (``tests/test_bad_input.py`` draws
-configs at the ranges' extremes). Cross-field rules on top: ``rows * cols`` UAVs in
-``[2, MAX_UAVS]`` (``MAX_UAVS_NUMPY`` on the numpy and torch backends), ``control_dt`` a
-whole multiple of ``sim_dt``, ``accel_limit_z < gravity``, ``fill_radius < spacing / 2``,
-``footprint`` in ``[0.01, 100] x spacing``, ``comm_radius >= spacing`` and the RK4 rule:
-``sim_dt`` times the fastest rate of the model is at most ``RK4_STABILITY`` (see
-:meth:`EnvConfig.fastest_rate`). ``device`` and ``dtype`` only with ``backend="torch"``.
+configs at the ranges' extremes). The rules between fields on top are :data:`FIELD_RULES`
+(one text per field, in the docs' config table; a test holds them to ``validate()``):
+``rows * cols`` UAVs in ``[2, MAX_UAVS]``, ``envelope_radius >= 2 x spacing``, the RK4 rule
+on ``sim_dt`` (:meth:`EnvConfig.fastest_rate`) and the others. ``device`` and ``dtype``
+only with ``backend="torch"``.
 
 :func:`make_config` builds an :class:`EnvConfig` from the flat keyword arguments accepted by
 ``swarm_env.parallel_env(...)`` and rejects unknown names with ``TypeError``.
@@ -294,6 +293,25 @@ class EnvConfig(PlainFields):
                  f"fastest rate of the model ({source} = {rate:g} 1/s), for a stable RK4 "
                  "step", self.sim_dt)
 
+
+FIELD_RULES: dict[str, str] = {
+    "rows": f"rows x cols in [2, {MAX_UAVS}] UAVs ([2, {MAX_UAVS_NUMPY}] on numpy and torch)",
+    "cols": "see rows",
+    "formation_velocity": f"speed \\|(vx, vy)\\| <= {MAX_FORMATION_SPEED:g} m/s",
+    "scatter_z": "low <= high; >= ground_level with initial='scatter'",
+    "control_dt": "a whole multiple of sim_dt",
+    "sim_dt": f"sim_dt x the model's fastest rate <= {RK4_STABILITY:g} (RK4 stability)",
+    "accel_limit_z": "< quadrotor gravity",
+    "fill_radius": "< spacing / 2",
+    "footprint": "in [0.01, 100] x spacing",
+    "comm_radius": ">= spacing",
+    "altitude": "> ground_level",
+    "ground_level": "< altitude; <= scatter_z with initial='scatter'",
+    "envelope_radius": ">= 2 x spacing",
+    "initial": "'paper' only on the 6 x 6 grid",
+}
+"""The rules between fields that ``EnvConfig.validate()`` enforces, per field it names in
+the error (the docs' config table shows them next to the field's range)."""
 
 FIELD_DOCS: dict[str, str] = {
     "rows": "grid rows (along y); N = rows x cols UAVs",

@@ -277,6 +277,36 @@ def test_cross_field_rules_name_the_right_field(kwargs, message):
         make_config(**kwargs)
 
 
+def test_every_rule_between_fields_is_in_the_generated_docs():
+    """Issue 25, defect 18: ``envelope_radius >= 2 x spacing`` was enforced but the docs
+    said only "in [1, 1e+07] m". Every field a rule between fields names in its error has
+    a FIELD_RULES text, which the config table of docs/env.md shows."""
+    import ast
+    import inspect
+    import re
+    from pathlib import Path
+
+    from swarm_env.config import FIELD_RULES, EnvConfig
+
+    named = set()
+    for method in (EnvConfig.validate, EnvConfig._validate_relations):
+        tree = ast.parse(inspect.getsource(method).strip().replace("\n    ", "\n"))
+        for call in ast.walk(tree):
+            if isinstance(call, ast.Call) and getattr(call.func, "id", "") == "fail" \
+                    and isinstance(call.args[1], ast.Constant):
+                named.add(call.args[1].value.split("*")[0])
+    assert {"envelope_radius", "fill_radius", "control_dt", "rows"} <= named
+    assert named - set(FIELD_RULES) == set()
+    text = Path(__file__).parents[1].joinpath("docs/env.md").read_text()
+    table = text.split("<!-- generated: config -->")[1].split("<!-- end generated -->")[0]
+    for name, rule in FIELD_RULES.items():
+        row = re.search(rf"^\| `{name}` \|.*$", table, re.M)
+        assert row and rule in row.group(0), f"docs/env.md does not show {name}: {rule}"
+    with pytest.raises(ValueError, match="envelope_radius must be >= 2 x spacing"):
+        make_config(spacing=10.0, envelope_radius=19.0)
+    assert make_config(spacing=10.0, envelope_radius=20.0).envelope_radius == 20.0
+
+
 def test_the_rk4_rule_accepts_the_paper_gains_at_the_largest_step():
     assert make_config(sim_dt=0.05, control_dt=0.1).sim_dt * AttitudeGains().k == RK4_STABILITY
 

@@ -18,7 +18,7 @@ import sys
 from pathlib import Path
 
 from swarm_env.cli import ArgumentParser
-from swarm_env.config import FIELD_DOCS, RANGES, TARGETING, EnvConfig, make_config
+from swarm_env.config import FIELD_DOCS, FIELD_RULES, RANGES, TARGETING, EnvConfig, make_config
 from swarm_env.scenarios import SCENARIOS
 from swarm_env.sim.engine import EPISODE_METRICS, STEP_METRICS
 from swarm_env.sim.geometry import GEOMETRY_FIELDS
@@ -65,6 +65,14 @@ _KEYWORD = {"reward": "reward_weights", "quad": "quadrotor", "attitude": "attitu
 _NESTED = ("strikes", "reward", "quad", "attitude")
 
 
+def _rule(key: str, name: str) -> str:
+    """The range of a config field and its rules with other fields (FIELD_RULES)."""
+    parts = [str(RANGES[key])] if key in RANGES else []
+    if name in FIELD_RULES:
+        parts.append(FIELD_RULES[name])
+    return "; ".join(parts)
+
+
 def _config_rows() -> list[tuple]:
     defaults = EnvConfig()
     rows = []
@@ -72,7 +80,7 @@ def _config_rows() -> list[tuple]:
         key = f"EnvConfig.{f.name}"
         rows.append((f"`{_KEYWORD.get(f.name, f.name)}`",
                      "see below" if f.name in _NESTED else f"`{getattr(defaults, f.name)!r}`",
-                     str(RANGES[key]) if key in RANGES else "", FIELD_DOCS[f.name]))
+                     _rule(key, f.name), FIELD_DOCS[f.name]))
     return rows
 
 
