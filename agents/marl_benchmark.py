@@ -75,7 +75,8 @@ def build_parser() -> ArgumentParser:
     """The command line (``--help``)."""
     p = ArgumentParser(description=__doc__.splitlines()[0])
     add_output(p, "--out", default="runs/marl", directory=True,
-               help="folder of the runs and reports (default runs/marl)")
+               help="folder of the runs and reports (default runs/marl); a rerun "
+                    "unpickles the checkpoints found there: trusted folders only")
     p.add_argument("--task", choices=("train", "wrapped", *REPAIR_TASK_NAMES),
                    default="repair_suite",
                    help="repair_one ... repair_suite: the repair ladder, with its tuned "

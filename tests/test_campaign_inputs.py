@@ -146,3 +146,20 @@ def test_the_smallest_render_size_as_a_numpy_integer_renders_that_frame():
     env.reset(seed=0)
     frame = env.render()
     assert frame.shape == (64, 64, 3) and frame.dtype == np.uint8 and frame.std() > 0
+
+
+@pytest.mark.parametrize("layer", ["raw", "shift", "residual"])
+@pytest.mark.parametrize("backend", ["numpy", "torch"])
+def test_torchrl_steps_a_requires_grad_action_as_its_values(layer, backend):
+    pytest.importorskip("torchrl")
+    from swarm_env.envs.torchrl import SwarmTorchRLEnv
+
+    rewards = []
+    for grad in (False, True):
+        env = SwarmTorchRLEnv(num_swarms=2, seed=0, backend=backend, action_layer=layer)
+        td = env.reset()
+        shape = env.full_action_spec["uav", "action"].shape
+        values = torch.tensor(actions_of(tuple(shape)))
+        td["uav", "action"] = values.clone().requires_grad_(grad)
+        rewards.append(env.step(td)["next", "uav", "reward"].detach())
+    torch.testing.assert_close(rewards[1], rewards[0], rtol=0, atol=0)
