@@ -37,7 +37,7 @@ from swarm_env.cli import (
 )
 
 RESULTS = Path(__file__).with_name("RESULTS.md")  # the committed record (--update-record)
-RUNS = Path(__file__).resolve().parents[1] / "runs" / "bench"  # default: a new file here
+RUNS = Path("runs") / "bench"  # default: a new file here
 
 
 def build_parser() -> ArgumentParser:

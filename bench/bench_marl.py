@@ -28,7 +28,7 @@ from swarm_env.benchmarking import harness
 from swarm_env.cli import ArgumentParser, add_output, check_output, positive_int, run_cli
 
 RESULTS = Path(__file__).with_name("RESULTS_MARL.md")
-RUNS = Path(__file__).resolve().parents[1] / "runs" / "bench"
+RUNS = Path("runs") / "bench"
 
 
 def build_parser() -> ArgumentParser:

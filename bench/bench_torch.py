@@ -44,7 +44,7 @@ from swarm_env.cli import (
 )
 
 RESULTS = Path(__file__).with_name("RESULTS_TORCH.md")  # the committed record
-RUNS = Path(__file__).resolve().parents[1] / "runs" / "bench"
+RUNS = Path("runs") / "bench"
 
 
 def build_parser() -> ArgumentParser:

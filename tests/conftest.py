@@ -25,6 +25,21 @@ def script_paths() -> list[str]:
                   for p in (ROOT / folder).glob("*.py"))
 
 
+USER_FOLDERS = ("runs", "out")
+"""The folders the docs' recipes write into, in the repository root: the user's."""
+
+
+@pytest.fixture(scope="session", autouse=True)
+def the_users_folders_stay_absent():
+    """Tests write under tmp_path, never into the user's ``runs/`` or ``out/``: when the
+    session starts without one of them, it ends without it too (test_docs.py also watches
+    the files the recipes name under them)."""
+    absent = [name for name in USER_FOLDERS if not (ROOT / name).exists()]
+    yield
+    created = [name for name in absent if (ROOT / name).exists()]
+    assert not created, f"the tests created {created} in {ROOT}: use tmp_path"
+
+
 _SCRIPTS: dict[str, object] = {}
 
 
