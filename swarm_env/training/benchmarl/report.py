@@ -80,8 +80,14 @@ def summarize_benchmark(results: dict) -> dict:
                 entry["poi_over_ccc"][metric] = stats.probability_of_improvement_interval(
                     x, ccc[metric], LOWER_IS_BETTER[metric])
         raw = score_matrix(results, method, "hole_seconds")
+        restored = score_matrix(results, method, "restored_fraction")
         entry["per_scenario"] = {s: bootstrap_interval(raw[:, [k]], stats.iqm)
                                  for k, s in enumerate(scenarios)}
+        entry["per_scenario_vs_ccc"] = {  # hole-seconds / CCC's on the same seeds
+            s: bootstrap_interval(raw[:, [k]] / max(ccc["hole_seconds"][0, k], 1e-9),
+                                  stats.iqm) for k, s in enumerate(scenarios)}
+        entry["per_scenario_restored"] = {s: bootstrap_interval(restored[:, [k]], stats.iqm)
+                                          for k, s in enumerate(scenarios)}
         if method in results["runs"]:
             walls = [r["wall_time"] for r in results["runs"][method].values()]
             entry["wall_time"] = {k: float(np.mean([w[k] for w in walls]))
@@ -212,6 +218,18 @@ def format_markdown(summary: dict, results: dict) -> str:
               ""]
     lines += markdown_table(["method"] + summary["scenarios"],
                             ([method] + [format_interval(e["per_scenario"][s], "{:.1f}")
+                                         for s in summary["scenarios"]]
+                             for method, e in methods.items()))
+    lines += ["", "Hole-seconds / CCC's on the same seeds per scenario, IQM over runs "
+              "(below 1: fewer hole-seconds than CCC):", ""]
+    lines += markdown_table(["method"] + summary["scenarios"],
+                            ([method] + [format_interval(e["per_scenario_vs_ccc"][s], "{:.2f}")
+                                         for s in summary["scenarios"]]
+                             for method, e in methods.items() if method != "ccc"))
+    lines += ["", "Restored fraction per scenario, IQM over runs:", ""]
+    lines += markdown_table(["method"] + summary["scenarios"],
+                            ([method] + [format_interval(e["per_scenario_restored"][s],
+                                                         "{:.2f}")
                                          for s in summary["scenarios"]]
                              for method, e in methods.items()))
     if summary.get("selected"):
