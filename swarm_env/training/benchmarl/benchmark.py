@@ -109,6 +109,7 @@ class BenchmarkSettings:
     rows: int = EnvConfig.rows  # the formation grid trained and evaluated on
     cols: int = EnvConfig.cols
     task_config: dict = field(default_factory=dict)  # extra task / env arguments
+    algorithm_fields: dict = field(default_factory=dict)  # algorithm -> its config fields
 
     def validate(self) -> BenchmarkSettings:
         """Raise ValueError naming the first bad field; return self."""
@@ -147,6 +148,10 @@ class BenchmarkSettings:
         for name, value in (("gamma", self.gamma), ("lmbda", self.lmbda)):
             if value is not None and not (isinstance(value, float) and 0.0 < value <= 1.0):
                 raise ValueError(f"{name} must be a number in (0, 1] (got {value!r})")
+        for name, fields in self.algorithm_fields.items():
+            if name not in ALGORITHMS or not isinstance(fields, dict):
+                raise ValueError(f"algorithm_fields: {name!r} must be one of "
+                                 f"{', '.join(ALGORITHMS)} with a dict of config fields")
         if len({int(s) for s in self.seeds}) != len(self.seeds) or \
                 any(int(s) < 0 for s in self.seeds):
             raise ValueError(f"seeds must be distinct integers >= 0 (got {self.seeds!r})")
@@ -199,13 +204,19 @@ class BenchmarkSettings:
 # ------------------------------------------------------------------ BenchMARL objects
 def algorithm_config(name: str, settings: BenchmarkSettings | None = None):
     """BenchMARL's config of ``name`` (``mappo``, ``ippo``, ``masac``) from its yaml, with
-    ``settings.lmbda`` (PPO) when set."""
+    ``settings.algorithm_fields[name]`` (the tuned recipe's fields) and ``settings.lmbda``
+    (PPO) when set; ValueError naming a field the config does not have."""
     from benchmarl.algorithms import IppoConfig, MappoConfig, MasacConfig
 
     configs = {"mappo": MappoConfig, "ippo": IppoConfig, "masac": MasacConfig}
     if name not in configs:
         raise ValueError(f"unknown algorithm {name!r}; choose from {', '.join(ALGORITHMS)}")
     config = configs[name].get_from_yaml()
+    for key, value in (settings.algorithm_fields.get(name, {}) if settings else {}).items():
+        if not hasattr(config, key):
+            raise ValueError(f"algorithm_fields[{name!r}]: {type(config).__name__} has no "
+                             f"field {key!r}")
+        setattr(config, key, value)
     if settings is not None and settings.lmbda is not None and hasattr(config, "lmbda"):
         config.lmbda = settings.lmbda
     return config

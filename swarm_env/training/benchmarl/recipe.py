@@ -84,7 +84,11 @@ _PPO = {"share_param_critic": True, "clip_epsilon": 0.2, "entropy_coef": 0.0,
         "scale_mapping": "biased_softplus_1.0", "use_tanh_normal": True,
         "minibatch_advantage": False}
 ALGORITHMS = {
-    "mappo": dict(_PPO),
+    # MAPPO's centralised critic with shared parameters gives every role the same value (one
+    # output for the team's concatenated observations), a poor baseline for per-role rewards:
+    # with it MAPPO did not repair at all in 300k frames (docs/benchmark.md); one critic per
+    # role, each on the team's observations
+    "mappo": {**_PPO, "share_param_critic": False},
     "ippo": dict(_PPO),
     "masac": {"share_param_critic": True, "num_qvalue_nets": 2, "loss_function": "l2",
               "delay_qvalue": True, "target_entropy": "auto", "discrete_target_entropy_weight":
@@ -127,6 +131,7 @@ def tuned_settings() -> dict:
         // exp["on_policy_collected_frames_per_batch"],
         "episodes": 20, "curve_points": 10, "curve_episodes": 1,
         "curve_seed": VALIDATION_SEEDS[0], "validation_episodes": 4,
+        "algorithm_fields": {name: dict(fields) for name, fields in ALGORITHMS.items()},
     }
 
 

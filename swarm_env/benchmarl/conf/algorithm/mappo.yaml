@@ -4,7 +4,7 @@ defaults:
   - mappo_config
   - _self_
 
-share_param_critic: true
+share_param_critic: false
 clip_epsilon: 0.2
 entropy_coef: 0.0
 critic_coef: 1.0
