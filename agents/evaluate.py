@@ -1,10 +1,22 @@
-"""Evaluate a saved SB3 model against CCC, no-repair and random on held-out strike scenarios.
+"""Evaluate a saved learned policy against CCC, no-repair and random on held-out strikes.
 
     python agents/evaluate.py --model agents/models/ppo_repair.zip
+    python agents/evaluate.py --model agents/models/<benchmarl model folder>
+    python agents/evaluate.py --model runs/marl/runs/ippo_seed0         # newest checkpoint
+    python agents/evaluate.py --model runs/rllib/checkpoints/iteration_000020
     python agents/evaluate.py --model runs/ppo/best_model.zip --scenarios single several \\
         --episodes 20 --json eval.json --plot eval.png
     python agents/evaluate.py --episodes 5          # the baselines alone
     python agents/evaluate.py --rows 8 --cols 8 --methods ccc scripted --episodes 5
+
+``--model`` takes any saved policy and tells its format from the files
+(``swarm_env.policies.models``): an SB3 ``.zip`` (``agents/train_ppo.py``; row ``sb3``), a
+BenchMARL checkpoint ``checkpoint_<frames>.pt`` with ``config.pkl`` two folders up, or a
+folder holding one: a model exported into ``agents/models/``
+(``swarm_env.training.benchmarl.export``), an experiment folder or a run folder of
+``agents/marl_benchmark.py``, whose newest checkpoint that loads is used (row
+``benchmarl``), or an RLlib checkpoint folder (``agents/train_rllib.py``; row ``rllib``).
+A path that is none of these is an error naming what each format looks like.
 
 Every policy meets the same seeded strikes (``swarm_env.scenarios``, held-out seeds from
 10000 by default). Prints, per scenario and policy, the mean and 95% interval of coverage,
@@ -19,7 +31,8 @@ A model trained through the shift layer (``agents/train_ppo.py --action-layer sh
 JSON beside the model. ``--methods shift-scripted`` is the shift layer's rule policy,
 ``guidance`` its guidance without shifts.
 
-SB3 model files are pickles: they can run code when loaded. Load only trusted models.
+All three formats hold pickles (SB3 zips, BenchMARL's config.pkl and checkpoints, RLlib's
+checkpoints): loading one can run arbitrary code. Load only models you trust.
 """
 
 from __future__ import annotations
@@ -37,6 +50,7 @@ from swarm_env.cli import (
 )
 from swarm_env.cli import seed as seed_type
 from swarm_env.evaluation.comparison import EVALUATION_COLUMNS, run_and_report
+from swarm_env.policies.models import model_format
 from swarm_env.scenarios import EVAL_SEEDS, SCENARIOS
 
 BASELINES = ("ccc", "no-repair", "random", "scripted", "shift-scripted", "guidance")
@@ -48,9 +62,10 @@ def run(model: str | None = None, algo: str = "PPO", methods=DEFAULT_BASELINES,
         quick: bool = False, json_path: str | None = None, plot_path: str | None = None,
         progress: bool = True, quiet: bool = False, video: str | None = None,
         env: dict | None = None) -> dict:
-    """Evaluate ``model`` (if given) and ``methods``; print the table; return the report
-    (``env``: env arguments of every scenario, such as the grid)."""
-    return run_and_report((["sb3"] if model else []) + list(methods), list(scenarios),
+    """Evaluate ``model`` (if given: any format of ``swarm_env.policies.models``, its row
+    named after the format) and ``methods``; print the table; return the report (``env``:
+    env arguments of every scenario, such as the grid)."""
+    return run_and_report(([model_format(model)] if model else []) + list(methods), list(scenarios),
                           episodes, seed, quick=quick, model=model, algo=algo,
                           columns=EVALUATION_COLUMNS, title="evaluation", json_path=json_path,
                           plot_path=plot_path, video_path=video, progress=progress,
@@ -59,7 +74,9 @@ def run(model: str | None = None, algo: str = "PPO", methods=DEFAULT_BASELINES,
 
 def build_parser() -> ArgumentParser:
     """The command line (``--help``)."""
-    p = ArgumentParser(description=__doc__.splitlines()[0])
+    p = ArgumentParser(description=__doc__.splitlines()[0],
+                       epilog="Models are pickles (SB3 zips, BenchMARL and RLlib checkpoints): "
+                              "loading one can run arbitrary code; load only trusted models.")
     p.add_argument("--methods", nargs="+", choices=BASELINES, default=list(DEFAULT_BASELINES),
                    help="baselines next to the model (default: ccc no-repair random)")
     p.add_argument("--scenarios", nargs="+", choices=sorted(SCENARIOS),

@@ -212,11 +212,14 @@ def grid_overrides(args: argparse.Namespace) -> dict:
 
 
 def add_comparison_flags(parser: argparse.ArgumentParser, plot_help: str) -> None:
-    """The flags every comparison script shares: ``--model``/``--algo`` (an SB3 model as
-    method 'sb3'), ``--json``, ``--plot`` (a PNG), ``--video`` and ``--no-progress``;
+    """The flags every comparison script shares: ``--model``/``--algo`` (a saved model: an
+    SB3 zip, a BenchMARL checkpoint or an RLlib checkpoint, as the method of its format),
+    ``--json``, ``--plot`` (a PNG), ``--video`` and ``--no-progress``;
     :func:`check_comparison_flags` checks them."""
     add_input(parser, "--model", metavar="PATH",
-              help="an SB3 model file to add as method 'sb3' (pickle: trusted only)")
+              help="a saved model to add as a method: an SB3 .zip (method 'sb3'), a "
+                   "BenchMARL checkpoint_*.pt or a folder holding one ('benchmarl'), an "
+                   "RLlib checkpoint folder ('rllib'); all are pickles: trusted only")
     parser.add_argument("--algo", default="PPO", choices=ALGORITHMS,
                         help="SB3 algorithm of --model (default PPO)")
     add_output(parser, "--json", metavar="PATH", help="write the report as JSON")
@@ -228,11 +231,16 @@ def add_comparison_flags(parser: argparse.ArgumentParser, plot_help: str) -> Non
 
 
 def check_comparison_flags(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
-    """``parser.error`` for a ``--model`` that is not a file or an output that cannot be
-    written (the flags of :func:`add_comparison_flags`)."""
-    if args.model is not None and not Path(args.model).is_file() and \
-            not Path(args.model + ".zip").is_file():
-        parser.error(f"--model: no file at {args.model}")
+    """``parser.error`` for a ``--model`` that is no model of
+    :mod:`swarm_env.policies.models` or an output that cannot be written (the flags of
+    :func:`add_comparison_flags`)."""
+    from swarm_env.policies.models import model_format
+
+    if args.model is not None:
+        try:
+            model_format(args.model)
+        except ValueError as exc:
+            parser.error(f"--model {args.model}: {exc}")
     check_outputs(parser, args)
 
 

@@ -5,7 +5,9 @@ JSON-friendly report; ``format_table`` prints it;
 :func:`swarm_env.evaluation.plots.plot_fig13` draws it.
 Methods (``METHODS``): the paper's CCC, the whole-formation reassignment and its PSO, RRT
 and direct-collocation planners (:mod:`swarm_env.policies.reconfiguration`), the consensus
-law without repair, and any SB3 model (``model=PATH``); any other name of the policy
+law without repair, and any saved model (``model=PATH``: an SB3 zip, a BenchMARL checkpoint
+or an RLlib checkpoint, :mod:`swarm_env.policies.models`; its method is its format's
+name); any other name of the policy
 registry (:mod:`swarm_env.policies.registry`) runs too.
 
 Per episode (all from the env's episode metrics or the recorded trace):
@@ -37,6 +39,7 @@ from swarm_env.evaluation import stats
 from swarm_env.evaluation.runner import EpisodeResult, run_scenario
 from swarm_env.planning.pso import PSOSettings
 from swarm_env.planning.rrt import RRTSettings
+from swarm_env.policies.models import MODEL_FORMATS, model_format
 from swarm_env.policies.registry import QUICK_PSO, check_policy_name, make_policy
 from swarm_env.scenarios import EVAL_SEEDS, get_scenario
 
@@ -124,8 +127,9 @@ def run_comparison(methods: Iterable[str] = METHODS, scenarios: Iterable[str] = 
     """Run every method on every scenario for seeds seed .. seed + episodes - 1.
 
     ``quick`` shortens episodes to ``QUICK_DURATION`` s and the PSO to 20 particles x 20
-    iterations (for tests; the numbers are then not the paper's). ``model``: an SB3 model
-    file, added as method ``sb3``. ``on_episode(row)`` is called after every episode (a
+    iterations (for tests; the numbers are then not the paper's). ``model``: a saved model,
+    added as the method of its format (``sb3``, ``benchmarl``, ``rllib``) unless one is in
+    ``methods``. ``on_episode(row)`` is called after every episode (a
     progress bar). ``env``: env arguments every scenario is played with (``rows`` and
     ``cols``, say; the report's ``settings["env"]`` when given). Returns the report
     (``settings``, ``episodes``, ``summary``).
@@ -135,8 +139,8 @@ def run_comparison(methods: Iterable[str] = METHODS, scenarios: Iterable[str] = 
         get_scenario(name)
     for name in methods:
         check_policy_name(name)
-    if model is not None and "sb3" not in methods:
-        methods.append("sb3")
+    if model is not None and not any(m in MODEL_FORMATS for m in methods):
+        methods.append(model_format(model))
     if not isinstance(episodes, (int, np.integer)) or episodes < 1:
         raise ValueError(f"episodes must be an integer >= 1 (got {episodes!r})")
     seeds = [seed + k for k in range(episodes)]
@@ -144,15 +148,15 @@ def run_comparison(methods: Iterable[str] = METHODS, scenarios: Iterable[str] = 
     if quick:
         overrides["max_cycles"] = int(round(QUICK_DURATION / 0.1))
     rows = []
-    sb3_policy = None
+    loaded = {}  # a saved model's policy, loaded once
     for scenario in scenarios:
         for s in seeds:
             config = make_config(**get_scenario(scenario).env_kwargs(s, **overrides))
             for method in methods:
-                if method == "sb3":  # load once, reuse
-                    sb3_policy = sb3_policy or make_policy("sb3", config, model=model,
-                                                           algo=algo)
-                    policy = sb3_policy
+                if method in MODEL_FORMATS:  # load once, reuse
+                    if method not in loaded:
+                        loaded[method] = make_policy(method, config, model=model, algo=algo)
+                    policy = loaded[method]
                 else:
                     policy = make_policy(method, config, seed=s, quick=quick)
                 timed = TimedPolicy(policy)
@@ -252,8 +256,8 @@ def run_and_report(methods, scenarios, episodes: int, seed: int, *, quick: bool 
     from tqdm import tqdm
 
     methods = list(methods)
-    total = len(scenarios) * episodes * (len(methods) + (model is not None
-                                                         and "sb3" not in methods))
+    total = len(scenarios) * episodes * (len(methods) + (
+        model is not None and not any(m in MODEL_FORMATS for m in methods)))
     with tqdm(total=total, desc=title, disable=not progress, file=sys.stderr) as bar:
         def tick(row):
             bar.set_postfix_str(f"{row['scenario']} {row['method']} seed {row['seed']}")

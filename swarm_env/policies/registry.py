@@ -3,8 +3,9 @@
 ``POLICIES`` maps a name to a factory ``factory(config, *, seed, quick, model, algo)``
 that builds the policy for an env made with ``config`` (an :class:`~swarm_env.config.EnvConfig`):
 ``seed`` seeds the planners and the random baseline, ``quick`` gives the PSO its small test
-budget (:data:`QUICK_PSO`), ``model`` and ``algo`` name an SB3 model file and its algorithm
-(method ``sb3``). :func:`make_policy` looks a name up; the Fig. 13 comparison
+budget (:data:`QUICK_PSO`), ``model`` names a saved model and ``algo`` its SB3 algorithm
+(methods ``sb3``, ``benchmarl`` and ``rllib``, one per format of
+:mod:`swarm_env.policies.models`). :func:`make_policy` looks a name up; the Fig. 13 comparison
 (:mod:`swarm_env.evaluation.comparison`), ``agents/evaluate.py`` and the MARL benchmark's
 references all build their policies through it. Adding a policy is one entry here.
 """
@@ -44,11 +45,14 @@ def _scripted_shift(shifts: bool) -> PolicyFactory:
     return build
 
 
-def _sb3(config: EnvConfig, *, model: str | None, algo: str, **_):
-    if model is None:
-        raise ValueError("method 'sb3' needs a model path")
-    from swarm_env.policies.sb3 import SB3Policy
-    return SB3Policy(model, algo)
+def _saved(kind: str) -> PolicyFactory:
+    """The factory of a saved model of format ``kind`` (:mod:`swarm_env.policies.models`)."""
+    def build(config: EnvConfig, *, model: str | None, algo: str, **_):
+        if model is None:
+            raise ValueError(f"method {kind!r} needs a model path")
+        from swarm_env.policies.models import load_model
+        return load_model(model, algo, kind)
+    return build
 
 
 POLICIES: dict[str, PolicyFactory] = {
@@ -62,7 +66,9 @@ POLICIES: dict[str, PolicyFactory] = {
     "scripted": lambda config, **_: ScriptedRepairPolicy(config),
     "shift-scripted": _scripted_shift(shifts=True),
     "guidance": _scripted_shift(shifts=False),  # the shift layer's guidance, no shifts
-    "sb3": _sb3,  # an SB3 model file (``model``), loaded with ``algo``
+    "sb3": _saved("sb3"),  # an SB3 model file (``model``), loaded with ``algo``
+    "benchmarl": _saved("benchmarl"),  # a BenchMARL checkpoint or model folder (``model``)
+    "rllib": _saved("rllib"),  # an RLlib checkpoint folder (``model``)
 }
 """Policy name -> factory (module docstring), in the order the error messages list them."""
 

@@ -12,7 +12,8 @@ gives them during training. An actor of the repair roles (``learners="repair"``,
 waits for one), fed to the actor in teams of ``team_size`` (its agent count: the actor is
 shared by the roles and each role reads its own observation, so the split changes nothing);
 every other UAV flies the layer's formation law. :func:`load_benchmarl_policy` restores the
-actor of a BenchMARL checkpoint.
+actor of a BenchMARL checkpoint (a file, an exported model folder or a run folder: the
+newest checkpoint that loads) without writing anything beside it.
 """
 
 from __future__ import annotations
@@ -120,33 +121,111 @@ class TorchRLPolicy:
         return out.get((self.group, "action")).detach().cpu().numpy()
 
 
-def load_benchmarl_policy(checkpoint: str | Path, group: str | None = None) -> TorchRLPolicy:
-    """The actor of a BenchMARL checkpoint (``<experiment>/checkpoints/checkpoint_*.pt``).
+CHECKPOINT_GLOB = "checkpoint_*.pt"
+"""The file names of BenchMARL's checkpoints (``checkpoint_<frames>.pt``)."""
 
-    Rebuilds the experiment with ``Experiment.reload_from_file`` (it needs the
-    ``config.pkl`` BenchMARL writes two folders above the checkpoint, and the task class,
-    ``swarm_env.benchmarl``, importable) with loggers off, and wraps its policy with the
-    task's action layer and learners (``group``: default, the task's).
-    FileNotFoundError when the file is missing; the files are pickles: load only
-    checkpoints from a source you trust.
-    """
-    from benchmarl.experiment import Experiment
 
-    path = Path(checkpoint).expanduser()
-    if not path.is_file():
+def checkpoint_frames(path: Path) -> int:
+    """The frame count in a checkpoint's name (``checkpoint_<frames>.pt``), -1 if none."""
+    tail = path.stem.rpartition("_")[2]
+    return int(tail) if tail.isdigit() else -1
+
+
+def checkpoints(folder: str | Path) -> list[Path]:
+    """The BenchMARL checkpoints of ``folder``, newest (most frames) first: those of an
+    experiment folder or an exported model (``folder/checkpoints/``) and of a run folder
+    holding experiment folders (``folder/*/checkpoints/``)."""
+    folder = Path(folder)
+    found = [*folder.glob(f"checkpoints/{CHECKPOINT_GLOB}"),
+             *folder.glob(f"*/checkpoints/{CHECKPOINT_GLOB}")]
+    return sorted(found, key=lambda f: -checkpoint_frames(f))
+
+
+def latest_checkpoint(folder: str | Path, notify=None) -> Path | None:
+    """The newest checkpoint of ``folder`` (:func:`checkpoints`) that loads, falling back
+    past damaged ones (``notify(message)`` hears about each one skipped), or None."""
+    for path in checkpoints(folder):
+        try:
+            torch.load(path, map_location="cpu", weights_only=False)
+        except Exception as exc:  # noqa: BLE001 - any failure to load: a damaged file
+            if notify:
+                notify(f"skipping the damaged checkpoint {path.name} ({type(exc).__name__})")
+            continue
+        return path
+    return None
+
+
+def benchmarl_checkpoint(path: str | Path) -> Path:
+    """The checkpoint file ``path`` names: a ``checkpoint_*.pt`` file with ``config.pkl``
+    two folders above it, or the newest checkpoint that loads in a folder
+    (:func:`latest_checkpoint`: an exported model, an experiment or a run folder).
+    FileNotFoundError for a missing path, ValueError for one that holds no checkpoint."""
+    path = Path(path).expanduser()
+    if not path.exists():
         raise FileNotFoundError(f"no BenchMARL checkpoint file at {path}")
+    if path.is_dir():
+        found = latest_checkpoint(path)
+        if found is None:
+            raise ValueError(f"{path} holds no BenchMARL checkpoint that loads (looked for "
+                             f"checkpoints/{CHECKPOINT_GLOB} and */checkpoints/"
+                             f"{CHECKPOINT_GLOB})")
+        path = found
     if not (path.parent.parent / "config.pkl").is_file():
         raise ValueError(f"{path} is not a BenchMARL checkpoint: expected config.pkl in "
                          f"{path.parent.parent}")
-    experiment = Experiment.reload_from_file(
-        str(path), experiment_patch={"loggers": [], "create_json": False})
+    return path
+
+
+RELOAD_PATCH = {"loggers": [], "create_json": False, "restore_map_location": "cpu",
+                "sampling_device": "cpu", "train_device": "cpu", "buffer_device": "cpu",
+                "checkpoint_interval": 0, "checkpoint_at_end": False}
+"""ExperimentConfig fields a reload for playing overrides: no loggers, no checkpoints,
+everything on the CPU (``save_folder`` goes to a scratch folder)."""
+
+
+def reload_experiment(checkpoint: str | Path):
+    """The BenchMARL ``Experiment`` of a checkpoint file (:func:`benchmarl_checkpoint`),
+    rebuilt by ``Experiment.reload_from_file`` with :data:`RELOAD_PATCH` and a scratch
+    ``save_folder`` deleted afterwards, so nothing is written beside the checkpoint and
+    the folder it was trained in need not exist; BenchMARL's messages go to stderr."""
+    import contextlib
+    import sys
+    import tempfile
+
+    from benchmarl.experiment import Experiment
+
+    path = benchmarl_checkpoint(checkpoint).resolve()
+    with tempfile.TemporaryDirectory(prefix="swarm-benchmarl-reload-") as scratch, \
+            contextlib.redirect_stdout(sys.stderr):
+        return Experiment.reload_from_file(
+            str(path), experiment_patch={**RELOAD_PATCH, "save_folder": scratch})
+
+
+def load_benchmarl_policy(checkpoint: str | Path, group: str | None = None) -> TorchRLPolicy:
+    """The actor of a BenchMARL checkpoint as a swarm policy.
+
+    ``checkpoint``: a ``<experiment>/checkpoints/checkpoint_*.pt`` file, or a folder holding
+    checkpoints (an exported model of :func:`swarm_env.training.benchmarl.export.
+    export_model`, an experiment folder or a benchmark run folder: the newest one that
+    loads). Rebuilds the experiment (:func:`reload_experiment`: it needs the ``config.pkl``
+    BenchMARL writes two folders above the checkpoint, and the task class,
+    ``swarm_env.benchmarl``, importable) and wraps its policy with the task's action layer
+    and learners (``group``: default, the task's). FileNotFoundError when the path is
+    missing, ValueError when it holds no checkpoint; the files are pickles: load only
+    checkpoints from a source you trust.
+    """
+    experiment = reload_experiment(checkpoint)
     env_kwargs = dict(experiment.task.config.get("env", {}))
     legacy = {k: env_kwargs[k] for k in ("residual_scale", "shift_settings") if k in env_kwargs}
-    return TorchRLPolicy(experiment.policy, group=group,
-                         action_layer=env_kwargs.get("action_layer", "raw"),
-                         layer_settings=env_kwargs.get("layer_settings"),
-                         learners=env_kwargs.get("learners", "uav"),
-                         team_size=env_kwargs.get("team_size"), **legacy)
+    policy = TorchRLPolicy(experiment.policy, group=group,
+                           action_layer=env_kwargs.get("action_layer", "raw"),
+                           layer_settings=env_kwargs.get("layer_settings"),
+                           learners=env_kwargs.get("learners", "uav"),
+                           team_size=env_kwargs.get("team_size"), **legacy)
+    experiment.close()  # the collector's envs; the actor lives on in the policy
+    return policy
 
 
-__all__ = ["TorchRLPolicy", "load_benchmarl_policy"]
+__all__ = ["CHECKPOINT_GLOB", "RELOAD_PATCH", "TorchRLPolicy", "benchmarl_checkpoint",
+           "checkpoint_frames", "checkpoints", "latest_checkpoint", "load_benchmarl_policy",
+           "reload_experiment"]

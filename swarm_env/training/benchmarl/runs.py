@@ -79,25 +79,19 @@ def make_checkpoints_atomic(experiment) -> None:
 
 
 def checkpoints(folder: Path) -> list[Path]:
-    """The BenchMARL checkpoints under ``folder``, newest first."""
-    files = glob.glob(str(folder / "*" / "checkpoints" / "checkpoint_*.pt"))
-    return sorted((Path(f) for f in files), key=lambda f: -int(f.stem.split("_")[-1]))
+    """The BenchMARL checkpoints under ``folder``, newest first
+    (:func:`swarm_env.policies.torchrl.checkpoints`)."""
+    from swarm_env.policies.torchrl import checkpoints as found
+
+    return found(folder)
 
 
 def latest_checkpoint(folder: Path, notify=None) -> Path | None:
     """The newest checkpoint under ``folder`` that loads (``notify(message)`` hears about
-    each one skipped), or None."""
-    import torch
+    each one skipped), or None (:func:`swarm_env.policies.torchrl.latest_checkpoint`)."""
+    from swarm_env.policies.torchrl import latest_checkpoint as newest
 
-    for path in checkpoints(folder):
-        try:
-            torch.load(path, map_location="cpu", weights_only=False)
-        except Exception as exc:  # noqa: BLE001 - any failure to load: a damaged file
-            if notify:
-                notify(f"skipping the damaged checkpoint {path.name} ({type(exc).__name__})")
-            continue
-        return path
-    return None
+    return newest(folder, notify)
 
 
 def _csv_rows(pattern: str) -> dict[int, float]:
