@@ -3,6 +3,8 @@
     python bench/bench_marl.py                      # to runs/bench/ (a new file)
     python bench/bench_marl.py --update-record      # ... to bench/RESULTS_MARL.md, the record
     python bench/bench_marl.py --quick              # a few seconds: smoke test, writes nothing
+    python bench/bench_marl.py --recipes            # the tuned recipe beside the first round
+    python bench/bench_marl.py --recipes --update-record   # ... bench/RESULTS_MARL_RECIPES.md
 
 Entries, the same BenchMARL MAPPO config (``swarm_env.training.benchmarl.benchmark``'s
 batch sizes, MLP and optimiser) and the same frames per batch on each
@@ -15,6 +17,14 @@ Each repeat, per entry in turn: one collection of a batch and one update on it, 
 apart; one warm-up batch first. Medians over repeats, entries interleaved inside each
 repeat so that load on a shared machine hits them alike: compare the ratios. A peer that
 fails to import is an error. Frames are env steps of one swarm (36 agent-steps each).
+
+``--recipes`` measures instead the end-to-end rate of learning
+(:mod:`swarm_env.benchmarking.marl_recipes`): the repair ladder's tuned recipe (MAPPO and
+IPPO on ``swarm/repair_suite``, 8 repair roles per swarm) beside the first round's MAPPO on
+``swarm/train`` (36 agents per swarm, ``agents/marl_benchmark.py --task train``), each with
+its own batch sizes (``--envs``/``--steps`` do not apply), collection and update timed
+apart, medians over ``--repeats`` interleaved iterations; its record is
+``bench/RESULTS_MARL_RECIPES.md``.
 """
 
 from __future__ import annotations
@@ -28,6 +38,7 @@ from swarm_env.benchmarking import harness
 from swarm_env.cli import ArgumentParser, add_output, check_output, positive_int, run_cli
 
 RESULTS = Path(__file__).with_name("RESULTS_MARL.md")
+RECIPES_RESULTS = Path(__file__).with_name("RESULTS_MARL_RECIPES.md")
 RUNS = Path(__file__).resolve().parents[1] / "runs" / "bench"
 
 
@@ -36,13 +47,18 @@ def build_parser() -> ArgumentParser:
     p = ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="tiny batches, one repeat, no file")
     p.add_argument("--repeats", type=positive_int, default=3, help="timed repeats (3)")
-    p.add_argument("--envs", type=positive_int, default=8, help="envs per batch (8)")
-    p.add_argument("--steps", type=positive_int, default=150,
+    p.add_argument("--envs", type=positive_int, default=None, help="envs per batch (8)")
+    p.add_argument("--steps", type=positive_int, default=None,
                    help="steps per env per batch (150)")
+    p.add_argument("--recipes", action="store_true",
+                   help="the tuned recipe (repair_suite, MAPPO and IPPO) beside the first "
+                        "round's MAPPO on swarm/train, each with its own batch sizes; record: "
+                        "bench/RESULTS_MARL_RECIPES.md")
     add_output(p, "--output", type=Path, default=None, suffix=".md",
                help="markdown results file (default: a new file in runs/bench/)")
     p.add_argument("--update-record", action="store_true",
-                   help="write the committed record bench/RESULTS_MARL.md")
+                   help="write the committed record bench/RESULTS_MARL.md (with --recipes: "
+                        "bench/RESULTS_MARL_RECIPES.md)")
     return p
 
 
@@ -52,6 +68,11 @@ def main(argv=None) -> dict:
     args = p.parse_args(argv)
     if args.update_record and args.output is not None:
         p.error("--update-record writes bench/RESULTS_MARL.md: give it or --output, not both")
+    if args.recipes and (args.envs is not None or args.steps is not None):
+        p.error("--envs/--steps set the peers' batch; --recipes runs each recipe's own")
+    if args.recipes:
+        return recipes(p, args, argv)
+    args.envs, args.steps = args.envs or 8, args.steps or 150
     if args.quick:
         args.envs, args.steps, args.repeats = 2, 10, 1
     output = harness.results_path("bench_marl", RESULTS, RUNS, args.output, args.update_record,
@@ -75,6 +96,30 @@ def main(argv=None) -> dict:
         t = marl.measure(settings, args.repeats, Path(folder))
     lines = marl.report(t, settings, args.repeats, harness.command("bench/bench_marl.py", argv),
                         load_before, time.perf_counter() - started)
+    harness.publish(lines, output)
+    return t
+
+
+def recipes(p: ArgumentParser, args, argv) -> dict:
+    """``--recipes``: the tuned recipe beside the first round (module docstring)."""
+    output = harness.results_path("bench_marl_recipes", RECIPES_RESULTS, RUNS, args.output,
+                                  args.update_record, args.quick)
+    check_output(p, "--output", None if output is None else str(output), suffix=".md")
+    import torch
+
+    import swarm_env.benchmarl  # noqa: F401  (registers the BenchMARL swarm tasks)
+    from swarm_env.benchmarking import marl_recipes
+
+    repeats = 1 if args.quick else args.repeats
+    settings = marl_recipes.recipe_settings(args.quick)
+    torch.set_num_threads(1)
+    load_before = harness.load()
+    started = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="bench_marl_recipes-") as folder:
+        t = marl_recipes.measure(settings, repeats, Path(folder))
+    lines = marl_recipes.report(t, settings, repeats,
+                                harness.command("bench/bench_marl.py", argv), load_before,
+                                time.perf_counter() - started)
     harness.publish(lines, output)
     return t
 

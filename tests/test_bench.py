@@ -135,6 +135,28 @@ def test_torch_bench_quick_run_and_bad_devices_and_peers(tmp_path, capsys):
     assert not bad.exists()
 
 
+def test_marl_recipes_quick_run_puts_the_tuned_recipe_beside_the_first_round(tmp_path,
+                                                                            capsys):
+    """bench/bench_marl.py --recipes end to end in quick mode (no timing assertions): the
+    first round's MAPPO batches all 36 UAVs of a swarm, the tuned recipe's MAPPO and IPPO
+    only the 8 repair roles; --envs/--steps do not apply to it (one-line error)."""
+    pytest.importorskip("benchmarl")
+    module = load_script("bench/bench_marl.py")
+    out = tmp_path / "recipes.md"
+    result = module.main(["--recipes", "--quick", "--output", str(out)])
+    assert {e: r["agents"] for e, r in result.items()} == {
+        "first-round": 36, "tuned-mappo": 8, "tuned-ippo": 8}
+    assert all(r["collection"] > 0 and r["update"] > 0 for r in result.values())
+    text = out.read_text()
+    assert "`swarm/repair_suite`, 8 roles" in text and "goal >= 3x" in text
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as exc:
+        module.main(["--recipes", "--quick", "--envs", "4", "--output", str(tmp_path / "b.md")])
+    assert exc.value.code == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert "--recipes" in line and not (tmp_path / "b.md").exists()
+
+
 def test_collocation_scaling_rows(capsys):
     module = load_script("bench/collocation_scaling.py")
     rows = module.main(["--sizes", "3", "--solvers", "SLSQP", "--time-limit", "5"])

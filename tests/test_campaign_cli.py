@@ -60,6 +60,7 @@ SEMANTIC = [
     ("bench/bench_torch.py", ["--device", "tpu", "--quick"], "--device"),
     ("bench/bench_torch.py", ["--device", "cpu:0", "--quick"], "--device"),
     ("bench/bench_marl.py", ["--update-record", "--output", "{tmp}/x.md"], "--update-record"),
+    ("bench/bench_marl.py", ["--recipes", "--quick", "--steps", "5"], "--recipes"),
     ("agents/train_ppo.py", ["--output", "{tmp}/run", "--shift-setting", "brake_accel=3"],
      "shift"),
     ("agents/train_ppo.py", ["--output", "{tmp}/run", "--action-layer", "shift",

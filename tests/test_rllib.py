@@ -108,6 +108,24 @@ def test_a_checkpoint_loads_from_a_relative_path(trained, monkeypatch):
     assert policy.env_kwargs == rllib.load_policy(checkpoint).env_kwargs
 
 
+def test_the_evaluation_cli_plays_a_checkpoint_beside_the_baselines(trained, tmp_path, capsys):
+    """agents/evaluate.py --model takes the checkpoint folder (format told from its files)
+    and prints it in the table of CCC and the baselines, as row 'rllib'."""
+    from conftest import load_script
+
+    report = tmp_path / "eval.json"
+    load_script("agents/evaluate.py").main(
+        ["--model", str(checkpoint_of(trained)), "--rows", "2", "--cols", "2", "--quick",
+         "--episodes", "1", "--scenarios", "single", "--methods", "no-repair",
+         "--json", str(report), "--no-progress"])
+    out = capsys.readouterr().out
+    assert [line.split()[1] for line in out.splitlines() if line.startswith("single")] == \
+        ["rllib", "no-repair"]
+    mine, baseline = json.loads(report.read_text())["episodes"]
+    assert mine["method"] == "rllib" and 0.0 < mine["coverage_mean"] <= 1.0
+    assert mine["energy"] != baseline["energy"]  # the policy's actions reach the env
+
+
 def test_cli_evaluates_a_checkpoint_on_held_out_seeds(trained, tmp_path, capsys):
     cli = load_cli()
     report = tmp_path / "eval.json"
