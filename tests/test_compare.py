@@ -13,6 +13,7 @@ from swarm_env.config import make_config
 from swarm_env.evaluation.comparison import METHODS, format_table, run_comparison
 from swarm_env.policies import registry
 from swarm_env.policies.base import Policy
+from swarm_env.policies.models import MODEL_FORMATS
 from swarm_env.scenarios import scenario_kwargs
 from swarm_env.sim.observation import OBS_DIM
 
@@ -84,8 +85,8 @@ def test_run_comparison_summarises_with_intervals():
 def test_the_registry_builds_every_method_seeded():
     config = make_config()
     for name in registry.POLICIES:
-        if name == "sb3":
-            with pytest.raises(ValueError, match="needs a model path"):
+        if name in MODEL_FORMATS:  # a saved model's method needs its path
+            with pytest.raises(ValueError, match=f"'{name}' needs a model path"):
                 registry.make_policy(name, config)
             continue
         assert isinstance(registry.make_policy(name, config, seed=3), Policy), name
@@ -93,7 +94,7 @@ def test_the_registry_builds_every_method_seeded():
     assert (quick.seed, quick.particles, quick.iterations) == (7, 20, 20)
     assert registry.make_policy("pso", config, seed=7).pso.particles > 20
     assert registry.make_policy("rrt", config, seed=5).rrt.seed == 5
-    with pytest.raises(ValueError, match="choose from ccc, .* or sb3"):
+    with pytest.raises(ValueError, match="choose from ccc, .*, sb3, benchmarl or rllib"):
         registry.make_policy("nope", config)
 
 
