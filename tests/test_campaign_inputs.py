@@ -2,6 +2,8 @@
 a policy's ``requires_grad`` tensor as the action, 0-d arrays and tensors as seeds, odd
 ``indices`` in the SB3 VecEnv calls, and sizes above what memory can hold."""
 
+import importlib.util
+
 import numpy as np
 import pytest
 from conftest import expect_error
@@ -163,3 +165,20 @@ def test_torchrl_steps_a_requires_grad_action_as_its_values(layer, backend):
         td["uav", "action"] = values.clone().requires_grad_(grad)
         rewards.append(env.step(td)["next", "uav", "reward"].detach())
     torch.testing.assert_close(rewards[1], rewards[0], rtol=0, atol=0)
+
+
+# --------------------------------- defect 13: JSON nested past the parser, everywhere
+def test_every_json_reader_names_a_file_nested_past_the_parser(tmp_path):
+    from swarm_env.envs.layers.registry import layer_from_json
+    from swarm_env.evaluation.seed_report import load_report
+    from swarm_env.training.sb3.config import load_config
+    from swarm_env.validation import read_json
+
+    nested = tmp_path / "model.json"
+    nested.write_text('{"train": ' + "[" * 100_000 + "]" * 100_000 + "}")
+    readers = [lambda p: read_json(p, "file"), layer_from_json, load_config, load_report]
+    if importlib.util.find_spec("benchmarl"):
+        from swarm_env.training.benchmarl.export import read_model_info
+        readers.append(lambda p: read_model_info(p.parent))
+    for read in readers:
+        expect_error(lambda read=read: read(nested), str(nested), "recursion")

@@ -9,7 +9,6 @@ from a source you trust.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -26,6 +25,7 @@ except ImportError as exc:  # pragma: no cover - exercised only without the extr
 
 from swarm_env.envs.rllib import ENV_CONFIG_FILE, POLICY_ID
 from swarm_env.policies.base import stack_observations
+from swarm_env.validation import read_json
 
 _RLMODULE_SUBDIR = Path("learner_group", "learner", "rl_module")
 
@@ -110,10 +110,10 @@ def load_policy(checkpoint: str | Path) -> RLlibPolicy:
     env_kwargs = None
     meta_file = root / ENV_CONFIG_FILE
     if meta_file.is_file():
-        try:
-            env_kwargs = json.loads(meta_file.read_text())["env_kwargs"]
-        except (ValueError, KeyError) as exc:
-            raise ValueError(f"cannot read {meta_file}: {exc}") from exc
+        meta = read_json(meta_file, "RLlib env config")
+        if not isinstance(meta, dict) or "env_kwargs" not in meta:
+            raise ValueError(f"cannot read {meta_file}: no 'env_kwargs' in it")
+        env_kwargs = meta["env_kwargs"]
     return RLlibPolicy(module, env_kwargs, path)
 
 

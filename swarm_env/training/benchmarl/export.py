@@ -26,6 +26,8 @@ import pickle
 import shutil
 from pathlib import Path
 
+from swarm_env.validation import read_json
+
 CONFIG_PARTS = ("task", "task_config", "algorithm_config", "model_config", "seed",
                 "experiment_config", "critic_model_config", "callbacks")
 """The objects BenchMARL pickles into ``config.pkl``, in order
@@ -66,8 +68,8 @@ def standalone_config(parts: dict) -> dict:
 def _run_json(folder: Path, name: str) -> dict | None:
     """``folder/name`` as JSON, or None when absent or unreadable."""
     try:
-        return json.loads((folder / name).read_text())
-    except (OSError, ValueError):
+        return read_json(folder / name, "run file")
+    except ValueError:
         return None
 
 
@@ -137,11 +139,12 @@ def export_model(run_folder: str | Path, dest: str | Path) -> Path:
 
 
 def read_model_info(folder: str | Path) -> dict:
-    """The ``model.json`` of an exported model folder; FileNotFoundError when absent."""
+    """The ``model.json`` of an exported model folder; FileNotFoundError when absent,
+    ValueError naming it when unreadable (:func:`~swarm_env.validation.read_json`)."""
     path = Path(folder) / MODEL_INFO
     if not path.is_file():
         raise FileNotFoundError(f"no {MODEL_INFO} in {folder}: not an exported model")
-    return json.loads(path.read_text())
+    return read_json(path, "exported model's info")
 
 
 __all__ = ["CONFIG_PARTS", "MODEL_INFO", "MODEL_INFO_FIELDS", "export_model", "model_info",
