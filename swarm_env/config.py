@@ -14,7 +14,9 @@ configs at the ranges' extremes). Cross-field rules on top: ``rows * cols`` UAVs
 whole multiple of ``sim_dt``, ``accel_limit_z < gravity``, ``fill_radius < spacing / 2``,
 ``footprint`` in ``[0.01, 100] x spacing``, ``comm_radius >= spacing`` and the RK4 rule:
 ``sim_dt`` times the fastest rate of the model is at most ``RK4_STABILITY`` (see
-:meth:`EnvConfig.fastest_rate`). ``device`` and ``dtype`` only with ``backend="torch"``.
+:meth:`EnvConfig.fastest_rate`). ``device`` and ``dtype`` only with ``backend="torch"``,
+which has the perfect links only (``comm_config.perfect_link_violations``). Knowledge
+tables (``comm.knowledge``, ``observation="local"``) for at most ``MAX_KNOWLEDGE_UAVS``.
 
 :func:`make_config` builds an :class:`EnvConfig` from the flat keyword arguments accepted by
 ``swarm_env.parallel_env(...)`` and rejects unknown names with ``TypeError``.
@@ -30,6 +32,16 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from swarm_env.comm_config import (  # noqa: F401 - gathered here for users
+    COMM_FIELD_DOCS,
+    JAM_FIELD_DOCS,
+    MAX_HOLD,
+    MAX_KNOWLEDGE_UAVS,
+    MAX_LATENCY,
+    CommConfig,
+    JamEvent,
+    perfect_link_violations,
+)
 from swarm_env.parameters import (  # noqa: F401 - gathered here for users
     ACTION_MODES,
     BACKENDS,
@@ -40,6 +52,7 @@ from swarm_env.parameters import (  # noqa: F401 - gathered here for users
     MAX_STRIKE_RATE,
     MAX_UAVS,
     MAX_UAVS_NUMPY,
+    OBSERVATIONS,
     RANGES,
     RK4_STABILITY,
     TARGETING,
@@ -111,10 +124,12 @@ class EnvConfig(PlainFields):
     envelope_radius: float | None = 300.0
     disturbance_phase: str = "random"
     obs_clip: float = 10.0
+    observation: str = "global"
     backend: str = "auto"
     device: str | None = None
     dtype: str | None = None
     strikes: StrikeConfig = field(default_factory=StrikeConfig)
+    comm: CommConfig = field(default_factory=CommConfig)
     reward: RewardWeights = field(default_factory=RewardWeights)
     quad: QuadrotorParams = field(default_factory=QuadrotorParams)
     attitude: AttitudeGains = field(default_factory=AttitudeGains)
@@ -162,6 +177,11 @@ class EnvConfig(PlainFields):
         return rates[name], name
 
     @property
+    def tracks_knowledge(self) -> bool:
+        """Whether the knowledge tables are kept (``comm.knowledge``, or observing local)."""
+        return self.comm.knowledge or self.observation == "local"
+
+    @property
     def torch_device(self) -> str:
         """The torch backend's device: ``device``, or ``"cpu"`` when it is None."""
         return "cpu" if self.device is None else self.device
@@ -184,6 +204,9 @@ class EnvConfig(PlainFields):
         check_instance(owner, "reward", self.reward, RewardWeights)
         check_instance(owner, "quad", self.quad, QuadrotorParams)
         check_instance(owner, "attitude", self.attitude, AttitudeGains)
+        check_instance(owner, "comm", self.comm, CommConfig)
+        self.comm.validate()
+        check_choice(owner, "observation", self.observation, tuple(OBSERVATIONS))
         self.quad.validate()
         self.attitude.validate()
         self.reward.validate()
@@ -198,6 +221,9 @@ class EnvConfig(PlainFields):
                 self.backend if self.backend != "auto" else "numpy")
             fail(owner, "rows*cols", f"between 2 and {most} UAVs on the {name} backend",
                  self.num_uavs)
+        if self.tracks_knowledge and self.num_uavs > MAX_KNOWLEDGE_UAVS:
+            fail(owner, "rows*cols", f"at most {MAX_KNOWLEDGE_UAVS} UAVs with comm.knowledge "
+                 "or observation='local' (tables of every slot)", self.num_uavs)
         for name in ("spacing", "altitude", "sim_dt", "control_dt", "scatter_xy",
                      "accel_limit_xy", "accel_limit_z", "torque_limit",
                      "fill_altitude_tolerance", "safe_distance", "restored_coverage",
@@ -216,13 +242,16 @@ class EnvConfig(PlainFields):
 
     def _validate_torch(self, owner: str) -> None:
         """``device`` and ``dtype``: None but with the torch backend, where torch must be
-        installed and the device must exist (torch is imported only in that case)."""
+        installed, the device must exist (torch is imported only then), the links perfect."""
         if self.backend != "torch":
             for name in ("device", "dtype"):
                 if getattr(self, name) is not None:
                     fail(owner, name, f"None unless backend='torch' (backend is "
                          f"{self.backend!r})", getattr(self, name))
             return
+        for name, default, value in perfect_link_violations(self.comm, self.observation):
+            fail(owner, name, f"{default!r} on the torch backend (use 'numba' or 'numpy' "
+                 "for it)", value)
         if self.dtype is not None:
             check_choice(owner, "dtype", self.dtype, TORCH_DTYPES)
         rule = "'cpu', 'cuda' or 'cuda:<index>'"
@@ -323,15 +352,18 @@ FIELD_DOCS: dict[str, str] = {
     "envelope_radius": "a UAV farther than this from its slot is out of bounds (m; None: off)",
     "disturbance_phase": "'random' phases per UAV and channel, or 'zero' (the paper's)",
     "obs_clip": "observations are clipped to +-obs_clip",
+    "observation": "'global' (the sim's geometry) or 'local' (what reached the UAV; docs/env.md)",
     "backend": "per-step work: 'auto' (numba when installed), 'numba', 'numpy' or 'torch'",
     "device": "'torch' only: 'cpu' (None), 'cuda', 'cuda:<index>' (docs/backends.md)",
     "dtype": "'torch' only: 'float64' (None) or 'float32'",
     "strikes": "a schedule [(t, ['uav_26', ...]), ...] or a dict of StrikeConfig fields",
+    "comm": "the communication model (CommConfig or a dict of its fields; see below)",
     "reward": "reward weights (RewardWeights; keyword reward_weights)",
     "quad": "quadrotor model, Table 1 (QuadrotorParams; keyword quadrotor)",
     "attitude": "attitude-loop gains, Table 2 (AttitudeGains; keyword attitude_gains)",
 }
 """One line per :class:`EnvConfig` field for the docs' argument table (tested complete)."""
+
 
 
 def agent_number(name: str | int, num_uavs: int) -> int:
@@ -385,6 +417,7 @@ def _unknown_message(unknown: Sequence[str], valid: set[str], what: str) -> str:
 
 
 _NESTED = {
+    "comm": ("comm", CommConfig),
     "reward_weights": ("reward", RewardWeights),
     "quadrotor": ("quad", QuadrotorParams),
     "attitude_gains": ("attitude", AttitudeGains),
@@ -395,9 +428,9 @@ def make_config(**kwargs: Any) -> EnvConfig:
     """Build and validate an EnvConfig from ``parallel_env`` keyword arguments.
 
     Accepts every EnvConfig field plus ``strikes`` (None, a StrikeConfig, a dict of its
-    fields or a schedule list), ``reward_weights``, ``quadrotor`` and ``attitude_gains``
-    (dataclass or dict). Raises TypeError for unknown names and ValueError (FieldTypeError
-    for a wrong type) for bad values.
+    fields or a schedule list), ``comm``, ``reward_weights``, ``quadrotor`` and
+    ``attitude_gains`` (dataclass or dict). Raises TypeError for unknown names and
+    ValueError (FieldTypeError for a wrong type) for bad values.
     """
     fields = {f.name for f in dataclasses.fields(EnvConfig)} - {"reward", "quad", "attitude"}
     valid = fields | set(_NESTED)

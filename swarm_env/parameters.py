@@ -12,6 +12,7 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
+from swarm_env.comm_config import COMM_RANGES, JamEvent, jam_event
 from swarm_env.validation import (
     FieldTypeError,
     PlainFields,
@@ -39,6 +40,16 @@ TARGETING: dict[str, str] = {
 """How a random strike picks its victims: mode -> description (``StrikeConfig.targeting``;
 the rules are ``swarm_env.sim.strikes.TARGET_RULES``, the docs' table comes from here)."""
 TARGETING_MODES = tuple(TARGETING)
+OBSERVATIONS: dict[str, str] = {
+    "global": "the sim's geometry: own state, linked neighbours, holes, the global matching "
+              "and counts (docs/env.md, 'Observation')",
+    "local": "only what reached the UAV: own state, heard neighbours' messages, relayed "
+             "hole knowledge and a matching on its own beliefs (docs/env.md, 'Local "
+             "observation')",
+}
+"""``EnvConfig.observation``: mode -> description (the layouts and builders are
+``swarm_env.sim.observation_modes.OBSERVATION_MODES``; an import-time check keeps them
+in step)."""
 BACKENDS = ("auto", "numba", "numpy", "torch")
 TORCH_DTYPES = ("float64", "float32")  # EnvConfig.dtype, torch backend only
 DISTURBANCE_PHASES = ("random", "zero")
@@ -102,6 +113,7 @@ RANGES: dict[str, Range] = {
     "StrikeConfig.rate": Range(0.0, MAX_STRIKE_RATE, "strikes/s"),
     "StrikeConfig.start_time": Range(0.0, None, "s"),
     "StrikeConfig.schedule.time": Range(0.0, None, "s"),
+    **COMM_RANGES,  # jamming zones and the communication model (swarm_env.comm_config)
 }
 """Accepted range of every physical field, ``"Owner.field"`` -> :class:`Range` (with unit).
 
@@ -208,6 +220,10 @@ class StrikeConfig(PlainFields):
     ``targeting``, one of :data:`TARGETING` (``random``, ``interior``, ``region`` with
     ``region`` slot names or 1-based numbers, ``cluster``, ``leading``).
 
+    ``jamming`` is a sequence of :class:`JamEvent` (or dicts of its fields, or tuples
+    ``(time, duration, (x, y), radius[, (vx, vy)])``): zones that cut every link with an
+    end inside them while they are active.
+
     Names (``"uav_26"``) are stored as numbers and the schedule sorted by time.
     """
 
@@ -218,10 +234,13 @@ class StrikeConfig(PlainFields):
     region: tuple[int, ...] = ()
     start_time: float = 0.0
     max_strikes: int | None = None
+    jamming: tuple[JamEvent, ...] = ()
 
     def __post_init__(self) -> None:
         super().__post_init__()
         object.__setattr__(self, "schedule", _normal_schedule(self.schedule))
+        if isinstance(self.jamming, tuple):
+            object.__setattr__(self, "jamming", tuple(jam_event(e) for e in self.jamming))
         if isinstance(self.region, tuple):
             object.__setattr__(self, "region", _normal_targets(self.region))
 
@@ -241,6 +260,15 @@ class StrikeConfig(PlainFields):
                      event, FieldTypeError)
             ranged_real(owner, f"schedule[{i}].time", event[0], "StrikeConfig.schedule.time")
             check_uav_numbers(owner, f"schedule[{i}].uavs", event[1], num_uavs, min_length=1)
+        jams = check_sequence(owner, "jamming", self.jamming, "a list of jamming zones "
+                              "(JamEvent, a dict of its fields or (time, duration, (x, y), "
+                              "radius[, (vx, vy)]))")
+        for i, event in enumerate(jams):
+            if not isinstance(event, JamEvent):
+                fail(owner, f"jamming[{i}]", "a JamEvent, a dict with time, duration, "
+                     "centre, radius[, velocity] or a tuple (time, duration, (x, y), "
+                     "radius[, (vx, vy)])", event, FieldTypeError)
+            event.validate(f"{owner}.jamming[{i}]")
         region = check_uav_numbers(owner, "region", self.region, num_uavs)
         if self.targeting == "region" and not region:
             fail(owner, "region", "a list of slot numbers when targeting='region'", self.region)
@@ -286,5 +314,6 @@ class RewardWeights(PlainFields):
         for f in dataclasses.fields(self):
             ranged_real("RewardWeights", f.name, getattr(self, f.name), "RewardWeights.*")
         return self
+
 
 

@@ -209,6 +209,12 @@ def _build(key, value):
         return make_config(reward_weights={"holes": value})
     if name == "schedule.time":
         return make_config(strikes=[(value, [1])])
+    if owner == "CommConfig":
+        return make_config(comm={name: value})
+    if owner == "JamEvent":
+        jam = {"time": 1.0, "duration": 1.0, "centre": (0.0, 0.0), "radius": 5.0}
+        jam[name] = (value, value) if name in ("centre", "velocity") else value
+        return make_config(strikes={"jamming": [jam]})
     return make_config(strikes={name: value})
 
 
@@ -219,7 +225,9 @@ def _just_outside(bound, side):
 
 FIELD_NAME = {"EnvConfig.footprint/spacing": "EnvConfig.footprint",
               "RewardWeights.*": "RewardWeights.holes",
-              "StrikeConfig.schedule.time": r"StrikeConfig.schedule\[0\].time"}
+              "StrikeConfig.schedule.time": r"StrikeConfig.schedule\[0\].time",
+              **{f"JamEvent.{name}": rf"StrikeConfig.jamming\[0\].{name}"
+                 for name in ("time", "duration", "centre", "radius", "velocity")}}
 
 
 @pytest.mark.parametrize("key", sorted(RANGES))
@@ -235,7 +243,7 @@ def test_values_outside_the_documented_ranges_raise_naming_the_field(key):
         with pytest.raises(ValueError, match=name) as info:
             _build(key, value)
         assert repr(value) in str(info.value) or "footprint" in key or "scatter_z" in key or \
-            key.split(".")[0] in ("QuadrotorParams",)
+            key.split(".")[0] in ("QuadrotorParams", "JamEvent")
 
 
 def test_huge_python_ints_are_out_of_range_not_a_crash():

@@ -28,10 +28,16 @@ def _geometry(comm_radius=None, shift_uav_1=0.0):
 
 
 def _without_link(geo, i, j):
-    """The geometry with link i-j dropped (what a jammed or lost link will look like)."""
+    """The geometry with link i-j dropped, and the messages over it unheard (what a jammed
+    link looks like)."""
     adjacency = np.array(geo.adjacency)
     adjacency[..., i, j] = adjacency[..., j, i] = False
-    return geo._replace(adjacency=adjacency)
+    heard, heard_uav = np.array(geo.heard), np.array(geo.heard_uav)
+    for a, b in ((i, j), (j, i)):
+        lost = heard_uav[..., a, :] == b
+        heard[..., a, :][lost] = False
+        heard_uav[..., a, :][lost] = -1
+    return geo._replace(adjacency=adjacency, heard=heard, heard_uav=heard_uav)
 
 
 def _kick(geo, uav, dv=3.0):
@@ -72,9 +78,9 @@ def test_every_backend_computes_the_links_by_the_one_rule(backend):
 @pytest.mark.parametrize("how", ["comm_radius", "dropped"])
 def test_a_link_absent_from_the_geometry_is_absent_for_every_consumer(how):
     """UAV 1's consensus command reacts to UAV 2's velocity only through a link between
-    them: with the link cut by the sim's radius, or dropped from the geometry (as a jammer
-    or a lost packet will), the residual layer, the shift layer and CCC ignore UAV 2, and
-    they still hear UAV 7; with the link, they all react to UAV 2."""
+    them: with the link cut by the sim's radius, or dropped from the geometry with its
+    messages (as a jammer does), the residual layer, the shift layer and CCC ignore UAV 2,
+    and they still hear UAV 7; with the link, they all react to UAV 2."""
     if how == "comm_radius":
         engine, geo = _geometry(comm_radius=10.5, shift_uav_1=2.0)
     else:
@@ -97,7 +103,7 @@ def test_a_link_absent_from_the_geometry_is_absent_for_every_consumer(how):
             start = kicked * STATE_UAV_DIM + STATE_UAV_SLICES["velocity"].start
             state[start] += 0.3  # + 3 m/s (velocities are stored / 10 m/s)
         policy = CCCPolicy(config)
-        return policy(state, g.adjacency[0])[UAV_1]
+        return policy(state, g.adjacency[0], heard=g.swarm(0))[UAV_1]
 
     np.testing.assert_array_equal(ccc_command(geo, UAV_2), ccc_command(geo))
     assert np.abs(ccc_command(geo, UAV_7) - ccc_command(geo)).max() > 1e-3

@@ -11,6 +11,12 @@ the vertical channel is first order, a climb-rate command::
 Through the 6-DOF model the climb-rate command becomes an acceleration with the Table 1
 time constant ``tau_z``: ``a_z = (u_z - v_z) / tau_z``. Drag is fed forward (``+ Gamma v / m``,
 as eq. 18 does) so the realised acceleration is the law's. Batch-first: ``(..., N, k)``.
+
+Over the heard graph (each UAV's row: the neighbours whose messages it uses; directed) the
+law reads the neighbours' *estimates* x_hat, v_hat instead of their states: eq. 13's
+``sum_k (v_i - v_hat_k)`` is ``(L v)_i + sum_k (v_k - v_hat_k)``, the Laplacian on the true
+states plus a staleness correction (``swarm_env.sim.links.staleness``), exactly 0 when the
+estimates are the states (perfect links), so the perfect-link numbers stay the same bits.
 """
 
 from __future__ import annotations
@@ -44,16 +50,24 @@ class ConsensusGains(PlainFields):
 
 def consensus_acceleration(pos: np.ndarray, vel: np.ndarray, offsets: np.ndarray,
                            laplacian: np.ndarray, v0: np.ndarray, z0: float,
-                           gains: ConsensusGains, drag: np.ndarray | None = None) -> np.ndarray:
+                           gains: ConsensusGains, drag: np.ndarray | None = None,
+                           staleness: tuple[np.ndarray, np.ndarray] | None = None
+                           ) -> np.ndarray:
     """Desired world acceleration (..., N, 3) in m/s^2 of eq. 13.
 
     ``pos``, ``vel`` (..., N, 3) world states; ``offsets`` (..., N, 3) formation offsets
-    E_d (z offset 0 for a flat grid); ``laplacian`` (..., N, N) of the current topology;
-    ``v0`` (2,) formation velocity (m/s); ``z0`` altitude (m); ``drag`` (3,) Gamma/m
-    (1/s) fed forward, or None.
+    E_d (z offset 0 for a flat grid); ``laplacian`` (..., N, N) of the current topology
+    (row i: i's neighbours; directed rows allowed); ``v0`` (2,) formation velocity (m/s);
+    ``z0`` altitude (m); ``drag`` (3,) Gamma/m (1/s) fed forward, or None; ``staleness``
+    None or ``(dx, dv)`` (..., N, 3): the sums over each UAV's neighbours of true minus
+    estimated position (m) and velocity (m/s), added to ``L (x - E)`` and ``L v`` (module
+    docstring).
     """
     lap_v = laplacian @ vel
     lap_e = laplacian @ (pos - offsets)
+    if staleness is not None:
+        lap_e = lap_e + staleness[0]
+        lap_v = lap_v + staleness[1]
     acc = np.empty(np.broadcast_shapes(pos.shape, vel.shape))
     acc[..., 0] = -gains.a1 * (vel[..., 0] - v0[0]) - lap_v[..., 0] - gains.a2 * lap_e[..., 0]
     acc[..., 1] = -gains.g1 * (vel[..., 1] - v0[1]) - lap_v[..., 1] - gains.g2 * lap_e[..., 1]

@@ -108,9 +108,11 @@ class CCCPolicy(TrackingPolicy):
         self._warned = False
 
     # ------------------------------------------------------------------ acting
-    def __call__(self, state: np.ndarray, links: np.ndarray) -> np.ndarray:
+    def __call__(self, state: np.ndarray, links: np.ndarray, heard=None) -> np.ndarray:
         """Normalised actions (N, 3) for every UAV (zero rows for dead ones) from a state
-        and the sim's communication links (N, N) bool (``env.unwrapped.geometry.adjacency``)."""
+        and the sim's communication links (N, N) bool (``env.unwrapped.geometry.adjacency``),
+        which the planner reads; ``heard``: the swarm's geometry, whose heard graph the
+        consensus flies on (None: the links)."""
         s, t = self._decode(state)
         links = np.asarray(links, dtype=bool)
         self._update_plans(t, s)
@@ -124,7 +126,7 @@ class CCCPolicy(TrackingPolicy):
             refs[:, k] = plan.reference(t)
             if t > plan.t_start + plan.duration:  # ride on the actual slot after arrival
                 refs[0, k] = self._slot_world(s, plan.slot)
-        return self.tracker.actions(s, links, goal, tracked, *refs)
+        return self.tracker.actions(s, links, goal, tracked, *refs, heard=heard)
 
     def _slot_world(self, s: dict, slot: int | np.ndarray) -> np.ndarray:
         """World position(s) (m) of slot(s) in the current formation frame."""

@@ -177,9 +177,10 @@ class ReconfigurationPolicy(TrackingPolicy):
         self._origin0 = np.zeros(2)
 
     # ------------------------------------------------------------------ acting
-    def __call__(self, state: np.ndarray, links: np.ndarray) -> np.ndarray:
+    def __call__(self, state: np.ndarray, links: np.ndarray, heard=None) -> np.ndarray:
         """Normalised actions (N, 3) for every UAV (zero rows for dead ones) from a state
-        and the sim's communication links (N, N) bool (``env.unwrapped.geometry.adjacency``)."""
+        and the sim's communication links (N, N) bool (``env.unwrapped.geometry.adjacency``);
+        ``heard``: the swarm's geometry, whose heard graph the consensus flies on."""
         s, t = self._decode(state)
         if self._alive is not None and np.any(s["alive"] != self._alive):
             self._plan(t, s)
@@ -188,7 +189,8 @@ class ReconfigurationPolicy(TrackingPolicy):
         moving = self._moving()
         tracked = np.flatnonzero(moving)
         refs = self._references(t, s, moving) if tracked.size else np.zeros((3, 0, 3))
-        return self.tracker.actions(s, np.asarray(links, dtype=bool), s["slot"], tracked, *refs)
+        return self.tracker.actions(s, np.asarray(links, dtype=bool), s["slot"], tracked, *refs,
+                                    heard=heard)
 
     def _moving(self) -> np.ndarray:
         """(N,) bool: the movers still tracking their plan."""

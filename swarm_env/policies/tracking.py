@@ -1,9 +1,10 @@
 """The execution layer every planning policy shares: consensus in formation, NFTSM in flight.
 
-UAVs in formation follow the consensus law of eq. 13 over the sim's communication links
-among the UAVs in formation (:mod:`swarm_env.sim.links`; UAVs flying a plan are taken out
-of the graph); UAVs flying a plan track their world references with the NFTSM law of
-eq. 17-18. The result is the env's normalised ``acceleration`` action.
+UAVs in formation follow the consensus law of eq. 13 over the heard graph among the UAVs
+in formation (the messages that reached each UAV: :func:`swarm_env.sim.links.heard_links`,
+on the heard estimates; UAVs flying a plan are taken out of the graph); UAVs flying a plan
+track their world references with the NFTSM law of eq. 17-18. The result is the env's
+normalised ``acceleration`` action.
 :class:`~swarm_env.policies.CCCPolicy` and the comparison policies of
 :mod:`swarm_env.policies.reconfiguration` both act through it, so they differ only in what
 they plan.
@@ -17,7 +18,8 @@ from swarm_env.config import EnvConfig
 from swarm_env.control.consensus import ConsensusGains, consensus_acceleration
 from swarm_env.control.nftsm import NFTSMGains, nftsm_acceleration
 from swarm_env.sim import topology
-from swarm_env.sim.links import planned_links
+from swarm_env.sim.geometry import Geometry
+from swarm_env.sim.links import heard_links, planned_links, staleness
 from swarm_env.sim.observation import decode_state
 
 
@@ -42,10 +44,12 @@ class FormationTracker:
 
     def actions(self, s: dict, links: np.ndarray, formation_slots: np.ndarray,
                 tracked: np.ndarray, ref_pos: np.ndarray, ref_vel: np.ndarray,
-                ref_acc: np.ndarray) -> np.ndarray:
+                ref_acc: np.ndarray, heard: Geometry | None = None) -> np.ndarray:
         """Normalised actions (N, 3) (zero rows for dead UAVs) from a decoded state ``s``.
 
-        ``links`` (N, N) bool the sim's communication links (``geometry.adjacency``);
+        ``links`` (N, N) bool the consensus graph: the sim's communication links
+        (``geometry.adjacency``) when ``heard`` is None; else ``heard``, the swarm's
+        geometry, gives the heard graph and estimates (its ``heard_*`` fields);
         ``formation_slots`` (N,) the slot whose offset E_d each UAV in formation holds (a
         slot other than its own gives it that slot's links: :func:`links.planned_links`);
         ``tracked`` (K,) indices of the UAVs flying a plan, with world references
@@ -56,11 +60,16 @@ class FormationTracker:
         tracked = np.asarray(tracked, dtype=int)
         in_formation = alive.copy()
         in_formation[tracked] = False
+        if heard is not None:
+            links = heard_links(heard.heard_uav, alive)
         adjacency = planned_links(links, s["slot"], formation_slots, in_formation, cfg.rows,
                                   cfg.cols, pos, cfg.comm_radius)
+        stale = None if heard is None else staleness(
+            adjacency, heard.heard_uav, heard.heard_pos, heard.heard_vel, heard.heard_age,
+            pos, vel)
         acc = consensus_acceleration(pos, vel, self.offsets[formation_slots],
                                      topology.laplacian(adjacency), s["formation_velocity"],
-                                     cfg.altitude, self.consensus, self.drag)
+                                     cfg.altitude, self.consensus, self.drag, stale)
         if tracked.size:
             acc[tracked] = nftsm_acceleration(pos[tracked] - ref_pos, vel[tracked] - ref_vel,
                                               ref_acc, vel[tracked], self.nftsm, self.drag)
@@ -77,8 +86,9 @@ class TrackingPolicy:
     """Base of the policies that plan from ``env.state()`` and fly through a tracker.
 
     Subclasses set up ``self.tracker`` with :meth:`_init_tracking` and implement
-    ``reset(seed=None)`` and ``__call__(state, links) -> (N, 3)`` actions (``links``: the
-    geometry's (N, N) communication links); :meth:`act` (the
+    ``reset(seed=None)`` and ``__call__(state, links, heard=None) -> (N, 3)`` actions
+    (``links``: the geometry's (N, N) communication links; ``heard``: the swarm's geometry,
+    whose heard graph and estimates the consensus then uses); :meth:`act` (the
     policy protocol of :mod:`swarm_env.policies.base`) and :meth:`for_env` come from here.
     """
 
@@ -97,9 +107,11 @@ class TrackingPolicy:
 
     def act(self, observations, env) -> dict[str, np.ndarray]:
         """Actions for the env's live agents, planned from ``env.state()`` and the sim's
-        communication links ``env.unwrapped.geometry.adjacency`` (everything these
-        planners read; the per-agent observations are not needed)."""
-        return self.tracker.for_agents(self(env.state(), env.unwrapped.geometry.adjacency),
+        communication links ``env.unwrapped.geometry.adjacency``, flown over the heard
+        graph of the same geometry (everything these planners read; the per-agent
+        observations are not needed)."""
+        geo = env.unwrapped.geometry
+        return self.tracker.for_agents(self(env.state(), geo.adjacency, heard=geo),
                                        env.agents)
 
     def _decode(self, state: np.ndarray) -> tuple[dict, float]:

@@ -39,45 +39,10 @@ from swarm_env.sim.backends import Grid, make_backend
 from swarm_env.sim.backends.base import DEATH_CAUSES, STRUCK
 from swarm_env.sim.geometry import Geometry
 from swarm_env.sim.initial import initial_states
+from swarm_env.sim.metric_tables import EPISODE_METRICS, MESSAGE_COUNTS, STEP_METRICS
 from swarm_env.sim.reward import REWARD_TERMS
 from swarm_env.sim.strikes import StrikeProcess, per_swarm_strikes
 
-STEP_METRICS = (
-    ("time", "s", "episode time"),
-    ("coverage", "", "coverage fraction of the target shape"),
-    ("holes", "", "target slots with no UAV within the fill tolerances"),
-    ("connected", "", "communication graph of the alive UAVs connected"),
-    ("num_alive", "", "alive UAVs"),
-    ("min_distance", "m", "smallest distance between two alive UAVs (None with fewer than 2)"),
-    ("formation_error_pct", "%", "mean horizontal slot distance of UAVs in target slots, "
-                                 "% of spacing"),
-)
-"""``step_metrics(b)``: (key, unit, meaning); ``infos[agent]["metrics"]`` in the faces."""
-EPISODE_METRICS = (
-    ("length", "", "control steps"),
-    ("time", "s", "episode time"),
-    ("hole_seconds", "slot s", "integral of the number of holes over the episode"),
-    ("hole_seconds_after_strike", "slot s", "the same from the step after the first strike"),
-    ("disconnected_seconds", "s", "time with a split communication graph"),
-    ("min_distance", "m", "smallest distance between two alive UAVs over the episode"),
-    ("collision_events", "", "onsets of pairs closer than safe_distance"),
-    ("energy", "", "integral of |U|^2 over all UAVs"),
-    ("coverage_mean", "", "mean per-step coverage"),
-    ("coverage_final", "", "coverage at the last step"),
-    ("formation_error_pct", "%", "formation error at the last step"),
-    ("formation_error_pct_mean", "%", "mean per-step formation error"),
-    ("holes_final", "", "holes at the last step"),
-    ("uavs_lost", "", "UAVs dead at the end (struck + crashed + out_of_bounds)"),
-    ("struck", "", "UAVs destroyed by strikes"),
-    ("crashed", "", "UAVs that went below ground_level"),
-    ("out_of_bounds", "", "UAVs that left the envelope_radius around their slot"),
-    ("strikes", "", "per strike: time (s), uavs, slots, reconfiguration_time (s or None)"),
-    ("reconfiguration_time_mean", "s", "mean over the restored strikes (None if none): "
-                                       "strike to no hole and coverage >= restored_coverage, "
-                                       "and staying so"),
-    ("unrestored_strikes", "", "strikes whose holes were not (or no longer) restored"),
-)
-"""``episode_metrics(b)``: (key, unit, meaning); ``infos[agent]["episode"]`` at the end."""
 MAX_SEED = 2 ** 63 - 1  # numpy's SeedSequence takes non-negative integers; we cap at int64
 
 
@@ -103,6 +68,12 @@ def check_seed(seed, what: str = "seed") -> int | None:
     if not 0 <= int(seed) <= MAX_SEED:
         raise ValueError(f"{what} must be an integer in [0, {MAX_SEED}], got {seed!r}")
     return int(seed)
+
+
+def loss_key(rng: np.random.Generator) -> np.uint64:
+    """The packet-loss key (uint64) of an episode, from a child of the swarm's seed
+    sequence: the generator's own draws (initial states, strikes) stay as they were."""
+    return rng.bit_generator.seed_seq.spawn(1)[0].generate_state(1, np.uint64)[0]
 
 
 def number_array(values, what: str = "actions", kinds: str = "biuf") -> np.ndarray:
@@ -225,6 +196,7 @@ class SwarmEngine:
         cfg, N = self.config, self.num_uavs
         states = np.empty((idx.size, N, 12))
         phases = np.zeros((idx.size, N, 6))
+        keys = np.empty(idx.size, dtype=np.uint64)
         for k, (b, seed) in enumerate(zip(idx, seed_list)):
             if seed is not None:
                 self._rngs[b] = np.random.default_rng(seed)
@@ -234,6 +206,7 @@ class SwarmEngine:
             if cfg.disturbance_phase == "random":
                 phases[k] = rng.uniform(0.0, 2.0 * np.pi, (N, 6))
             states[k] = initial_states(cfg, self.offsets, rng)
+            keys[k] = loss_key(rng)
             if processes[k] is not None:
                 self._strikes[b] = processes[k]
             self._strikes[b].reset(rng)
@@ -241,6 +214,8 @@ class SwarmEngine:
             self.strike_log[b] = []
             self._open_strikes[b] = []
         self.death_cause[idx] = 0
+        self.backend.set_keys(idx, keys)
+        self.backend.set_jamming(idx, [self._strikes[b].config.jamming for b in idx])
         self.backend.reset(idx, states, np.cos(phases), np.sin(phases))
         self._started = True
 
@@ -404,6 +379,8 @@ class SwarmEngine:
             "num_alive": int(g.alive.sum()),
             "min_distance": closest if np.isfinite(closest) else None,
             "formation_error_pct": float(g.formation_error_pct),
+            "partitions": int(g.partitions),
+            **{name: int(getattr(g, name)) for name in MESSAGE_COUNTS},
         }
 
     def episode_metrics(self, b: int) -> dict:
@@ -437,8 +414,13 @@ class SwarmEngine:
             "strikes": strikes,
             "reconfiguration_time_mean": float(np.mean(times)) if times else None,
             "unrestored_strikes": len(strikes) - len(times),
+            "connected_fraction": float(1.0 - m.disconnected_seconds[b]
+                                        / (steps * self.config.control_dt)) if steps else 1.0,
+            "partitions_mean": float(m.partitions_sum[b] / max(steps, 1)),
+            "partitions_max": int(m.partitions_max[b]),
+            **{name: int(getattr(m, name)[b]) for name in MESSAGE_COUNTS},
         }
 
 
-__all__ = ["DEATH_CAUSES", "MAX_SEED", "REWARD_TERMS", "StepResult", "SwarmEngine", "check_seed",
-           "real_array"]
+__all__ = ["DEATH_CAUSES", "EPISODE_METRICS", "MAX_SEED", "REWARD_TERMS", "STEP_METRICS",
+           "StepResult", "SwarmEngine", "check_seed", "loss_key", "real_array"]

@@ -5,7 +5,15 @@ every UAV is, which slot it owns, the target shape and its holes, coverage, the
 communication graph and pair distances. ``SwarmEngine.geometry`` (and the faces built on
 it: ``parallel_env().geometry``, ``SwarmVecEnv.geometry``) hands out the same arrays as a
 *read-only live view*: they change in place at the next step (copy what you keep) and
-writing to them raises. Shapes: B swarms, N UAVs, S = N grid slots; world frame, SI units.
+writing to them raises. Shapes: B swarms, N UAVs, S = N grid slots, 4 grid directions
+(+x, -x, +y, -y), K = S slots of the knowledge tables when they are kept
+(``EnvConfig.tracks_knowledge``) and K = 0 otherwise; world frame, SI units.
+
+The ``heard_*`` fields are what each UAV received over the links (the communication model
+of :mod:`swarm_env.sim.comm`): per grid direction, the last message from the UAV that
+owns that neighbour slot, if it arrived at most ``CommConfig.hold`` steps ago. With the
+default perfect links ``heard`` is exactly the ``adjacency`` per direction, ``heard_age``
+0 and ``heard_pos`` the true position.
 
 ``GEOMETRY_FIELDS`` is the one table of the fields (name, shape, dtype, meaning); the
 allocation, the read-only view, the compiled kernels' argument order and the docs come
@@ -47,6 +55,33 @@ GEOMETRY_FIELDS: tuple[tuple[str, tuple[str, ...], type, str], ...] = (
     ("time", ("B",), float, "episode time (s)"),
     ("assigned", ("B", "N"), np.int64,
      "vacant target slot matched to each surplus UAV (greedy, closest first), -1 for none"),
+    ("partitions", ("B",), np.int64,
+     "connected components of the alive UAVs' communication graph (0: none alive)"),
+    ("heard", ("B", "N", "4"), bool,
+     "UAV i uses a message from the owner of its neighbour slot in direction k (+x, -x, "
+     "+y, -y): one arrived at most CommConfig.hold steps ago"),
+    ("heard_uav", ("B", "N", "4"), np.int64, "the UAV that message came from, -1 for none"),
+    ("heard_pos", ("B", "N", "4", "3"), float,
+     "its position (m), dead-reckoned to now: sent position + sent velocity x heard_age x "
+     "control_dt; 0 where not heard"),
+    ("heard_vel", ("B", "N", "4", "3"), float, "its velocity when sent (m/s); 0 where not heard"),
+    ("heard_age", ("B", "N", "4"), np.int64,
+     "control steps since that message was sent (latency plus the hold); 0 where not heard"),
+    ("messages_sent", ("B",), np.int64,
+     "messages this step: directed grid pairs meant to talk (both alive, neighbour slots)"),
+    ("messages_delivered", ("B",), np.int64,
+     "... of them carried and not lost (they arrive after CommConfig.latency steps)"),
+    ("messages_dropped", ("B",), np.int64, "... carried but lost (CommConfig.packet_loss)"),
+    ("messages_blocked", ("B",), np.int64,
+     "... whose channel did not carry (comm_radius or a jamming zone)"),
+    ("known_owner", ("B", "N", "K"), np.int64,
+     "UAV i's belief of slot s's owner (-1: unowned), relayed knowledge (swarm_env.sim."
+     "knowledge); K = 0 unless the knowledge is kept"),
+    ("known_time", ("B", "N", "K"), float,
+     "time (s) that belief was sensed (0: the mission plan at reset)"),
+    ("plan_origin", ("B", "2"), float,
+     "the mission plan's formation origin (m): the origin at reset advanced at the "
+     "commanded velocity (the local observation's frame)"),
 )
 
 
@@ -77,6 +112,19 @@ class Geometry(NamedTuple):
     origin: np.ndarray
     time: np.ndarray
     assigned: np.ndarray
+    partitions: np.ndarray
+    heard: np.ndarray
+    heard_uav: np.ndarray
+    heard_pos: np.ndarray
+    heard_vel: np.ndarray
+    heard_age: np.ndarray
+    messages_sent: np.ndarray
+    messages_delivered: np.ndarray
+    messages_dropped: np.ndarray
+    messages_blocked: np.ndarray
+    known_owner: np.ndarray
+    known_time: np.ndarray
+    plan_origin: np.ndarray
 
     def swarm(self, b: int) -> Geometry:
         """The geometry of swarm ``b`` alone (every array without its swarm axis)."""
@@ -95,9 +143,16 @@ if tuple(name for name, *_ in GEOMETRY_FIELDS) != Geometry._fields:
     raise RuntimeError("GEOMETRY_FIELDS and Geometry disagree")
 
 
-def allocate_geometry(num_swarms: int, num_uavs: int) -> Geometry:
-    """Zeroed, writable geometry arrays for ``num_swarms`` swarms of ``num_uavs`` UAVs."""
-    sizes = {"B": num_swarms, "N": num_uavs, "S": num_uavs, "2": 2, "3": 3}
+def field_sizes(num_swarms: int, num_uavs: int, knowledge: bool = False) -> dict[str, int]:
+    """The length of each dimension name of ``GEOMETRY_FIELDS``."""
+    return {"B": num_swarms, "N": num_uavs, "S": num_uavs, "K": num_uavs if knowledge else 0,
+            "2": 2, "3": 3, "4": 4}
+
+
+def allocate_geometry(num_swarms: int, num_uavs: int, knowledge: bool = False) -> Geometry:
+    """Zeroed, writable geometry arrays for ``num_swarms`` swarms of ``num_uavs`` UAVs
+    (``knowledge``: with the knowledge tables, K = S)."""
+    sizes = field_sizes(num_swarms, num_uavs, knowledge)
     return Geometry(*(np.zeros(tuple(sizes[d] for d in shape), dtype=dtype)
                       for _, shape, dtype, _ in GEOMETRY_FIELDS))
 
@@ -112,4 +167,4 @@ def read_only(geometry: Geometry) -> Geometry:
     return Geometry(*views)
 
 
-__all__ = ["GEOMETRY_FIELDS", "Geometry", "allocate_geometry", "read_only"]
+__all__ = ["GEOMETRY_FIELDS", "Geometry", "allocate_geometry", "field_sizes", "read_only"]

@@ -23,8 +23,9 @@ except ImportError:  # pragma: no cover - exercised only where numba is missing
 
 # Every module whose functions or constants end up inside compiled code.
 SOURCES = ("dynamics.py", "coverage.py", "observation.py", "reward.py", "geometry.py",
-           "physics.py", "jit.py", "backends/numba/kernels.py", "backends/numba/geometry.py",
-           "backends/numba/backend.py")
+           "physics.py", "jit.py", "comm.py", "local_observation.py",
+           "backends/numba/kernels.py", "backends/numba/geometry.py",
+           "backends/numba/comm.py", "backends/numba/backend.py")
 
 
 @functools.cache

@@ -16,7 +16,15 @@ The rule (eq. 7): two UAVs are linked when
 1. **they are meant to talk** (:func:`grid_pairs`): both alive, owning 4-connected grid
    neighbour slots (left/right/front/back);
 2. **the channel carries** (:func:`channel`): within ``comm_radius`` (3-D distance) when one
-   is set.
+   is set, and neither end inside an active jamming zone (``StrikeConfig.jamming``,
+   :func:`swarm_env.sim.comm.jammed`).
+
+These are the *physical* links, ``adjacency``: connectivity, cut vertices, partitions and
+the observations' neighbour blocks read them. What a UAV actually *receives* over them
+(packet loss, latency, the hold of the last message: :mod:`swarm_env.sim.comm`) is the
+*heard graph*, the geometry's ``heard_uav`` per grid direction: every consensus law reads
+that (:func:`heard_links`, with the estimates' :func:`staleness`). With the default
+perfect links the two are the same graph and the estimates are the true states.
 
 What a consumer needs beyond the sim's links is a *view* of them, defined here too:
 
@@ -28,12 +36,14 @@ What a consumer needs beyond the sim's links is a *view* of them, defined here t
   keep the sim's links; only pairs with a re-slotted UAV follow the rule on the planned
   slots.
 
-Extending the link model (packet loss, latency, jamming zones) means extending
-:func:`channel` (and its mirrors in the numba and torch backends): every consumer then
-sees the degraded links without a change of its own. What is memoryless (a jamming zone
-at the current time, a loss drawn per step from the swarm's generator) is one more mask
-AND-ed in there; what has memory (latency: the messages still in flight) is per-link state
-the backend keeps beside its ``Caches`` and resets with the swarm.
+- :func:`heard_links`: the directed graph of the messages each UAV uses (row i: the UAVs
+  i heard), among a subset of the UAVs;
+- :func:`staleness`: how far the heard estimates are from the true states, the term that
+  turns a Laplacian on the true states into the consensus on the estimates.
+
+A memoryless channel rule (range, a jamming zone at the current time) is a mask AND-ed
+in :func:`channel` (and its mirrors in the numba and torch backends); what has memory
+(messages in flight, the last message kept) is :mod:`swarm_env.sim.comm`'s state.
 """
 
 from __future__ import annotations
@@ -54,24 +64,31 @@ def grid_pairs(slot_of: np.ndarray, alive: np.ndarray, rows: int, cols: int) -> 
     return pairs
 
 
-def channel(positions: np.ndarray | None, comm_radius: float | None) -> np.ndarray | bool:
+def channel(positions: np.ndarray | None, comm_radius: float | None,
+            jammed: np.ndarray | None = None) -> np.ndarray | bool:
     """Pairs whose radio link carries, (..., N, N) bool, or True when nothing limits it:
-    3-D distance (``positions`` (..., N, 3), m) within ``comm_radius`` (m; None: unlimited)."""
-    if comm_radius is None:
-        return True
-    if positions is None:
-        raise ValueError("the links need positions when comm_radius is set")
-    diff = positions[..., :, None, :] - positions[..., None, :, :]
-    return np.einsum("...k,...k->...", diff, diff) <= comm_radius * comm_radius
+    3-D distance (``positions`` (..., N, 3), m) within ``comm_radius`` (m; None: unlimited)
+    and neither end ``jammed`` (..., N) bool (inside an active jamming zone; None: none)."""
+    carries: np.ndarray | bool = True
+    if comm_radius is not None:
+        if positions is None:
+            raise ValueError("the links need positions when comm_radius is set")
+        diff = positions[..., :, None, :] - positions[..., None, :, :]
+        carries = np.einsum("...k,...k->...", diff, diff) <= comm_radius * comm_radius
+    if jammed is not None:
+        free = ~np.asarray(jammed, dtype=bool)
+        both = free[..., :, None] & free[..., None, :]
+        carries = both if carries is True else carries & both
+    return carries
 
 
 def uav_links(slot_of: np.ndarray, alive: np.ndarray, rows: int, cols: int,
-              positions: np.ndarray | None = None,
-              comm_radius: float | None = None) -> np.ndarray:
+              positions: np.ndarray | None = None, comm_radius: float | None = None,
+              jammed: np.ndarray | None = None) -> np.ndarray:
     """The communication links O_n between UAVs, (..., N, N) bool (eq. 7): the rule of the
     module docstring, :func:`grid_pairs` where the :func:`channel` carries."""
     links = grid_pairs(slot_of, alive, rows, cols)
-    carries = channel(positions, comm_radius)
+    carries = channel(positions, comm_radius, jammed)
     if carries is not True:
         links &= carries
     return links
@@ -100,4 +117,41 @@ def planned_links(links: np.ndarray, slot_of: np.ndarray, planned_slot_of: np.nd
     return np.where(either, planned, kept)
 
 
-__all__ = ["channel", "grid_pairs", "member_links", "planned_links", "uav_links"]
+def heard_links(heard_uav: np.ndarray, members: np.ndarray) -> np.ndarray:
+    """The heard graph (..., N, N) bool, directed: row i has the UAVs whose message i uses
+    (``heard_uav`` (..., N, 4), -1 for none: the geometry's), among ``members`` (..., N)."""
+    n = heard_uav.shape[-2]
+    heard = heard_uav[..., :, :, None] == np.arange(n)  # (..., N, 4, N)
+    return member_links(heard.any(axis=-2), members)
+
+
+def staleness(links: np.ndarray, heard_uav: np.ndarray, heard_pos: np.ndarray,
+              heard_vel: np.ndarray, heard_age: np.ndarray, pos: np.ndarray,
+              vel: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """The estimate errors the consensus adds to its Laplacian terms, or None when every
+    estimate it uses is exact.
+
+    For each UAV i, the sums over its heard directions k whose pair (i, heard_uav) is in
+    ``links`` (..., N, N) of ``x_j - x_hat_k`` and ``v_j - v_hat_k`` (..., N, 3): then
+    ``L x + dx`` is eq. 13's ``sum_k (x_i - x_hat_k)``. ``heard_*`` (..., N, 4[, 3]) are the
+    geometry's, ``pos``, ``vel`` (..., N, 3) the true states (m, m/s). None (exactly 0)
+    when no such estimate is older than the step (``heard_age`` 0).
+    """
+    j = np.maximum(heard_uav, 0)
+    used = (heard_uav >= 0) & np.take_along_axis(links, j, axis=-1)  # (..., N, 4)
+    if not np.any(used & (heard_age > 0)):
+        return None
+    dx = np.zeros(pos.shape)
+    dv = np.zeros(vel.shape)
+    for k in range(heard_uav.shape[-1]):
+        jk = j[..., k, None]
+        true_x = np.take_along_axis(pos, jk, axis=-2)
+        true_v = np.take_along_axis(vel, jk, axis=-2)
+        on = used[..., k, None]
+        dx += np.where(on, true_x - heard_pos[..., k, :], 0.0)
+        dv += np.where(on, true_v - heard_vel[..., k, :], 0.0)
+    return dx, dv
+
+
+__all__ = ["channel", "grid_pairs", "heard_links", "member_links", "planned_links",
+           "staleness", "uav_links"]

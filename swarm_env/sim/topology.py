@@ -88,6 +88,21 @@ def is_connected(adjacency: np.ndarray, nodes: np.ndarray) -> np.ndarray:
     return np.all(reach | ~nodes, axis=-1)
 
 
+def components(adjacency: np.ndarray, nodes: np.ndarray) -> np.ndarray:
+    """Number of connected components of the subgraph on ``nodes`` (..., N) bool, (...,)
+    int (0 for an empty set); links touching nodes outside the set are ignored."""
+    nodes = np.asarray(nodes, dtype=bool)
+    n = nodes.shape[-1]
+    a = adjacency & nodes[..., :, None] & nodes[..., None, :]
+    label = np.where(nodes, np.arange(n), n)
+    for _ in range(n):  # every node takes the smallest label it is linked to
+        grown = np.minimum(label, np.where(a, label[..., None, :], n).min(axis=-1))
+        if np.array_equal(grown, label):
+            break
+        label = grown
+    return np.sum(nodes & (label == np.arange(n)), axis=-1)
+
+
 def cut_vertices(adjacency: np.ndarray, nodes: np.ndarray) -> np.ndarray:
     """Nodes whose removal disconnects the other ``nodes``, (..., N) bool.
 

@@ -7,8 +7,9 @@ attached to the formation, and a velocity loop for the UAVs that left it.
 geometry arrays ``(B, N, ...)`` in normalised action units (fractions of the acceleration
 limits):
 
-- :meth:`~FormationLayer.consensus`: the eq. 13 law over the sim's links among the attached
-  UAVs (``member_links(geo.adjacency, attached)``: a link the sim dropped is gone here too);
+- :meth:`~FormationLayer.consensus`: the eq. 13 law over the heard graph among the attached
+  UAVs (``heard_links(geo.heard_uav, attached)``, the messages that reached each UAV: a
+  link the sim dropped is gone here too), on the heard estimates (``staleness``);
 - :meth:`~FormationLayer.velocity_loop`: the acceleration that turns a desired velocity
   into the UAV's own in ``tau`` seconds (first order, drag compensated);
 - :meth:`~FormationLayer.surplus`: alive UAVs whose slot left the target shape.
@@ -23,7 +24,7 @@ from swarm_env.control.consensus import consensus_acceleration
 from swarm_env.envs.layers.base import ActionLayer, LayerSettings
 from swarm_env.sim import topology
 from swarm_env.sim.geometry import Geometry
-from swarm_env.sim.links import member_links
+from swarm_env.sim.links import heard_links, staleness
 
 
 class FormationLayer(ActionLayer):
@@ -45,13 +46,15 @@ class FormationLayer(ActionLayer):
         return geo.alive & ~np.take_along_axis(geo.target, geo.slot_of, axis=1)
 
     def consensus(self, geo: Geometry, attached: np.ndarray) -> np.ndarray:
-        """The eq. 13 consensus acceleration (B, N, 3), normalised, over the sim's links
-        among the ``attached`` UAVs (B, N) bool."""
-        adjacency = member_links(geo.adjacency, attached)
+        """The eq. 13 consensus acceleration (B, N, 3), normalised, over the heard graph
+        among the ``attached`` UAVs (B, N) bool, on the heard estimates."""
+        links = heard_links(geo.heard_uav, attached)
+        stale = staleness(links, geo.heard_uav, geo.heard_pos, geo.heard_vel, geo.heard_age,
+                          geo.pos, geo.vel)
         return consensus_acceleration(geo.pos, geo.vel, self.offsets[geo.slot_of],
-                                      topology.laplacian(adjacency), self.w,
+                                      topology.laplacian(links), self.w,
                                       self.config.altitude, self.settings.consensus,
-                                      self.drag) / self.limits
+                                      self.drag, stale) / self.limits
 
     def velocity_loop(self, geo: Geometry, desired: np.ndarray, tau: float) -> np.ndarray:
         """Normalised acceleration (B, N, 3) bringing each UAV's velocity to ``desired``

@@ -33,9 +33,22 @@ import numpy as np
 
 from swarm_env.config import EnvConfig
 from swarm_env.sim import coverage, dynamics, physics, topology
+from swarm_env.sim.comm import (
+    CommSettings,
+    CommState,
+    allocate_comm,
+    jam_table,
+    knowledge_bytes,
+    reset_comm,
+)
 from swarm_env.sim.geometry import Geometry, allocate_geometry, read_only
-from swarm_env.sim.observation import OBS_DIM, build_state, state_dim
+from swarm_env.sim.observation import build_state, state_dim
+from swarm_env.sim.observation_modes import OBSERVATION_MODES
 from swarm_env.sim.reward import REWARD_TERMS
+
+MAX_KNOWLEDGE_BYTES = 4 * 2 ** 30
+"""Largest memory (bytes) of the knowledge tables of one engine (own tables and those in
+flight, ``comm.knowledge_bytes``): more swarms or a longer latency raise a ValueError."""
 
 
 class Grid(NamedTuple):
@@ -89,13 +102,21 @@ class Accumulators(NamedTuple):
     formation_error_sum: np.ndarray  # sum of per-step formation_error_pct
     restored: np.ndarray  # bool, no hole and coverage >= restored_coverage at the last step
     restored_since: np.ndarray  # s, start of the current restored stretch, inf when not
+    messages_sent: np.ndarray  # int, messages over the steps (Geometry.messages_*)
+    messages_delivered: np.ndarray  # int
+    messages_dropped: np.ndarray  # int
+    messages_blocked: np.ndarray  # int
+    partitions_sum: np.ndarray  # int, sum of the per-step partitions
+    partitions_max: np.ndarray  # int, most partitions at a step
 
     def start_over(self, indices) -> None:
         """Zero the sums of the swarms ``indices`` (numpy indices or a torch index tensor);
         ``min_distance`` is set by the geometry refresh that follows."""
         for acc in (self.hole_seconds, self.hole_seconds_after_strike,
                     self.disconnected_seconds, self.collision_events, self.coverage_sum,
-                    self.formation_error_sum):
+                    self.formation_error_sum, self.messages_sent, self.messages_delivered,
+                    self.messages_dropped, self.messages_blocked, self.partitions_sum,
+                    self.partitions_max):
             acc[indices] = 0
         self.first_strike_time[indices] = float("inf")
         self.restored[indices] = False
@@ -109,6 +130,7 @@ class Caches(NamedTuple):
     prev_near: np.ndarray  # (B, N, N) bool, close pairs of the last step (collision onsets)
     connected: np.ndarray  # (B,) bool, cached connectivity of the communication graph
     cut: np.ndarray  # (B, N) bool, cached cut vertices
+    partitions: np.ndarray  # (B,) int, cached connected components
 
 
 # Why a UAV died, per UAV (int8): the codes of StepOutput.lost and SwarmEngine.death_cause.
@@ -139,7 +161,17 @@ class Backend(ABC):
                      else dynamics.MODE_DIRECT)
         self.params = dynamics.pack_params(config.quad, config.attitude)
         self.horizon = config.max_cycles * config.control_dt
+        self.knowledge = config.tracks_knowledge
+        if self.knowledge and knowledge_bytes(B, N, config.comm.latency) > MAX_KNOWLEDGE_BYTES:
+            raise ValueError(
+                f"the knowledge tables of {B} swarms of {N} UAVs with comm.latency="
+                f"{config.comm.latency} need {knowledge_bytes(B, N, config.comm.latency)/2**30:.1f}"
+                f" GiB, more than {MAX_KNOWLEDGE_BYTES / 2**30:g} GiB: use fewer swarms "
+                "(num_swarms), a shorter latency or comm.knowledge=False")
+        self.obs_dim = OBSERVATION_MODES[config.observation].dim
+        self.comm_settings = CommSettings.of(config)
         self.arrays, self.metrics, self.caches, self.geometry = self.allocate(B, N)
+        self.comm = self.allocate_comm(B, N)
         self._allocate_scratch(B, N)
 
     def _allocate_scratch(self, B: int, N: int) -> None:
@@ -165,11 +197,34 @@ class Backend(ABC):
             first_strike_time=np.full(B, np.inf), disconnected_seconds=np.zeros(B),
             min_distance=np.full(B, np.inf), collision_events=np.zeros(B, dtype=np.int64),
             coverage_sum=np.zeros(B), formation_error_sum=np.zeros(B),
-            restored=np.zeros(B, dtype=bool), restored_since=np.full(B, np.inf))
+            restored=np.zeros(B, dtype=bool), restored_since=np.full(B, np.inf),
+            **{name: np.zeros(B, dtype=np.int64) for name in COUNTED})
         caches = Caches(prev_alive=np.zeros((B, N), dtype=bool),
                         prev_near=np.zeros((B, N, N), dtype=bool),
-                        connected=np.ones(B, dtype=bool), cut=np.zeros((B, N), dtype=bool))
-        return arrays, metrics, caches, allocate_geometry(B, N)
+                        connected=np.ones(B, dtype=bool), cut=np.zeros((B, N), dtype=bool),
+                        partitions=np.ones(B, dtype=np.int64))
+        return arrays, metrics, caches, allocate_geometry(B, N, self.knowledge)
+
+    def allocate_comm(self, B: int, N: int) -> CommState:
+        """The message state of B swarms (:class:`~swarm_env.sim.comm.CommState`, numpy)."""
+        return allocate_comm(B, N, self.config.comm.latency, self.knowledge)
+
+    def set_jamming(self, indices: np.ndarray, events_per_swarm) -> None:
+        """The jamming zones (``JamEvent`` sequences, one per swarm of ``indices``) of the
+        episodes that start; the table grows when a swarm has more zones than it holds."""
+        table = jam_table(events_per_swarm)
+        jam = self.comm.jam
+        if table.shape[1] > jam.shape[1]:
+            grown = np.zeros((jam.shape[0], table.shape[1], jam.shape[2]))
+            grown[:, :jam.shape[1]] = jam
+            self.comm = self.comm._replace(jam=grown)
+            jam = grown
+        jam[indices] = 0.0
+        jam[indices, :table.shape[1]] = table
+
+    def set_keys(self, indices: np.ndarray, keys: np.ndarray) -> None:
+        """The packet-loss keys (uint64, one per swarm of ``indices``) of the new episodes."""
+        self.comm.key[indices] = keys
 
     # ------------------------------------------------------------------ the step
     @abstractmethod
@@ -227,6 +282,7 @@ class Backend(ABC):
         a.frame_locked[indices] = False
         m.start_over(indices)
         self.caches.prev_alive[indices] = False  # the refresh rebuilds the topology cache
+        reset_comm(self.comm, self.geometry, indices, a.origin[indices])
         self.refresh(indices)
         self.caches.prev_near[indices] = self.geometry.near[indices]  # no onset at the start
         m.min_distance[indices] = self.geometry.min_distance[indices]
@@ -286,9 +342,13 @@ class Backend(ABC):
         """Length of the global state vector."""
         return state_dim(self.num_uavs, self.num_uavs)
 
-    obs_dim = OBS_DIM
     reward_terms = REWARD_TERMS
 
 
-__all__ = ["CRASHED", "DEATH_CAUSES", "OUT_OF_BOUNDS", "STRUCK", "Accumulators", "Backend",
-           "Caches", "Grid", "StepOutput", "SwarmArrays"]
+COUNTED = ("messages_sent", "messages_delivered", "messages_dropped", "messages_blocked",
+           "partitions_sum", "partitions_max")
+"""The integer accumulators of the communication model (:class:`Accumulators`)."""
+
+
+__all__ = ["COUNTED", "CRASHED", "DEATH_CAUSES", "MAX_KNOWLEDGE_BYTES", "OUT_OF_BOUNDS",
+           "STRUCK", "Accumulators", "Backend", "Caches", "Grid", "StepOutput", "SwarmArrays"]

@@ -18,6 +18,12 @@ import numpy as np
 from swarm_env.sim import dynamics
 from swarm_env.sim.backends.base import Backend, StepOutput
 from swarm_env.sim.backends.numba import kernels as nk
+from swarm_env.sim.backends.numba.comm import (
+    LOCAL_BLOCKS,
+    accumulate_comm,
+    exchange,
+    observe_local,
+)
 from swarm_env.sim.backends.numba.geometry import refresh, update_origin
 from swarm_env.sim.backends.numba.kernels import (
     accumulate,
@@ -27,6 +33,7 @@ from swarm_env.sim.backends.numba.kernels import (
     rewards,
 )
 from swarm_env.sim.jit import njit_cached, numba
+from swarm_env.sim.local_observation import LOCAL_OBS_SLICES
 from swarm_env.sim.observation import OBS_SLICES
 from swarm_env.sim.reward import REWARD_TERMS
 
@@ -54,6 +61,10 @@ def pack_constants(config) -> np.ndarray:
     c[nk.C_MAX_SPEED] = np.inf if config.max_speed is None else config.max_speed
     c[nk.C_GROUND] = -np.inf if config.ground_level is None else config.ground_level
     c[nk.C_ENVELOPE] = np.inf if config.envelope_radius is None else config.envelope_radius
+    c[nk.C_LOSS], c[nk.C_LATENCY] = config.comm.packet_loss, config.comm.latency
+    c[nk.C_HOLD] = config.comm.hold
+    c[nk.C_SENSE] = config.comm.sensing_range(config.spacing)
+    c[nk.C_KNOWLEDGE] = 1.0 if config.tracks_knowledge else 0.0
     for k, name in enumerate(REWARD_TERMS):
         c[nk.C_WEIGHTS + k] = getattr(config.reward, name)
     return c
@@ -67,6 +78,11 @@ def observation_layout() -> np.ndarray:
             starts[nk.O_HOLE] + 4:
         raise RuntimeError("observation layout no longer matches swarm_env.sim.backends")
     return starts
+
+
+def local_layout() -> np.ndarray:
+    """Start index of each block of ``comm.LOCAL_BLOCKS`` in the local observation."""
+    return np.array([LOCAL_OBS_SLICES[name].start for name in LOCAL_BLOCKS], dtype=np.int64)
 
 
 # ----------------------------------------------------------------------------- drivers
@@ -83,8 +99,8 @@ def _prepare_driver(actions, alive, state, g, c, clipped, cmd, receives, repair_
     return -1
 
 
-def _update_driver(a, m, caches, g, links, c, offsets, rank, neighbours, clipped, receives,
-                   repair_slot, repair_before, terms, out, lost):
+def _update_driver(a, m, caches, g, links, cm, c, offsets, rank, neighbours, clipped,
+                   receives, repair_slot, repair_before, terms, out, lost):
     """After the physics and strikes: envelope, frame, geometry, rewards, accumulators."""
     step_x = c[nk.C_FVX] * c[nk.C_DT]
     step_y = c[nk.C_FVY] * c[nk.C_DT]
@@ -94,19 +110,23 @@ def _update_driver(a, m, caches, g, links, c, offsets, rank, neighbours, clipped
                       step_x, step_y, c)
         n_holes = refresh(b, a.state, a.alive, a.slot_of, a.origin, a.time, c, offsets, rank,
                           neighbours, g, links, caches.prev_alive, caches.connected,
-                          caches.cut)
+                          caches.cut, caches.partitions, cm.jam)
+        exchange(b, a.steps, a.time, g, links, neighbours, cm, c)
         rewards(b, g, c, clipped, receives, repair_slot, repair_before, terms, out)
         accumulate(b, g, c, n_holes, a.time, caches.prev_near, m.min_distance,
                    m.hole_seconds, m.hole_seconds_after_strike, m.first_strike_time,
                    m.disconnected_seconds, m.collision_events, m.coverage_sum,
                    m.formation_error_sum, m.restored, m.restored_since)
+        accumulate_comm(b, g, m)
 
 
-def _refresh_driver(indices, a, caches, g, links, c, offsets, rank, neighbours):
+def _refresh_driver(indices, a, caches, g, links, cm, c, offsets, rank, neighbours):
     """Geometry of the swarms ``indices`` (after a reset)."""
     for k in numba.prange(indices.shape[0]):
         refresh(indices[k], a.state, a.alive, a.slot_of, a.origin, a.time, c, offsets, rank,
-                neighbours, g, links, caches.prev_alive, caches.connected, caches.cut)
+                neighbours, g, links, caches.prev_alive, caches.connected, caches.cut,
+                caches.partitions, cm.jam)
+        exchange(indices[k], a.steps, a.time, g, links, neighbours, cm, c)
 
 
 def _observe_driver(indices, g, c, layout, rank_fraction, neighbours, out):
@@ -115,13 +135,21 @@ def _observe_driver(indices, g, c, layout, rank_fraction, neighbours, out):
         observe(indices[k], k, g, c, layout, rank_fraction, neighbours, out)
 
 
+def _observe_local_driver(indices, g, c, layout, rank, rank_fraction, offsets, out):
+    """Local observations of the swarms ``indices`` into ``out`` (len(indices), N, dim)."""
+    for k in numba.prange(indices.shape[0]):
+        observe_local(indices[k], k, g, c, layout, rank, rank_fraction, offsets, out)
+
+
 _DRIVERS = {"prepare": _prepare_driver, "update": _update_driver,
-            "refresh": _refresh_driver, "observe": _observe_driver}
+            "refresh": _refresh_driver, "observe": _observe_driver,
+            "observe_local": _observe_local_driver}
 _compiled: dict[tuple[str, bool], object] = {}
 
 
 def driver(name: str, num_swarms: int):
-    """The compiled driver ``name`` (prepare/update/refresh/observe), parallel for many."""
+    """The compiled driver ``name`` (prepare/update/refresh/observe/observe_local),
+    parallel for many."""
     parallel = num_swarms >= PARALLEL_FROM
     key = (name, parallel)
     if key not in _compiled:
@@ -144,6 +172,7 @@ class NumbaBackend(Backend):
         B, N = self.num_swarms, self.num_uavs
         self._constants = pack_constants(config)
         self._layout = observation_layout()
+        self._local_layout = local_layout()
         # each UAV's linked UAV per grid direction at the last refresh (-2: not computed)
         self._links = np.full((B, N, 4), -2, dtype=np.int64)
         self._terms = np.zeros((len(REWARD_TERMS), B, N))
@@ -163,7 +192,7 @@ class NumbaBackend(Backend):
         lost = np.empty((self.num_swarms, self.num_uavs), dtype=np.int8)
         grid = self.grid
         driver("update", self.num_swarms)(
-            self.arrays, self.metrics, self.caches, self.geometry, self._links,
+            self.arrays, self.metrics, self.caches, self.geometry, self._links, self.comm,
             self._constants, grid.offsets, grid.rank, grid.neighbours, self.clipped,
             self.receives, self.repair_slot, self.repair_before, terms, out, lost)
         return StepOutput(out, terms, lost)
@@ -172,15 +201,23 @@ class NumbaBackend(Backend):
         """See :meth:`Backend.refresh`."""
         grid = self.grid
         driver("refresh", indices.size)(
-            indices, self.arrays, self.caches, self.geometry, self._links, self._constants,
-            grid.offsets, grid.rank, grid.neighbours)
+            indices, self.arrays, self.caches, self.geometry, self._links, self.comm,
+            self._constants, grid.offsets, grid.rank, grid.neighbours)
 
     def observe(self, indices: np.ndarray) -> np.ndarray:
         """See :meth:`Backend.observe`."""
         out = np.empty((indices.size, self.num_uavs, self.obs_dim), dtype=np.float32)
-        driver("observe", indices.size)(indices, self.geometry, self._constants, self._layout,
-                                        self.grid.rank_fraction, self.grid.neighbours, out)
+        grid = self.grid
+        if self.config.observation == "local":
+            driver("observe_local", indices.size)(indices, self.geometry, self._constants,
+                                                  self._local_layout, grid.rank,
+                                                  grid.rank_fraction, grid.offsets, out)
+        else:
+            driver("observe", indices.size)(indices, self.geometry, self._constants,
+                                            self._layout, grid.rank_fraction,
+                                            grid.neighbours, out)
         return out
 
 
-__all__ = ["PARALLEL_FROM", "NumbaBackend", "driver", "observation_layout", "pack_constants"]
+__all__ = ["PARALLEL_FROM", "NumbaBackend", "driver", "local_layout", "observation_layout",
+           "pack_constants"]

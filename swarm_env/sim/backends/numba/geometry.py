@@ -125,8 +125,54 @@ def connected_without(links, alive, removed):
     return reached == total
 
 
+def count_components(links, alive):
+    """Connected components of the alive UAVs over ``links`` (N, 4) (``topology.components``)."""
+    n = alive.shape[0]
+    seen = np.zeros(n, dtype=np.bool_)
+    stack = np.empty(n, dtype=np.int64)
+    count = 0
+    for start in range(n):
+        if not alive[start] or seen[start]:
+            continue
+        count += 1
+        seen[start] = True
+        stack[0] = start
+        top = 1
+        while top > 0:
+            top -= 1
+            u = stack[top]
+            for k in range(4):
+                v = links[u, k]
+                if v >= 0 and not seen[v]:
+                    seen[v] = True
+                    stack[top] = v
+                    top += 1
+    return count
+
+
+def jammed_uavs(b, state, time, jam):
+    """Kernel form of ``comm.jammed`` for swarm b: (N,) bool, inside an active zone."""
+    n = state.shape[1]
+    out = np.zeros(n, dtype=np.bool_)
+    t = time[b]
+    for z in range(jam.shape[1]):
+        start = jam[b, z, 0]
+        if not (t >= start - 1e-9 and t < start + jam[b, z, 1] - 1e-9):
+            continue
+        elapsed = t - start
+        cx = jam[b, z, 2] + jam[b, z, 5] * elapsed
+        cy = jam[b, z, 3] + jam[b, z, 6] * elapsed
+        limit = jam[b, z, 4] * jam[b, z, 4]
+        for i in range(n):
+            dx = state[b, i, 0] - cx
+            dy = state[b, i, 1] - cy
+            if dx * dx + dy * dy < limit:
+                out[i] = True
+    return out
+
+
 def refresh(b, state, alive, slot_of, origin, time, c, offsets, rank, neighbours, g,
-             prev_links, prev_alive, connected_cache, cut_cache):
+             prev_links, prev_alive, connected_cache, cut_cache, partitions_cache, jam):
     """Kernel form of ``SwarmEngine._refresh`` for swarm b: writes row b of ``g``."""
     n = alive.shape[1]
     n_slots = offsets.shape[0]
@@ -239,6 +285,7 @@ def refresh(b, state, alive, slot_of, origin, time, c, offsets, rank, neighbours
         if alive[b, i]:
             owner[slot_of[b, i]] = i
     comm = c[C_COMM]
+    jammed = jammed_uavs(b, state, time, jam)
     links = prev_links[b]  # (N, 4): the UAV linked in each grid direction, -1 for none
     changed = False
     for i in range(n):
@@ -247,7 +294,8 @@ def refresh(b, state, alive, slot_of, origin, time, c, offsets, rank, neighbours
         for k in range(4):
             j = -1
             t = neighbours[slot_of[b, i], k]
-            if alive[b, i] and t >= 0 and owner[t] >= 0:
+            if alive[b, i] and t >= 0 and owner[t] >= 0 and not jammed[i] and \
+                    not jammed[owner[t]]:
                 j = owner[t]
                 if comm > 0:
                     dx = state[b, i, 0] - state[b, j, 0]
@@ -268,8 +316,10 @@ def refresh(b, state, alive, slot_of, origin, time, c, offsets, rank, neighbours
         connected_cache[b] = connected_without(links, alive[b], -1)
         for v in range(n):
             cut_cache[b, v] = alive[b, v] and not connected_without(links, alive[b], v)
+        partitions_cache[b] = count_components(links, alive[b])
         prev_alive[b] = alive[b]
     g.connected[b] = connected_cache[b]
+    g.partitions[b] = partitions_cache[b]
 
     # slots in the world, distances to the own slot, snapshot of the state
     for s in range(n_slots):
@@ -310,6 +360,6 @@ def refresh(b, state, alive, slot_of, origin, time, c, offsets, rank, neighbours
     return n_holes
 
 
-KERNELS = (update_origin, connected_without, refresh)
+KERNELS = (update_origin, connected_without, count_components, jammed_uavs, refresh)
 
 compile_in_place(globals(), KERNELS, HELPERS)

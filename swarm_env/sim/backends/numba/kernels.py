@@ -43,7 +43,8 @@ HELPERS = ("_desired_attitude", "_govern_speed", "_repair_potential")
 # Layout of the packed float64 constants vector (backend.pack_constants).
 (C_ROWS, C_COLS, C_SPACING, C_ALTITUDE, C_FILL_RADIUS, C_FILL_TOL, C_SIDE, C_SCALES,
  C_SAFE, C_COMM, C_DT, C_RESTORED, C_OBS_CLIP, C_FVX, C_FVY, C_MODE, C_ACCEL_XY,
- C_ACCEL_Z, C_GRAVITY, C_TORQUE, C_MAX_SPEED, C_GROUND, C_ENVELOPE, C_WEIGHTS) = range(24)
+ C_ACCEL_Z, C_GRAVITY, C_TORQUE, C_MAX_SPEED, C_GROUND, C_ENVELOPE, C_LOSS, C_LATENCY,
+ C_HOLD, C_SENSE, C_KNOWLEDGE, C_WEIGHTS) = range(29)
 CRASHED, OUT_OF_BOUNDS = 2, 3  # death causes (swarm_env.sim.backends.base.DEATH_CAUSES)
 NUM_CONSTANTS = C_WEIGHTS + len(REWARD_TERMS)
 

@@ -11,10 +11,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from swarm_env.sim import comm, dynamics, links, topology
 from swarm_env.sim import coverage as cov
-from swarm_env.sim import dynamics, links, topology
 from swarm_env.sim.backends.base import CRASHED, OUT_OF_BOUNDS, Backend, StepOutput
-from swarm_env.sim.observation import build_observations
+from swarm_env.sim.observation_modes import OBSERVATION_MODES
 from swarm_env.sim.reward import REWARD_TERMS, assigned_distance, repair_progress, reward_terms
 
 
@@ -105,6 +105,11 @@ class NumpyBackend(Backend):
         """Add this step to the episode accumulators and update the restoration flags."""
         g, m, dt = self.geometry, self.metrics, self.config.control_dt
         np.minimum(m.min_distance, g.min_distance, out=m.min_distance)
+        for name in ("messages_sent", "messages_delivered", "messages_dropped",
+                     "messages_blocked"):
+            getattr(m, name)[:] += getattr(g, name)
+        m.partitions_sum[:] += g.partitions
+        np.maximum(m.partitions_max, g.partitions, out=m.partitions_max)
         n_holes = g.holes.sum(axis=-1)
         m.hole_seconds[:] += n_holes * dt
         m.hole_seconds_after_strike[:] += np.where(self.arrays.time > m.first_strike_time,
@@ -142,7 +147,10 @@ class NumpyBackend(Backend):
             cfg.footprint_scales_with_altitude)
         dist = cov.pair_distances(pos, alive)
         near = dist < cfg.safe_distance
-        adjacency = links.uav_links(slot_of, alive, cfg.rows, cfg.cols, pos, cfg.comm_radius)
+        jam = self.comm.jam[idx]
+        jammed = comm.jammed(pos, jam, a.time[idx]) if jam.shape[1] else None
+        adjacency = links.uav_links(slot_of, alive, cfg.rows, cfg.cols, pos, cfg.comm_radius,
+                                    jammed)
         c = self.caches  # connectivity and cut vertices change only with the topology
         changed = np.any(adjacency != self._prev_adjacency[idx], axis=(1, 2)) | np.any(
             alive != c.prev_alive[idx], axis=1)
@@ -150,6 +158,7 @@ class NumpyBackend(Backend):
             ch = idx[changed]
             c.connected[ch] = topology.is_connected(adjacency[changed], alive[changed])
             c.cut[ch] = topology.cut_vertices(adjacency[changed], alive[changed])
+            c.partitions[ch] = topology.components(adjacency[changed], alive[changed])
             self._prev_adjacency[ch] = adjacency[changed]
             c.prev_alive[ch] = alive[changed]
         owner = np.full((idx.size, N), -1, dtype=np.int64)
@@ -175,6 +184,7 @@ class NumpyBackend(Backend):
         g.min_distance[idx] = dist.min(axis=(-1, -2))
         g.adjacency[idx] = adjacency
         g.connected[idx] = c.connected[idx]
+        g.partitions[idx] = c.partitions[idx]
         g.cut[idx] = c.cut[idx] & alive
         g.owner[idx] = owner
         g.slot_world[idx] = slot_world
@@ -192,15 +202,15 @@ class NumpyBackend(Backend):
             b = idx[bl]
             cov.assign_surplus(pos[bl], alive[bl], slot_of[bl], target[bl], owner[bl],
                                slot_world[bl], g.assigned[b])
+        comm.exchange(self.comm, g, idx, a.steps, a.time, self.grid.neighbours,
+                      self.comm_settings)
 
     def observe(self, indices: np.ndarray) -> np.ndarray:
         """See :meth:`Backend.observe`."""
         g = self.geometry
         if indices.size != self.num_swarms or np.any(indices != np.arange(self.num_swarms)):
             g = g.select(indices)
-        return build_observations(g, self.grid.rank_fraction, self.grid.neighbours,
-                                  self._formation_velocity, self.config.spacing,
-                                  self.config.obs_clip)
+        return OBSERVATION_MODES[self.config.observation].build(g, self.grid, self.config)
 
 
 __all__ = ["NumpyBackend"]

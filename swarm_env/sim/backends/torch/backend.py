@@ -29,6 +29,7 @@ import numpy as np
 import torch
 
 from swarm_env.sim.backends.base import (
+    COUNTED,
     STRUCK,
     Accumulators,
     Backend,
@@ -40,7 +41,8 @@ from swarm_env.sim.backends.torch import geometry as tg
 from swarm_env.sim.backends.torch.host import HostAccess
 from swarm_env.sim.backends.torch.ops import DTYPES, device_of
 from swarm_env.sim.backends.torch.step import STAGES, Stages
-from swarm_env.sim.geometry import GEOMETRY_FIELDS, Geometry
+from swarm_env.sim.comm import CommState, allocate_comm, jam_table
+from swarm_env.sim.geometry import GEOMETRY_FIELDS, Geometry, field_sizes
 
 _FLOAT64_FIELDS = {"time"}  # geometry fields kept in float64 whatever the dtype
 
@@ -88,17 +90,43 @@ class TorchBackend(HostAccess, Backend):
             disconnected_seconds=zeros(B, dtype=d64), min_distance=full(math.inf, B, dtype=d64),
             collision_events=zeros(B, dtype=torch.long), coverage_sum=zeros(B, dtype=d64),
             formation_error_sum=zeros(B, dtype=d64), restored=zeros(B, dtype=torch.bool),
-            restored_since=full(math.inf, B, dtype=d64))
+            restored_since=full(math.inf, B, dtype=d64),
+            **{name: zeros(B, dtype=torch.long) for name in COUNTED})
         caches = Caches(prev_alive=zeros(B, N, dtype=torch.bool),
                         prev_near=zeros(B, N, N, dtype=torch.bool),
                         connected=full(True, B, dtype=torch.bool),
-                        cut=zeros(B, N, dtype=torch.bool))
-        sizes = {"B": B, "N": N, "S": N, "2": 2, "3": 3}
+                        cut=zeros(B, N, dtype=torch.bool),
+                        partitions=full(1, B, dtype=torch.long))
+        sizes = field_sizes(B, N)  # no knowledge tables on torch (K = 0)
         kinds = {bool: torch.bool, np.int64: torch.long, float: f}
         geometry = Geometry(*(
             zeros(*(sizes[d] for d in shape), dtype=d64 if name in _FLOAT64_FIELDS
                   else kinds[kind]) for name, shape, kind, _ in GEOMETRY_FIELDS))
         return arrays, metrics, caches, geometry
+
+    def allocate_comm(self, B: int, N: int) -> CommState:
+        """The torch backend has the perfect links only (``EnvConfig.validate``): of the
+        message state it keeps the plan origin and the jamming zones, on the device."""
+        host = allocate_comm(B, N, 0, False)
+        return host._replace(plan_start=torch.zeros((B, 2), dtype=self.dtype,
+                                                    device=self.device),
+                             jam=torch.zeros((B, 0, host.jam.shape[2]), dtype=self.dtype,
+                                             device=self.device))
+
+    def set_jamming(self, indices, events_per_swarm) -> None:
+        """See :meth:`Backend.set_jamming` (the table on the device)."""
+        table = torch.as_tensor(jam_table(events_per_swarm), dtype=self.dtype,
+                                device=self.device)
+        jam = self.comm.jam
+        if table.shape[1] > jam.shape[1]:
+            grown = torch.zeros((jam.shape[0], table.shape[1], jam.shape[2]),
+                                dtype=self.dtype, device=self.device)
+            grown[:, :jam.shape[1]] = jam
+            self.comm = self.comm._replace(jam=grown)
+            jam = grown
+        idx = torch.as_tensor(np.asarray(indices), dtype=torch.long, device=self.device)
+        jam[idx] = 0.0
+        jam[idx, :table.shape[1]] = table
 
     def _allocate_scratch(self, B, N) -> None:
         """The step's scratch, on the device."""
@@ -209,22 +237,27 @@ class TorchBackend(HostAccess, Backend):
             slot_of[k] = sub
             put(a.slot_of, slot_of)
         target, coverage, best, dist, adjacency, changed = run["shape"](
-            state, alive, slot_of, rel, pick(self._prev_adjacency), pick(c.prev_alive))
+            state, alive, slot_of, rel, pick(self._prev_adjacency), pick(c.prev_alive),
+            pick(self.comm.jam), pick(self.clock_time))
         if changed.any():  # connectivity and cut vertices change only with the links
             k = torch.nonzero(changed).flatten()
             rows = k if idx is None else idx[k]
             connected, cut = tg.connectivity(adjacency[k], alive[k])
             c.connected[rows] = connected
             c.cut[rows] = cut
+            c.partitions[rows] = tg.components(adjacency[k], alive[k])
             self._prev_adjacency[rows] = adjacency[k]
             c.prev_alive[rows] = alive[k]
         rest, surplus = run["finish"](state, alive, slot_of, origin, target, filled, dist,
-                                      pick(c.cut))
+                                      pick(c.cut), adjacency, pick(self.comm.plan_start),
+                                      pick(self.clock_time))
         values = {"pos": state[..., :3], "vel": state[..., 3:6], "att": state[..., 6:9],
                   "rate": state[..., 9:12], "alive": alive, "slot_of": slot_of,
                   "target": target, "coverage": coverage, "best_overlap": best,
                   "adjacency": adjacency, "connected": pick(c.connected), "origin": origin,
-                  "time": pick(self.clock_time), **rest}
+                  "time": pick(self.clock_time), "partitions": pick(c.partitions),
+                  "known_owner": pick(g.known_owner), "known_time": pick(g.known_time),
+                  **rest}
         for name in Geometry._fields:
             if name != "assigned":
                 put(getattr(g, name), values[name])
@@ -270,6 +303,7 @@ class TorchBackend(HostAccess, Backend):
         a.last_action[idx] = 0.0
         # the reference's own mean, on the host (where the states come from)
         a.origin[idx] = tensor((np.asarray(states)[..., :2] - self.grid.offsets).mean(axis=1))
+        self.comm.plan_start[idx] = a.origin[idx]
         a.frame_locked[idx] = False
         m.start_over(idx)
         c.prev_alive[idx] = False  # the refresh rebuilds the topology cache

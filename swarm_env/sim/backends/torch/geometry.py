@@ -122,15 +122,70 @@ def pair_distances(pos, alive):
     return torch.where(both, torch.sqrt(d2), math.inf), d2
 
 
-def uav_links(slot_of, alive, slot_adjacency, d2=None, comm_radius=None):
-    """``links.uav_links``: (K, N, N) bool; ``d2`` squared pair distances."""
+def jammed(pos, table, time):
+    """``comm.jammed``: (K, N) bool, UAVs inside an active jamming zone of ``table``
+    (K, Z, 7) at ``time`` (K,) s; None when no swarm has a zone."""
+    if table.shape[1] == 0:
+        return None
+    t = time.to(table.dtype)[:, None]
+    start, duration = table[..., 0], table[..., 1]
+    active = (t >= start - 1e-9) & (t < start + duration - 1e-9)  # (K, Z)
+    elapsed = t - start
+    cx = table[..., 2] + table[..., 5] * elapsed
+    cy = table[..., 3] + table[..., 6] * elapsed
+    dx = pos[:, :, None, 0] - cx[:, None, :]  # (K, N, Z)
+    dy = pos[:, :, None, 1] - cy[:, None, :]
+    radius = table[..., 4][:, None, :]
+    return (active[:, None, :] & (dx * dx + dy * dy < radius * radius)).any(-1)
+
+
+def uav_links(slot_of, alive, slot_adjacency, d2=None, comm_radius=None, jam=None):
+    """``links.uav_links``: (K, N, N) bool; ``d2`` squared pair distances, ``jam`` (K, N)
+    the jammed UAVs (None: none)."""
     valid = alive & (slot_of >= 0)
     s = torch.where(valid, slot_of, 0)
     adj = slot_adjacency[s[..., :, None], s[..., None, :]]
     adj = adj & valid[..., :, None] & valid[..., None, :]
     if comm_radius is not None:
         adj = adj & (d2 <= comm_radius * comm_radius)
+    if jam is not None:
+        adj = adj & ~jam[..., :, None] & ~jam[..., None, :]
     return adj
+
+
+def components(adjacency: Tensor, nodes: Tensor) -> Tensor:
+    """``topology.components``: connected components (K,) of the ``nodes`` (K, N)."""
+    K, N = nodes.shape
+    a = adjacency & nodes[:, :, None] & nodes[:, None, :]
+    index = torch.arange(N, device=nodes.device)
+    label = torch.where(nodes, index, N)
+    for _ in range(N):
+        grown = torch.minimum(label, torch.where(a, label[:, None, :], N).amin(-1))
+        if torch.equal(grown, label):
+            break
+        label = grown
+    return (nodes & (label == index)).sum(-1)
+
+
+def perfect_heard(pos, vel, alive, slot_of, owner, adjacency, neighbours):
+    """``comm.exchange`` on perfect links (no loss, latency or hold): the heard fields and
+    the message counts, in ``Geometry`` names."""
+    K, N = alive.shape
+    nbr = neighbours[slot_of]  # (K, N, 4)
+    current = torch.where((nbr >= 0) & alive[..., None],
+                          torch.gather(owner, 1, nbr.clamp_min(0).reshape(K, -1)).reshape(
+                              K, N, 4), -1)
+    linked = (current >= 0) & torch.gather(adjacency, 2, current.clamp_min(0))
+    j = current.clamp_min(0).reshape(K, N * 4)
+    on = linked[..., None]
+    sent = (current >= 0).sum((1, 2))
+    delivered = linked.sum((1, 2))
+    return {"heard": linked, "heard_uav": torch.where(linked, current, -1),
+            "heard_pos": torch.where(on, gather_rows(pos, j).reshape(K, N, 4, 3), 0.0),
+            "heard_vel": torch.where(on, gather_rows(vel, j).reshape(K, N, 4, 3), 0.0),
+            "heard_age": torch.zeros_like(current), "messages_sent": sent,
+            "messages_delivered": delivered, "messages_dropped": torch.zeros_like(sent),
+            "messages_blocked": sent - delivered}
 
 
 def connectivity(adjacency: Tensor, nodes: Tensor) -> tuple[Tensor, Tensor]:
@@ -185,6 +240,6 @@ def assign_surplus(pos, alive, slot_of, target, owner, slot_world) -> Tensor:
     return assigned
 
 
-__all__ = ["assign_surplus", "claim_slots", "connectivity", "filled_slots",
-           "follow_origin", "footprint_coverage", "gather_rows", "pair_distances",
-           "target_mask", "uav_links"]
+__all__ = ["assign_surplus", "claim_slots", "components", "connectivity", "filled_slots",
+           "follow_origin", "footprint_coverage", "gather_rows", "jammed", "pair_distances",
+           "perfect_heard", "target_mask", "uav_links"]

@@ -135,21 +135,24 @@ class Stages:
             cfg.fill_altitude_tolerance)
         return rel, filled, nearest, on_slot, (on_slot & (nearest != slot_of)).any(-1)
 
-    def shape(self, state, alive, slot_of, rel, prev_adjacency, prev_alive):
-        """Target shape, coverage, pair distances, links and whether the links changed."""
+    def shape(self, state, alive, slot_of, rel, prev_adjacency, prev_alive, jam, time):
+        """Target shape, coverage, pair distances, links (``jam`` (K, Z, 7) the jamming
+        zones, ``time`` (K,) s) and whether the links changed."""
         cfg = self.config
         target = tg.target_mask(alive.sum(-1), self.rank)
         coverage, best = tg.footprint_coverage(
             rel, alive, self.offsets, target, cfg.footprint_side, cfg.altitude,
             cfg.footprint_scales_with_altitude)
         dist, d2 = tg.pair_distances(state[..., :3], alive)
-        adjacency = tg.uav_links(slot_of, alive, self.slot_adjacency, d2, cfg.comm_radius)
+        adjacency = tg.uav_links(slot_of, alive, self.slot_adjacency, d2, cfg.comm_radius,
+                                 tg.jammed(state[..., :3], jam, time))
         changed = (adjacency != prev_adjacency).any(-1).any(-1) | (alive != prev_alive).any(-1)
         return target, coverage, best, dist, adjacency, changed
 
-    def finish(self, state, alive, slot_of, origin, target, filled, dist, cut):
-        """The rest of the geometry, in ``Geometry`` names, and which swarms have surplus
-        UAVs (repairs to match)."""
+    def finish(self, state, alive, slot_of, origin, target, filled, dist, cut, adjacency,
+               plan_start, time):
+        """The rest of the geometry, in ``Geometry`` names (the heard fields of the perfect
+        links), and which swarms have surplus UAVs (repairs to match)."""
         cfg = self.config
         pos = state[..., :3]
         K, N = alive.shape
@@ -169,7 +172,10 @@ class Stages:
                "slot_world": slot_world, "slot_distance": torch.sqrt((error * error).sum(-1)),
                "slot_distance_xy": distance_xy,
                "formation_error_pct": 100.0 * total / in_target.sum(-1).clamp_min(1).to(
-                   pos.dtype) / cfg.spacing}
+                   pos.dtype) / cfg.spacing,
+               "plan_origin": plan_start + self.formation_velocity * time.to(pos.dtype)[:, None],
+               **tg.perfect_heard(pos, state[..., 3:6], alive, slot_of, owner, adjacency,
+                                  self.neighbours)}
         return out, (alive & ~torch.gather(target, 1, slot_of)).any(-1)
 
     def outputs(self, g, clipped, receives, repair_slot, repair_before, m, prev_near, time):
@@ -195,7 +201,13 @@ class Stages:
             formation_error_sum=m.formation_error_sum + g.formation_error_pct.to(f64),
             restored=restored,
             restored_since=torch.where(restored, torch.where(m.restored, m.restored_since,
-                                                             time), math.inf))
+                                                             time), math.inf),
+            messages_sent=m.messages_sent + g.messages_sent,
+            messages_delivered=m.messages_delivered + g.messages_delivered,
+            messages_dropped=m.messages_dropped + g.messages_dropped,
+            messages_blocked=m.messages_blocked + g.messages_blocked,
+            partitions_sum=m.partitions_sum + g.partitions,
+            partitions_max=torch.maximum(m.partitions_max, g.partitions))
         return terms, rewards, m
 
     # --------------------------------------------------------------- outputs
