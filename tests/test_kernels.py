@@ -139,6 +139,45 @@ def test_thrust_torque_fixed_footprint_and_slot_takeover():
     assert all(e["strikes"][0]["reconfiguration_time"] is not None for e in episodes[:B])
 
 
+JAMMING = [{"time": 1.0, "duration": 2.5, "centre": (24.0, 24.0), "radius": 12.0,
+            "velocity": (4.0, 4.0)},
+           {"time": 0.0, "duration": 9.0, "centre": (0.0, 50.0), "radius": 15.0}]
+
+
+def test_comm_episodes_lossy_flooded_knowledge_and_local_observations_agree():
+    """Latency 0: loss, a hold, two jamming zones, knowledge flooding over the lossy
+    (directed) links, the local observation, random strikes and auto-resets."""
+    log, episodes = _compare(120, max_cycles=50, observation="local",
+                             comm={"packet_loss": 0.3, "hold": 2},
+                             strikes={"rate": 0.5, "uavs_per_strike": 2, "jamming": JAMMING})
+    assert sum(e["messages_dropped"] for e in episodes) > 1000
+    assert sum(e["messages_blocked"] for e in episodes) > 100
+    assert any(e["partitions_max"] > 1 for e in episodes)
+    geo = log[-1][2]
+    stamps = geo["known_time"][geo["alive"]]  # the jammed corner keeps plan facts (0)
+    assert stamps.max() > 0 and (stamps == 0).any() and geo["heard_age"].max() == 2
+
+
+def test_comm_episodes_with_latency_takeovers_and_global_observations_agree():
+    """Latency 3 with knowledge in flight, a comm radius, a scattered start, a slot
+    takeover and cluster strikes (the global observation with the comm model underneath)."""
+    log, episodes = _compare(90, max_cycles=45, initial="scatter", teleport_at=20,
+                             comm_radius=12.0, comm={"latency": 3, "packet_loss": 0.1,
+                                                     "hold": 4, "knowledge": True},
+                             strikes={"rate": 0.5, "targeting": "cluster",
+                                      "uavs_per_strike": 3, "jamming": JAMMING[:1]})
+    steps = [entry[2] for entry in log if entry[0] == "step"]
+    assert max(g["heard_age"].max() for g in steps) >= 3
+    assert any((g["known_owner"] == -1).any() for g in steps)
+
+
+def test_parallel_comm_kernels_at_many_swarms():
+    _, episodes = _compare(40, swarms=PARALLEL_B, max_cycles=25, observation="local",
+                           comm={"packet_loss": 0.2, "latency": 2, "hold": 1},
+                           strikes={"rate": 1.0, "uavs_per_strike": 2, "jamming": JAMMING})
+    assert sum(e["messages_dropped"] for e in episodes) > 1000
+
+
 def test_non_finite_actions_of_dead_uavs_are_ignored_in_both_paths():
     for backend in ("numpy", "numba"):
         engine = SwarmEngine(make_config(backend=backend, strikes=[(0.1, ["uav_3"])]), 2)

@@ -296,3 +296,10 @@ def test_rllib_env_checker_accepts_strikes_on_the_first_steps(strikes):
     from ray.rllib.utils.pre_checks.env import check_multiagent_environments
 
     check_multiagent_environments(rllib.SwarmRLlibEnv({"strikes": strikes}))
+
+
+def test_rllib_env_checker_accepts_local_observations():
+    from ray.rllib.utils.pre_checks.env import check_multiagent_environments
+
+    check_multiagent_environments(rllib.SwarmRLlibEnv(
+        {"observation": "local", "comm": {"latency": 2}, "strikes": [(0.1, ["uav_3"])]}))

@@ -39,6 +39,14 @@ def test_check_env_specs_and_shapes():
     assert env.group_map == {"uav": [f"uav_{k}" for k in range(1, 37)]}
 
 
+def test_check_env_specs_with_local_observations():
+    from swarm_env.sim.local_observation import LOCAL_OBS_DIM
+    env = SwarmTorchRLEnv(num_swarms=2, seed=0, max_cycles=6, observation="local",
+                          comm={"latency": 1, "packet_loss": 0.2}, **STRIKE)
+    check_env_specs(env)
+    assert env.reset()["uav", "observation"].shape == (2, 36, LOCAL_OBS_DIM)
+
+
 def test_strike_at_step_one_and_the_time_limit():
     env = SwarmTorchRLEnv(num_swarms=2, seed=1, max_cycles=4, **STRIKE)
     env.reset()

@@ -38,8 +38,7 @@ def believed_dead(known_owner: np.ndarray) -> np.ndarray:
 def believed_target(known_owner: np.ndarray, rank: np.ndarray) -> np.ndarray:
     """The target shape each UAV believes in, (..., N, S) bool: the grid minus its
     :func:`believed_dead` trailing slots (``coverage.target_mask`` on the beliefs)."""
-    n_slots = rank.shape[0]
-    return rank >= n_slots - believed_dead(known_owner)[..., None]
+    return rank >= believed_dead(known_owner)[..., None]
 
 
 def believed_holes(known_owner: np.ndarray, rank: np.ndarray) -> np.ndarray:

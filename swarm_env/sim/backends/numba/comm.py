@@ -261,7 +261,7 @@ def _own_hole(b, i, g, rank, offsets, surplus, holes):
         if g.known_owner[b, i, s] < 0:
             dead += 1
     for s in range(n_slots):
-        target = rank[s] >= n_slots - dead
+        target = rank[s] >= dead
         holes[s] = target and g.known_owner[b, i, s] < 0
         surplus[s] = not target and g.known_owner[b, i, s] >= 0
     if not surplus[own]:
@@ -333,7 +333,7 @@ def observe_local(b, row, g, c, layout, rank, rank_fraction, offsets, out):
         best = np.inf
         pick = -1
         for s in range(n_slots):
-            if rank[s] >= n_slots - dead:
+            if rank[s] >= dead:
                 n_target += 1
                 if g.known_owner[b, i, s] < 0:
                     n_holes += 1
@@ -345,7 +345,7 @@ def observe_local(b, row, g, c, layout, rank, rank_fraction, offsets, out):
                         best = d2
                         pick = s
         v[layout[L_HOLE_FRAC]] = n_holes / max(n_target, 1)
-        v[layout[L_SURPLUS]] = 0.0 if rank[own] >= n_slots - dead else 1.0
+        v[layout[L_SURPLUS]] = 0.0 if rank[own] >= dead else 1.0
         v[layout[L_RANK]] = rank_fraction[own]
         if pick >= 0:
             o = layout[L_NEAREST]
