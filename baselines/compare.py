@@ -22,7 +22,6 @@ plans made), ``summary`` (method -> scenario -> metric -> mean / low / high / n)
 
 from __future__ import annotations
 
-import argparse
 import os
 import sys
 
@@ -33,6 +32,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 from swarm_env.cli import (  # noqa: E402
+    ArgumentParser,
     add_comparison_flags,
     add_grid_flags,
     check_comparison_flags,
@@ -62,8 +62,9 @@ def run(methods=METHODS, scenarios=FIG13_SCENARIOS, episodes: int = 1,
                           quiet=quiet, env=env)
 
 
-def main(argv=None) -> dict:
-    parser = argparse.ArgumentParser(description="Fig. 13: CCC against whole-formation "
+def build_parser() -> ArgumentParser:
+    """The command line (``--help``)."""
+    parser = ArgumentParser(description="Fig. 13: CCC against whole-formation "
                                                  "reconfiguration planners on swarm-env")
     parser.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS,
                         metavar="METHOD", help=f"methods to run (default all: "
@@ -80,12 +81,17 @@ def main(argv=None) -> dict:
                         help="25 s episodes and a 20 x 20 PSO: a smoke test, not the paper")
     add_grid_flags(parser)
     add_comparison_flags(parser, plot_help="write a Fig. 13 style PNG")
+    return parser
+
+
+def main(argv=None) -> dict:
+    """Run the comparison (``--help``); returns the report."""
+    parser = build_parser()
     args = parser.parse_args(argv)
     check_comparison_flags(parser, args)
     return run(args.methods, args.scenarios, args.episodes, args.seed, args.quick,
                args.model, args.algo, args.json, args.plot, progress=not args.no_progress,
                video=args.video, env=grid_overrides(args))
-
 
 
 if __name__ == "__main__":
