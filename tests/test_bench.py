@@ -148,6 +148,17 @@ def test_collocation_scaling_rows(capsys):
     assert capsys.readouterr().out.count("\n") == 2 + len(rows)
 
 
+def test_quick_comm_run_times_every_mode_and_names_the_goal(tmp_path):
+    comm = load_script("bench/bench_comm.py")
+    out = tmp_path / "RESULTS_COMM.md"
+    rows = comm.main(["--quick", "--sizes", "2", "--output", str(out)])
+    assert [r["B"] for r in rows] == [2]
+    assert all(rows[0][m] > 0 for m in ("global", "local", "degraded"))
+    assert rows[0]["local/global"] > 0 and "local / global >= 0.5x" in out.read_text()
+    with pytest.raises(SystemExit):
+        comm.main(["--sizes", "0"])
+
+
 def test_bench_scripts_keep_no_logic_of_their_own():
     """The measuring lives in swarm_env.benchmarking; a bench script is its command line."""
     for path in sorted(Path(__file__).resolve().parents[1].glob("bench/*.py")):

@@ -20,6 +20,7 @@ from swarm_env.config import (
     RANGES,
     RK4_STABILITY,
     AttitudeGains,
+    CommConfig,
     EnvConfig,
     QuadrotorParams,
     RewardWeights,
@@ -451,7 +452,8 @@ def test_every_dataclass_field_has_a_rule():
                          (QuadrotorParams, lambda k, v: make_config(quadrotor={k: v})),
                          (AttitudeGains, lambda k, v: make_config(attitude_gains={k: v})),
                          (RewardWeights, lambda k, v: make_config(reward_weights={k: v})),
-                         (StrikeConfig, lambda k, v: make_config(strikes={k: v}))):
+                         (StrikeConfig, lambda k, v: make_config(strikes={k: v})),
+                         (CommConfig, lambda k, v: make_config(comm={k: v}))):
         for f in dataclasses.fields(cls):
             if cls is EnvConfig and f.name in ("reward", "quad", "attitude"):
                 continue
@@ -462,6 +464,8 @@ def test_every_dataclass_field_has_a_rule():
 def test_every_field_is_documented():
     import dataclasses
 
-    from swarm_env.config import FIELD_DOCS
+    from swarm_env.config import COMM_FIELD_DOCS, FIELD_DOCS, JAM_FIELD_DOCS, CommConfig, JamEvent
 
     assert [f.name for f in dataclasses.fields(EnvConfig)] == list(FIELD_DOCS)
+    assert [f.name for f in dataclasses.fields(CommConfig)] == list(COMM_FIELD_DOCS)
+    assert [f.name for f in dataclasses.fields(JamEvent)] == list(JAM_FIELD_DOCS)

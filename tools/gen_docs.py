@@ -18,10 +18,21 @@ import sys
 from pathlib import Path
 
 from swarm_env.cli import ArgumentParser
-from swarm_env.config import FIELD_DOCS, RANGES, TARGETING, EnvConfig, make_config
+from swarm_env.config import (
+    COMM_FIELD_DOCS,
+    FIELD_DOCS,
+    JAM_FIELD_DOCS,
+    RANGES,
+    TARGETING,
+    CommConfig,
+    EnvConfig,
+    JamEvent,
+    make_config,
+)
 from swarm_env.scenarios import SCENARIOS
 from swarm_env.sim.engine import EPISODE_METRICS, STEP_METRICS
 from swarm_env.sim.geometry import GEOMETRY_FIELDS
+from swarm_env.sim.local_observation import LOCAL_OBSERVATION_LAYOUT
 from swarm_env.sim.observation import (
     DECODED_STATE,
     OBSERVATION_LAYOUT,
@@ -58,7 +69,7 @@ def _layout(layout) -> list[tuple]:
 
 
 _KEYWORD = {"reward": "reward_weights", "quad": "quadrotor", "attitude": "attitude_gains"}
-_NESTED = ("strikes", "reward", "quad", "attitude")
+_NESTED = ("strikes", "comm", "reward", "quad", "attitude")
 
 
 def _config_rows() -> list[tuple]:
@@ -72,12 +83,30 @@ def _config_rows() -> list[tuple]:
     return rows
 
 
+def _field_rows(cls, docs: dict[str, str]) -> list[tuple]:
+    """Field, default ('required' if none), accepted range, meaning of each field of a
+    nested dataclass."""
+    rows = []
+    for f in dataclasses.fields(cls):
+        key = f"{cls.__name__}.{f.name}"
+        default = "required" if f.default is dataclasses.MISSING else f"`{f.default!r}`"
+        rows.append((f"`{f.name}`", default, str(RANGES[key]) if key in RANGES else "",
+                     docs[f.name]))
+    return rows
+
+
 def tables() -> dict[str, str]:
     """Markdown of every generated block, by name."""
     reward = make_config().reward
     return {
         "observation": _table(("index", "name", "size", "meaning"),
                               _layout(OBSERVATION_LAYOUT)),
+        "observation_local": _table(("index", "name", "size", "meaning"),
+                                    _layout(LOCAL_OBSERVATION_LAYOUT)),
+        "comm": _table(("field", "default", "accepted", "meaning"),
+                       _field_rows(CommConfig, COMM_FIELD_DOCS)),
+        "jamming": _table(("field", "default", "accepted", "meaning"),
+                          _field_rows(JamEvent, JAM_FIELD_DOCS)),
         "state_uav": _table(("index in block", "name", "size", "meaning"),
                             _layout(STATE_UAV_LAYOUT)),
         "state_global": _table(("global index", "name", "size", "meaning"),
