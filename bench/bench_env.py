@@ -28,10 +28,8 @@ from swarm_env.benchmarking import env as bench
 from swarm_env.benchmarking import harness, ppo
 from swarm_env.cli import (
     ArgumentParser,
-    add_output,
-    check_output,
-    number_list,
-    positive_float,
+    add_bench_flags,
+    bench_output,
     positive_int,
     run_cli,
 )
@@ -43,25 +41,11 @@ RUNS = Path(__file__).resolve().parents[1] / "runs" / "bench"  # default: a new 
 def build_parser() -> ArgumentParser:
     """The command line (``--help``)."""
     parser = ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true",
-                        help="tiny run for smoke tests (B in {1, 4}, short timings)")
-    parser.add_argument("--sizes", type=number_list(int, 1), default=None,
-                        help="comma-separated batch sizes B (default 1,64,256,1024)")
-    parser.add_argument("--repeats", type=positive_int, default=5,
-                        help="timed repeats per entry")
-    parser.add_argument("--seconds", type=positive_float, default=0.5,
-                        help="target seconds per timed repeat of an entry")
-    parser.add_argument("--threads", type=positive_int, default=None,
-                        help="numba and torch threads (default: the libraries' own)")
+    add_bench_flags(parser, "bench/RESULTS.md", repeats=5, seconds=0.5)
     parser.add_argument("--ppo", action="store_true", help="also time PPO on both SB3 routes")
     parser.add_argument("--ppo-swarms", type=positive_int, default=8,
                         help="swarms of the PPO runs")
     parser.add_argument("--no-peers", action="store_true", help="skip MPE2 and VMAS")
-    add_output(parser, "--output", type=Path, default=None, suffix=".md",
-               help="markdown results file (default: a new file in runs/bench/; "
-                    "--quick: none)")
-    parser.add_argument("--update-record", action="store_true",
-                        help="write the committed record bench/RESULTS.md")
     return parser
 
 
@@ -69,17 +53,13 @@ def main(argv=None) -> dict:
     """Run the benchmark (command-line options: ``--help``); returns the measured rates."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    if args.update_record and args.output is not None:
-        parser.error("--update-record writes bench/RESULTS.md: give it or --output, not both")
+    output = bench_output(parser, args, "bench_env", RESULTS, RUNS)
     if args.quick:
         sizes = args.sizes or [1, 4]
         repeats, seconds = 2, 0.02
     else:
         sizes = args.sizes or [1, 64, 256, 1024]
         repeats, seconds = args.repeats, args.seconds
-    output = harness.results_path("bench_env", RESULTS, RUNS, args.output, args.update_record,
-                                  args.quick)
-    check_output(parser, "--output", None if output is None else str(output), suffix=".md")
     if args.threads is not None:
         harness.set_threads(args.threads)
     load_before = harness.load()

@@ -34,12 +34,9 @@ from swarm_env.benchmarking import harness
 from swarm_env.benchmarking import torch_backend as bench
 from swarm_env.cli import (
     ArgumentParser,
-    add_output,
-    check_output,
+    add_bench_flags,
+    bench_output,
     choice_list,
-    number_list,
-    positive_float,
-    positive_int,
     run_cli,
 )
 
@@ -54,28 +51,16 @@ def build_parser() -> ArgumentParser:
                         help="torch device: cpu, cuda or cuda:<index> (default cuda; "
                              "--quick: cpu)")
     parser.add_argument("--dtype", default="float32", choices=("float32", "float64"))
-    parser.add_argument("--sizes", type=number_list(int, 1), default=None,
-                        help="batch sizes B (default 1024,4096,16384,65536 on cuda; "
-                             "1,64,256 on cpu)")
     parser.add_argument("--compile", type=choice_list(bench.MODES), default=None,
                         help=f"torch modes among {','.join(bench.MODES)} (default all on "
                              "cuda, eager on cpu)")
     parser.add_argument("--peers", type=choice_list(bench.PEERS, none="none"), default=None,
                         help="comma-separated peers among numba,vmas (default both on "
                              "cuda, numba on cpu); 'none' for none")
-    parser.add_argument("--threads", type=positive_int, default=None,
-                        help="numba and torch CPU threads (default: the libraries' own)")
-    parser.add_argument("--repeats", type=positive_int, default=3,
-                        help="timed repeats per entry")
-    parser.add_argument("--seconds", type=positive_float, default=1.0,
-                        help="target seconds per timed repeat of an entry")
-    parser.add_argument("--quick", action="store_true",
-                        help="tiny run (smoke test), on the CPU unless --device says otherwise")
-    add_output(parser, "--output", type=Path, default=None, suffix=".md",
-               help="markdown results file (default: a new file in runs/bench/; "
-                    "--quick: none)")
-    parser.add_argument("--update-record", action="store_true",
-                        help="write the committed record bench/RESULTS_TORCH.md")
+    add_bench_flags(parser, "bench/RESULTS_TORCH.md", repeats=3, seconds=1.0,
+                    quick="tiny run (smoke test), on the CPU unless --device says otherwise",
+                    sizes="batch sizes B (default 1024,4096,16384,65536 on cuda; 1,64,256 "
+                          "on cpu)")
     return parser
 
 
@@ -83,17 +68,12 @@ def main(argv=None) -> dict:
     """Run the benchmark (``--help``); returns the measured rates."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    if args.update_record and args.output is not None:
-        parser.error("--update-record writes bench/RESULTS_TORCH.md: give it or --output, "
-                     "not both")
     device = args.device or ("cpu" if args.quick else "cuda")
     try:
         bench.check_device(device, args.dtype)
     except ValueError as exc:
         parser.error(f"--device {device}: {exc}")
-    output = harness.results_path("bench_torch", RESULTS, RUNS, args.output,
-                                  args.update_record, args.quick)
-    check_output(parser, "--output", None if output is None else str(output), suffix=".md")
+    output = bench_output(parser, args, "bench_torch", RESULTS, RUNS)
     gpu = device.startswith("cuda")
     if args.quick:
         sizes, repeats, seconds = args.sizes or [2], 1, 0.05

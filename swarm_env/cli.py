@@ -236,6 +236,45 @@ def check_comparison_flags(parser: argparse.ArgumentParser, args: argparse.Names
     check_outputs(parser, args)
 
 
+QUICK_HELP = "tiny run for smoke tests (B in {1, 4}, short timings)"
+SIZES_HELP = "comma-separated batch sizes B (default 1,64,256,1024)"
+
+
+def add_bench_flags(parser: argparse.ArgumentParser, record: str, repeats: int,
+                    seconds: float, quick: str = QUICK_HELP, sizes: str = SIZES_HELP) -> None:
+    """The flags every bench script shares: ``--quick`` and ``--sizes`` (their help texts
+    ``quick``, ``sizes``), ``--threads``, ``--repeats`` and ``--seconds`` (defaults
+    ``repeats``, ``seconds``), ``--output`` and ``--update-record`` (which writes the
+    committed record ``record``, a path like ``bench/RESULTS.md``)."""
+    parser.add_argument("--quick", action="store_true", help=quick)
+    parser.add_argument("--sizes", type=number_list(int, 1), default=None, help=sizes)
+    parser.add_argument("--threads", type=positive_int, default=None,
+                        help="numba and torch threads (default: the libraries' own)")
+    parser.add_argument("--repeats", type=positive_int, default=repeats,
+                        help="timed repeats per entry")
+    parser.add_argument("--seconds", type=positive_float, default=seconds,
+                        help="target seconds per timed repeat of an entry")
+    add_output(parser, "--output", type=Path, default=None, suffix=".md",
+               help="markdown results file (default: a new file in runs/bench/; "
+                    "--quick: none)")
+    parser.add_argument("--update-record", action="store_true",
+                        help=f"write the committed record {record}")
+
+
+def bench_output(parser: argparse.ArgumentParser, args: argparse.Namespace, name: str,
+                 record: Path, runs: Path) -> Path | None:
+    """Where a bench script's results go (``benchmarking.harness.results_path``), after
+    ``parser.error`` for ``--update-record`` with ``--output`` or a path that cannot be
+    written."""
+    from swarm_env.benchmarking.harness import results_path
+    if args.update_record and args.output is not None:
+        parser.error(f"--update-record writes bench/{record.name}: give it or --output, "
+                     "not both")
+    output = results_path(name, record, runs, args.output, args.update_record, args.quick)
+    check_output(parser, "--output", None if output is None else str(output), suffix=".md")
+    return output
+
+
 def run_cli(main: Callable[[list[str] | None], object], argv: list[str] | None = None) -> int:
     """Call ``main(argv)``; turn a user error into one line ``<script>: error: ...`` on
     stderr and status 2."""
@@ -254,7 +293,8 @@ def run_cli(main: Callable[[list[str] | None], object], argv: list[str] | None =
     return 0
 
 
-__all__ = ["USER_ERRORS", "ArgumentParser", "OutputRule", "add_comparison_flags",
+__all__ = ["USER_ERRORS", "ArgumentParser", "OutputRule", "add_bench_flags",
+           "add_comparison_flags", "bench_output",
            "add_grid_flags", "add_input", "add_output", "check_comparison_flags",
            "check_output", "check_outputs", "choice_list", "flag_name", "grid_overrides",
            "non_negative_float", "non_negative_int", "number_list", "number_type", "one_line",

@@ -367,7 +367,17 @@ def extreme_configs(draw):
                "schedule": [(0.0, [draw(st.integers(1, n))])]}
     if targeting == "region":
         strikes["region"] = [draw(st.integers(1, n))]
+    strikes["jamming"] = [{"time": draw(extreme(0.0, 0.2)), "duration": draw(extreme(1e-9, 1e6)),
+                           "centre": (draw(ranged("JamEvent.centre")), 0.0),
+                           "radius": draw(ranged("JamEvent.radius")),
+                           "velocity": (0.0, draw(ranged("JamEvent.velocity")))}] \
+        if draw(st.booleans()) else []
+    comm = {"packet_loss": draw(ranged("CommConfig.packet_loss")),
+            "latency": draw(st.integers(0, 3)), "hold": draw(st.integers(0, 3)),
+            "sensing_radius": draw(st.none() | ranged("CommConfig.sensing_radius")),
+            "knowledge": draw(st.booleans())}
     return {
+        "observation": draw(st.sampled_from(["global", "local"])), "comm": comm,
         "rows": rows, "cols": cols, "spacing": spacing, "action_mode": mode,
         "initial": initial, "backend": draw(st.sampled_from(["numpy", "numba"])),
         "altitude": altitude, "ground_level": ground, "envelope_radius": envelope,

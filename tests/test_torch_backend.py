@@ -118,6 +118,18 @@ def test_float64_cluster_strikes_comm_radius_and_collisions():
     assert any(e["disconnected_seconds"] > 0.0 for e in episodes)
 
 
+def test_float64_jamming_zones_partitions_and_the_perfect_heard_fields():
+    """Jamming (fixed and moving zones) is the one comm feature of the torch backend: the
+    links, partitions, message counts and the heard fields of the perfect links agree."""
+    jamming = [{"time": 1.0, "duration": 2.0, "centre": (24.0, 24.0), "radius": 12.0,
+                "velocity": (4.0, 4.0)}, {"time": 0.0, "duration": 9.0, "centre": (0.0, 50.0),
+                                          "radius": 15.0}]
+    _, episodes = _compare(60, max_cycles=30, comm_radius=12.0,
+                           strikes={"rate": 0.5, "uavs_per_strike": 2, "jamming": jamming})
+    assert sum(e["messages_blocked"] for e in episodes) > 100
+    assert any(e["partitions_max"] > 1 for e in episodes)
+
+
 def test_float64_slot_takeover_and_reconfiguration_time():
     log, episodes = _compare(40, max_cycles=40, teleport_at=10, scale=0.0,
                              action_mode="thrust_torque", footprint=15.0,
@@ -310,6 +322,9 @@ def test_vec_env_and_parallel_env_accept_the_torch_backend():
     ({"backend": "torch", "device": f"cuda:{torch.cuda.device_count()}"},
      r"EnvConfig.device must be a CUDA device that exists"),
     ({"backend": "torch", "rows": 17, "cols": 16}, r"256 UAVs on the torch backend"),
+    ({"backend": "torch", "comm": {"latency": 2}}, r"EnvConfig.comm.latency must be 0 on"),
+    ({"backend": "torch", "comm": {"hold": 1}}, r"EnvConfig.comm.hold must be 0 on the torch"),
+    ({"backend": "torch", "comm": {"knowledge": True}}, r"EnvConfig.comm.knowledge must be"),
 ])
 def test_bad_torch_settings_name_the_field(kwargs, match):
     with pytest.raises(ValueError, match=match):

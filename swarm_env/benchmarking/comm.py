@@ -1,7 +1,7 @@
 """Throughput of the communication model and the local observation against the global one.
 
 Entries per batch size B (N = 36, random actions, no episode ends while timing; one
-engine ``step`` plus ``observations`` each, as :func:`swarm_env.benchmarking.env.engine_step`):
+engine ``step`` plus ``observations`` each: :func:`swarm_env.benchmarking.env.engine_step`):
 
 - ``global``: the defaults (perfect links, the global observation), the reference;
 - ``local``: ``observation="local"``, so the knowledge tables flood the swarm every step
@@ -16,12 +16,8 @@ observation's at B = 1024. :func:`measure` times the entries of one B interleave
 
 from __future__ import annotations
 
-import numpy as np
-
-from swarm_env.benchmarking.env import TIMED
-from swarm_env.benchmarking.harness import N, fmt, header, interleaved
-from swarm_env.config import make_config
-from swarm_env.sim.engine import SwarmEngine
+from swarm_env.benchmarking.env import engine_step
+from swarm_env.benchmarking.harness import fmt, header, interleaved
 
 JAM = {"time": 0.0, "duration": 1e6, "centre": (25.0, 25.0), "radius": 12.0,
        "velocity": (4.0, 4.0)}  # over the middle of the formation, flying with it
@@ -38,17 +34,7 @@ GOAL = 0.5  # local / global engine steps/s at B = 1024
 
 def comm_step(num_swarms: int, mode: str, backend: str = "auto"):
     """One batched ``step`` plus ``observations`` of ``num_swarms`` swarms in ``mode``."""
-    engine = SwarmEngine(make_config(backend=backend, **TIMED, **MODES[mode]), num_swarms)
-    engine.reset(seeds=0)
-    pool = np.random.default_rng(0).uniform(-1, 1, (4, num_swarms, N, 3)) * 0.3
-    count = [0]
-
-    def step():
-        engine.step(pool[count[0] % len(pool)])
-        engine.observations()
-        count[0] += 1
-
-    return step
+    return engine_step(num_swarms, backend, **MODES[mode])
 
 
 def measure(sizes: list[int], repeats: int, seconds: float,

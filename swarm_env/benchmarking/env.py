@@ -47,10 +47,10 @@ def parallel_env_step():
     return step
 
 
-def engine_step(num_swarms: int, backend: str = "auto"):
+def engine_step(num_swarms: int, backend: str = "auto", **config):
     """One batched ``SwarmEngine.step`` plus ``observations`` (host arrays) for
-    ``num_swarms`` swarms."""
-    engine = SwarmEngine(make_config(backend=backend, **TIMED), num_swarms)
+    ``num_swarms`` swarms (``config``: more ``make_config`` keywords)."""
+    engine = SwarmEngine(make_config(backend=backend, **TIMED, **config), num_swarms)
     engine.reset(seeds=0)
     pool = np.random.default_rng(0).uniform(-1, 1, (4, num_swarms, N, 3))
     count = [0]

@@ -4,8 +4,10 @@ Every control step the policy reads ``env.state()`` (decoded with the env's docu
 layout) and the sim's communication links (``env.unwrapped.geometry.adjacency``, the rule of
 :mod:`swarm_env.sim.links`) and returns ``acceleration`` actions for the live agents:
 
-1. UAVs in formation follow the consensus law of eq. 13 over the Laplacian of the current
-   links (repairing UAVs are taken out of the graph while they fly).
+1. UAVs in formation follow the consensus law of eq. 13 over the Laplacian of the heard
+   graph, on the heard estimates (``geometry.heard_*``: the messages that reached each
+   UAV, the sim's links and states on perfect links; repairing UAVs are taken out of the
+   graph while they fly).
 2. When a target slot is *vacant* (its owner was struck), the surplus UAVs on the trailing
    edge are assigned to the vacant slots minimising the longest repair time (eq. 14-15),
    never taking a UAV whose departure would disconnect the formation (if some surplus
@@ -25,7 +27,9 @@ layout) and the sim's communication links (``env.unwrapped.geometry.adjacency``,
    surplus UAV's formation offset E_d to the hole without a speed bound.
 
 Only ``env.config`` (the arguments the user built the env with), ``env.state()`` and the
-geometry's links are used, so a learned policy can get exactly the same information.
+geometry's links and heard messages are used, so a learned policy can get exactly the same
+information. The planner is centralised (it reads the whole state): the oracle a
+distributed repair is measured against.
 """
 
 from __future__ import annotations

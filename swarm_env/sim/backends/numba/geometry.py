@@ -90,6 +90,26 @@ def update_origin(b, state, alive, slot_of, offsets, origin, locked, step_x, ste
     locked[b] = tracking or n_hold * 2 >= half
 
 
+def _walk(links, start, removed, seen, stack):
+    """Mark in ``seen`` the UAVs reachable from ``start`` over ``links`` (N, 4) without
+    passing ``removed``; return how many were newly marked (``start`` included)."""
+    seen[start] = True
+    stack[0] = start
+    top = 1
+    reached = 1
+    while top > 0:
+        top -= 1
+        u = stack[top]
+        for k in range(4):
+            v = links[u, k]
+            if v >= 0 and v != removed and not seen[v]:
+                seen[v] = True
+                stack[top] = v
+                top += 1
+                reached += 1
+    return reached
+
+
 def connected_without(links, alive, removed):
     """Whether the alive UAVs other than ``removed`` form one connected graph.
 
@@ -108,21 +128,7 @@ def connected_without(links, alive, removed):
         return True
     seen = np.zeros(n, dtype=np.bool_)
     stack = np.empty(n, dtype=np.int64)
-    seen[start] = True
-    stack[0] = start
-    top = 1
-    reached = 1
-    while top > 0:
-        top -= 1
-        u = stack[top]
-        for k in range(4):
-            v = links[u, k]
-            if v >= 0 and v != removed and not seen[v]:
-                seen[v] = True
-                stack[top] = v
-                top += 1
-                reached += 1
-    return reached == total
+    return _walk(links, start, removed, seen, stack) == total
 
 
 def count_components(links, alive):
@@ -132,21 +138,9 @@ def count_components(links, alive):
     stack = np.empty(n, dtype=np.int64)
     count = 0
     for start in range(n):
-        if not alive[start] or seen[start]:
-            continue
-        count += 1
-        seen[start] = True
-        stack[0] = start
-        top = 1
-        while top > 0:
-            top -= 1
-            u = stack[top]
-            for k in range(4):
-                v = links[u, k]
-                if v >= 0 and not seen[v]:
-                    seen[v] = True
-                    stack[top] = v
-                    top += 1
+        if alive[start] and not seen[start]:
+            count += 1
+            _walk(links, start, -1, seen, stack)
     return count
 
 
@@ -360,6 +354,6 @@ def refresh(b, state, alive, slot_of, origin, time, c, offsets, rank, neighbours
     return n_holes
 
 
-KERNELS = (update_origin, connected_without, count_components, jammed_uavs, refresh)
+KERNELS = (update_origin, _walk, connected_without, count_components, jammed_uavs, refresh)
 
 compile_in_place(globals(), KERNELS, HELPERS)
