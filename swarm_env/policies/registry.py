@@ -18,6 +18,8 @@ from swarm_env.config import EnvConfig
 from swarm_env.planning.pso import PSOSettings
 from swarm_env.planning.rrt import RRTSettings
 from swarm_env.policies.ccc import CCCPolicy, NoRepairPolicy, RandomPolicy
+from swarm_env.policies.distributed_ccc import DistributedCCCPolicy
+from swarm_env.policies.local_scripted import LocalScriptedPolicy
 from swarm_env.policies.reconfiguration import (
     CollocationPolicy,
     PSOPolicy,
@@ -52,7 +54,9 @@ def _sb3(config: EnvConfig, *, model: str | None, algo: str, **_):
 
 
 POLICIES: dict[str, PolicyFactory] = {
-    "ccc": lambda config, **_: CCCPolicy(config),
+    "ccc": lambda config, **_: CCCPolicy(config),  # the centralised oracle
+    "distributed-ccc": lambda config, **_: DistributedCCCPolicy(config),
+    "local-scripted": lambda config, **_: LocalScriptedPolicy(config),
     "whole-formation": lambda config, **_: WholeFormationPolicy(config),
     "pso": _pso,
     "rrt": lambda config, *, seed, **_: RRTPolicy(config, RRTSettings(seed=seed)),

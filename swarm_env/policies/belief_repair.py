@@ -1,0 +1,257 @@
+"""Repair from local information: the execution every decentralised repair policy shares.
+
+A :class:`BeliefRepairPolicy` acts from what each UAV knows on board, read from the env's
+geometry (``env.unwrapped.geometry``) row by row: UAV i uses its own state (``pos``,
+``vel``, ``alive``, ``slot_of``: the slot the env handed it), the messages it heard
+(``heard_*``) and its relayed knowledge table (``known_owner``), with the mission plan's
+frame (``plan_origin``) and the env's config (the mission parameters). It never reads
+``env.state()``, the sim's ``owner``, ``holes``, ``assigned``, ``adjacency`` or ``target``:
+every hole a UAV flies to is one its own table says is open.
+
+Per step, batch-first over the UAVs:
+
+1. **Beliefs** (:mod:`swarm_env.sim.knowledge`): believed holes, and whether the own slot
+   lies outside the believed target shape (a repair candidate).
+2. **Assignment**: the subclass's :meth:`BeliefRepairPolicy._assign` gives each UAV the
+   hole it goes for now (-1: none): the consensus-based auction of
+   :class:`~swarm_env.policies.distributed_ccc.DistributedCCCPolicy`, or the local
+   matching of :class:`~swarm_env.policies.local_scripted.LocalScriptedPolicy`.
+3. **Plans**: a UAV whose hole changed gets CCC's flight (eq. 15-16: straight at ``v_max``
+   to intercept the moving slot, a parabolic leap whose height grows with the number of
+   earlier arrivals it knows of, capped so the climb rate stays within ``v_max``); one
+   whose hole was dropped before it arrived abandons its flight and rejoins the consensus.
+4. **Execution** exactly as CCC's (:class:`~swarm_env.policies.tracking.FormationTracker`):
+   the consensus of eq. 13 over the heard graph on the heard estimates for UAVs in
+   formation, NFTSM (eq. 17-18) on the plan for UAVs flying one; on arrival the env hands
+   the UAV the slot, it tracks the slot until settled (CCC's ``SETTLED_*``) and rejoins.
+
+Plans are kept as arrays over the UAVs (:class:`Flights`), their references computed for
+all at once (:func:`flight_reference`, the same numbers as ``RepairPlan.reference``).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from swarm_env.config import EnvConfig
+from swarm_env.control.repair import intercept_time
+from swarm_env.policies.ccc import SETTLED_POSITION, SETTLED_SPEED, CCCSettings
+from swarm_env.policies.tracking import TrackingPolicy
+from swarm_env.sim.coverage import heading_of, trailing_order
+from swarm_env.sim.knowledge import believed_holes, believed_target
+
+
+class Flights(NamedTuple):
+    """The repair flights of N UAVs (slot -1: none), eq. 15-16 per row."""
+
+    slot: np.ndarray  # (N,) int, the hole flown to
+    t_start: np.ndarray  # (N,) s
+    duration: np.ndarray  # (N,) s, t_b
+    start: np.ndarray  # (N, 3) m, xy where it left, z the altitude
+    velocity: np.ndarray  # (N, 2) m/s, horizontal
+    leap: np.ndarray  # (N,) m, leap height
+
+
+def no_flights(n: int) -> Flights:
+    """N UAVs flying nothing."""
+    return Flights(np.full(n, -1), np.zeros(n), np.zeros(n), np.zeros((n, 3)),
+                   np.zeros((n, 2)), np.zeros(n))
+
+
+def flight_reference(f: Flights, t: float, formation_velocity: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Desired positions, velocities, accelerations (N, 3) of the flights at ``t`` s (eq.
+    16; after the arrival the reference rides with the slot): ``RepairPlan.reference``
+    for every row at once."""
+    tau = np.clip(t - f.t_start, 0.0, f.duration)
+    after = np.maximum(t - f.t_start - f.duration, 0.0)
+    safe = np.where(f.duration > 0, f.duration, 1.0)
+    b = np.where(f.duration > 0, 4.0 * f.leap / safe, 0.0)
+    a = b / safe
+    vf = np.asarray(formation_velocity, dtype=float)
+    pos = np.empty(f.start.shape)
+    pos[:, :2] = f.start[:, :2] + f.velocity * tau[:, None] + vf * after[:, None]
+    pos[:, 2] = f.start[:, 2] + b * tau - a * tau * tau
+    flying = (t - f.t_start) < f.duration
+    vel = np.zeros(pos.shape)
+    acc = np.zeros(pos.shape)
+    vel[:, :2] = np.where(flying[:, None], f.velocity, vf)
+    vel[:, 2] = np.where(flying, b - 2 * a * tau, 0.0)
+    acc[:, 2] = np.where(flying, -2 * a, 0.0)
+    return pos, vel, acc
+
+
+class BeliefRepairPolicy(TrackingPolicy):
+    """Base of the repair policies that act on local information (module docstring).
+
+    Build with the env's config (it must keep the knowledge tables:
+    ``observation="local"`` or ``comm={"knowledge": True}``); ``reset`` every episode,
+    ``act(observations, env)`` every step. ``flights`` holds the current flights,
+    ``history`` one record per flight started, ``events`` what was decided.
+    """
+
+    name = "belief-repair"
+
+    def __init__(self, config: EnvConfig, settings: CCCSettings | None = None):
+        self.settings = (settings or CCCSettings()).validate()
+        self._init_tracking(config, self.settings.consensus, self.settings.nftsm)
+        if not config.tracks_knowledge:
+            raise ValueError(
+                f"{self.name} reads each UAV's relayed knowledge table: build the env with "
+                "observation='local' or comm={'knowledge': True} (comm.knowledge is "
+                "False and observation is " + repr(config.observation) + ")")
+        offsets = self.offsets[:, :2]
+        order = trailing_order(offsets, heading_of(config.formation_velocity))
+        self.rank = np.empty(len(offsets), dtype=np.int64)
+        self.rank[order] = np.arange(len(offsets))
+        self.formation_velocity = np.asarray(config.formation_velocity, dtype=float)
+        self.reset()
+
+    def reset(self, seed: int | None = None) -> None:
+        """Forget the flights and the history (deterministic: ``seed`` is not used)."""
+        n = self.config.num_uavs
+        self.flights = no_flights(n)
+        self.arrived = np.zeros(n, dtype=bool)
+        self.history: list[dict] = []
+        self.events: list[dict] = []
+
+    # ------------------------------------------------------------------ acting
+    def act(self, observations, env) -> dict[str, np.ndarray]:
+        """Actions for the env's live agents from the local information in
+        ``env.unwrapped.geometry`` (module docstring)."""
+        return self.tracker.for_agents(self.step(env.unwrapped.geometry), env.agents)
+
+    def step(self, g) -> np.ndarray:
+        """Normalised actions (N, 3) from one swarm's geometry ``g`` (zero rows for the
+        dead)."""
+        if g.known_owner.shape[-1] != self.config.num_uavs:
+            raise ValueError(f"{self.name}: the geometry carries no knowledge tables "
+                             "(known_owner has no slot axis): the env must keep them")
+        now = float(g.time)
+        alive, pos = np.asarray(g.alive), np.asarray(g.pos)
+        holes = believed_holes(g.known_owner, self.rank)
+        surplus = ~np.take_along_axis(believed_target(g.known_owner, self.rank),
+                                      g.slot_of[:, None], axis=1)[:, 0]
+        plan_world = self._plan_world(g)
+        self._retire(now, g, plan_world)
+        f = self.flights
+        going = np.where(self.arrived, -1, f.slot)
+        candidate = alive & surplus & (f.slot < 0)
+        want = self._assign(now, g, holes, candidate, going, plan_world)
+        dropped = (going >= 0) & (want != going)
+        if dropped.any():
+            self._log(now, "abandoned", uavs=_names(dropped), slots=(going[dropped] + 1).tolist())
+            self._set(dropped, slot=-1)
+        new = (want >= 0) & (want != going)
+        if new.any():
+            self._start(now, new, want, pos, plan_world)
+        return self._track(now, g, plan_world)
+
+    def _assign(self, now, g, holes, candidate, going, plan_world) -> np.ndarray:
+        """The hole (N,) each UAV goes for now (-1: none); ``going`` (N,) the hole it flies
+        to (-1: none), ``candidate`` (N,) the UAVs free to take one."""
+        raise NotImplementedError
+
+    # ---------------------------------------------------------------- helpers
+    def _plan_world(self, g) -> np.ndarray:
+        """Slot positions (S, 3) m in the mission plan (``plan_origin + E``, altitude)."""
+        out = self.offsets.copy()
+        out[:, :2] += np.asarray(g.plan_origin)
+        out[:, 2] = self.config.altitude
+        return out
+
+    def arrival_times(self, now: float, pos: np.ndarray, plan_world: np.ndarray) -> np.ndarray:
+        """Arrival times (N, S) s of a straight flight at ``v_max`` from each UAV to each
+        moving slot (eq. 15's intercept; inf: none)."""
+        r0 = plan_world[None, :, :2] - pos[:, None, :2]
+        return now + intercept_time(r0, self.formation_velocity, self.settings.v_max)
+
+    def _log(self, t: float, kind: str, **details) -> None:
+        self.events.append({"time": t, "event": kind, **details})
+
+    def _set(self, mask: np.ndarray, **values) -> None:
+        """Overwrite the flights' fields of the UAVs ``mask`` with ``values``."""
+        fields = self.flights._asdict()
+        for name, value in values.items():
+            fields[name] = fields[name].copy()
+            fields[name][mask] = value[mask] if np.ndim(value) else value
+        self.flights = Flights(**fields)
+        self.arrived = self.arrived & ~mask
+
+    def _leap_rank(self, now: float, new: np.ndarray, eta: np.ndarray) -> np.ndarray:
+        """How many flights each new flier knows to arrive before its own (N,): flights of
+        others started and not yet arrived, by arrival time (leap heights)."""
+        f = self.flights
+        flying = (f.slot >= 0) & ~self.arrived
+        other_eta = np.where(flying, f.t_start + f.duration, np.inf)
+        earlier = other_eta[None, :] < eta[:, None]
+        both_new = new[None, :] & (eta[None, :] == eta[:, None]) & \
+            (np.arange(len(eta))[None, :] < np.arange(len(eta))[:, None])
+        return (earlier | both_new).sum(axis=1)
+
+    def _start(self, now: float, new: np.ndarray, want: np.ndarray, pos: np.ndarray,
+               plan_world: np.ndarray) -> None:
+        """Flights of the UAVs ``new`` to the holes ``want`` (eq. 15-16)."""
+        s = self.settings
+        hole = plan_world[np.maximum(want, 0)]
+        r0 = hole[:, :2] - pos[:, :2]
+        t_b = intercept_time(r0, self.formation_velocity, s.v_max)
+        ok = new & np.isfinite(t_b) & (t_b > 0)
+        if not ok.any():
+            return
+        safe = np.where(ok, t_b, 1.0)
+        eta = np.where(ok, now + t_b, np.inf)
+        rank = self._leap_rank(now, ok, eta)
+        leap = np.minimum(s.leap_height + s.leap_step * rank, s.v_max * safe / 4.0)
+        start = np.column_stack([pos[:, :2], np.full(len(pos), self.config.altitude)])
+        velocity = (r0 + self.formation_velocity * safe[:, None]) / safe[:, None]
+        self._set(ok, slot=want, t_start=np.full(len(pos), now), duration=safe, start=start,
+                  velocity=velocity, leap=leap)
+        for i in np.flatnonzero(ok):  # one record per flight (events, not the hot path)
+            self.history.append({"uav": f"uav_{i + 1}", "slot": int(want[i]) + 1,
+                                 "t_start": now, "t_b": float(safe[i]),
+                                 "leap_height": float(leap[i])})
+        self._log(now, "repair", uavs=_names(ok), slots=(want[ok] + 1).tolist())
+
+    def _retire(self, now: float, g, plan_world: np.ndarray) -> None:
+        """Flights of struck UAVs end; a UAV the env handed its hole has arrived, and its
+        flight ends once it has settled on the slot (CCC's rule)."""
+        f = self.flights
+        on = f.slot >= 0
+        struck = on & ~np.asarray(g.alive)
+        handed = on & ~struck & (np.asarray(g.slot_of) == f.slot)
+        if (handed & ~self.arrived).any():
+            self._log(now, "arrived", uavs=_names(handed & ~self.arrived))
+        self.arrived = self.arrived | handed
+        slot_pos = plan_world[np.maximum(f.slot, 0)]
+        error = np.linalg.norm(np.asarray(g.pos) - slot_pos, axis=1)
+        vel = np.asarray(g.vel)
+        speed = np.hypot(*(vel[:, :2] - self.formation_velocity).T)
+        settled = handed & (error < SETTLED_POSITION) & (speed < SETTLED_SPEED) & \
+            (np.abs(vel[:, 2]) < SETTLED_SPEED)
+        done = struck | settled
+        if done.any():
+            self._set(done, slot=-1)
+
+    def _track(self, now: float, g, plan_world: np.ndarray) -> np.ndarray:
+        """Consensus over the heard graph, NFTSM on the flights (CCC's execution)."""
+        f = self.flights
+        tracked = np.flatnonzero(f.slot >= 0)
+        pos, vel, acc = flight_reference(f, now, self.formation_velocity)
+        after = (now > f.t_start + f.duration)[tracked]
+        pos = pos[tracked]
+        pos[after] = plan_world[f.slot[tracked][after]]
+        s = {"alive": np.asarray(g.alive), "position": np.asarray(g.pos),
+             "velocity": np.asarray(g.vel), "slot": np.asarray(g.slot_of),
+             "formation_velocity": self.formation_velocity}
+        return self.tracker.actions(s, None, s["slot"], tracked, pos, vel[tracked],
+                                    acc[tracked], heard=g)
+
+
+def _names(mask: np.ndarray) -> list[str]:
+    return [f"uav_{i + 1}" for i in np.flatnonzero(mask)]
+
+
+__all__ = ["BeliefRepairPolicy", "Flights", "flight_reference", "no_flights"]
