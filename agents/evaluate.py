@@ -5,6 +5,8 @@
         --episodes 20 --json eval.json --plot eval.png
     python agents/evaluate.py --episodes 5          # the baselines alone
     python agents/evaluate.py --rows 8 --cols 8 --methods ccc scripted --episodes 5
+    python agents/evaluate.py --methods ccc distributed-ccc local-scripted no-repair \
+        --scenarios lossy delayed jammed partitioned --episodes 20 --json comm.json
 
 Every policy meets the same seeded strikes (``swarm_env.scenarios``, held-out seeds from
 10000 by default). Prints, per scenario and policy, the mean and 95% interval of coverage,
@@ -18,6 +20,11 @@ A model trained through the shift layer (``agents/train_ppo.py --action-layer sh
 ``agents/models/shift_repair.zip``) acts through it: ``SB3Policy`` reads the layer from the
 JSON beside the model. ``--methods shift-scripted`` is the shift layer's rule policy,
 ``guidance`` its guidance without shifts.
+
+The communication scenarios (``lossy``, ``delayed``, ``jammed``, ``partitioned``,
+``local-<suite scenario>``: ``swarm_env.scenarios.COMM_SCENARIOS``) print hole-seconds,
+restored fraction, collisions and connected fraction; ``distributed-ccc`` and
+``local-scripted`` need local information, which those scenarios give.
 
 SB3 model files are pickles: they can run code when loaded. Load only trusted models.
 """
@@ -36,10 +43,11 @@ from swarm_env.cli import (
     run_cli,
 )
 from swarm_env.cli import seed as seed_type
-from swarm_env.evaluation.comparison import EVALUATION_COLUMNS, run_and_report
-from swarm_env.scenarios import EVAL_SEEDS, SCENARIOS
+from swarm_env.evaluation.comparison import COMM_COLUMNS, EVALUATION_COLUMNS, run_and_report
+from swarm_env.scenarios import COMM_SCENARIOS, EVAL_SEEDS, SCENARIOS
 
-BASELINES = ("ccc", "no-repair", "random", "scripted", "shift-scripted", "guidance")
+BASELINES = ("ccc", "distributed-ccc", "local-scripted", "no-repair", "random", "scripted",
+             "shift-scripted", "guidance")
 DEFAULT_BASELINES = ("ccc", "no-repair", "random")
 
 
@@ -50,11 +58,12 @@ def run(model: str | None = None, algo: str = "PPO", methods=DEFAULT_BASELINES,
         env: dict | None = None) -> dict:
     """Evaluate ``model`` (if given) and ``methods``; print the table; return the report
     (``env``: env arguments of every scenario, such as the grid)."""
+    comm = any(name in COMM_SCENARIOS for name in scenarios)
     return run_and_report((["sb3"] if model else []) + list(methods), list(scenarios),
                           episodes, seed, quick=quick, model=model, algo=algo,
-                          columns=EVALUATION_COLUMNS, title="evaluation", json_path=json_path,
-                          plot_path=plot_path, video_path=video, progress=progress,
-                          quiet=quiet, env=env)
+                          columns=COMM_COLUMNS if comm else EVALUATION_COLUMNS,
+                          title="evaluation", json_path=json_path, plot_path=plot_path,
+                          video_path=video, progress=progress, quiet=quiet, env=env)
 
 
 def build_parser() -> ArgumentParser:
@@ -62,8 +71,9 @@ def build_parser() -> ArgumentParser:
     p = ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--methods", nargs="+", choices=BASELINES, default=list(DEFAULT_BASELINES),
                    help="baselines next to the model (default: ccc no-repair random)")
-    p.add_argument("--scenarios", nargs="+", choices=sorted(SCENARIOS),
-                   default=["single", "several"], help="strike scenarios (single several)")
+    p.add_argument("--scenarios", nargs="+", choices=sorted([*SCENARIOS, *COMM_SCENARIOS]),
+                   default=["single", "several"],
+                   help="strike or communication scenarios (single several)")
     p.add_argument("--episodes", type=positive_int, default=20,
                    help="held-out seeds per scenario (default 20)")
     p.add_argument("--seed", type=seed_type, default=EVAL_SEEDS[0], help="first seed (10000)")

@@ -5,6 +5,7 @@
     python baselines/ccc_policy.py --eval --plot figures/
     python baselines/ccc_policy.py --eval --scenario single --video ccc.mp4   # or .gif
     python baselines/ccc_policy.py --eval --scenario several --rows 10 --cols 10
+    python baselines/ccc_policy.py --eval --scenario jammed --method distributed-ccc
 
 ``--eval`` runs the scenario (default ``paper``: eq. 31 start, formation, UAV 26 struck at
 120 s once the formation has settled, repair by UAV 1), prints per-episode results, a
@@ -47,26 +48,34 @@ from swarm_env.evaluation.reproduction import format_rows, paper_comparison
 from swarm_env.evaluation.runner import evaluate
 from swarm_env.evaluation.stats import format_estimate, format_number
 from swarm_env.evaluation.video import VIDEO_SUFFIXES
-from swarm_env.policies import CCCPolicy, CCCSettings
-from swarm_env.scenarios import EVAL_SEEDS, SCENARIOS, get_scenario
+from swarm_env.policies import CCCSettings
+from swarm_env.policies.registry import check_policy_name, make_policy
+from swarm_env.scenarios import COMM_SCENARIOS, EVAL_SEEDS, SCENARIOS, get_scenario
+
+METHODS = ("ccc", "distributed-ccc", "local-scripted", "no-repair")
+"""The methods ``--method`` runs: CCC and the policies that fly its repair plans."""
 
 
 def run(scenario: str = "paper", episodes: int = 1, seed: int = EVAL_SEEDS[0],
         json_path: str | None = None, plot_dir: str | None = None, progress: bool = True,
         control_dt: float = 0.1, quiet: bool = False, video: str | None = None,
-        env: dict | None = None) -> dict:
-    """Evaluate CCC on ``episodes`` seeds of ``scenario``; return (and maybe save) the report
-    (``env``: env arguments such as the grid, the report's ``env`` when given)."""
+        env: dict | None = None, method: str = "ccc") -> dict:
+    """Evaluate CCC (or another ``method`` of the policy registry that plans repair
+    flights: :data:`METHODS`) on ``episodes`` seeds of ``scenario``; return (and maybe save)
+    the report (``env``: env arguments such as the grid, the report's ``env`` when given)."""
     get_scenario(scenario)
+    check_policy_name(method)
     seeds = [seed + k for k in range(episodes)]
     env = dict(env or {})
-    with tqdm(total=len(seeds), desc=f"CCC on {scenario}", file=sys.stderr,
+    with tqdm(total=len(seeds), desc=f"{method} on {scenario}", file=sys.stderr,
               disable=not progress or episodes == 1) as bar:
-        results = evaluate(lambda config, _: CCCPolicy(config), scenario, seeds,
+        results = evaluate(lambda config, s: make_policy(method, config, seed=s), scenario,
+                           seeds,
                            record_first=True, on_episode=lambda _: bar.update(),
                            control_dt=control_dt, **env)
     report = {
         "scenario": scenario,
+        "method": method,
         **({"env": env} if env else {}),
         "seeds": seeds,
         "settings": dataclasses.asdict(CCCSettings()),
@@ -90,7 +99,7 @@ def run(scenario: str = "paper", episodes: int = 1, seed: int = EVAL_SEEDS[0],
     if video:
         from swarm_env.evaluation.video import record_episode
         first = results[0]
-        policy = CCCPolicy(make_config(**first.env_kwargs))
+        policy = make_policy(method, make_config(**first.env_kwargs), seed=first.seed)
         print(f"wrote {record_episode(policy, first.env_kwargs, first.seed, video)}")
     if plot_dir:
         from swarm_env.evaluation.plots import plot_episode
@@ -102,8 +111,8 @@ def run(scenario: str = "paper", episodes: int = 1, seed: int = EVAL_SEEDS[0],
 def _print_report(report: dict, results) -> None:
     grid = report.get("env", {})
     on = f" on the {grid.get('rows', 6)} x {grid.get('cols', 6)} grid" if grid else ""
-    print(f"CCC on scenario '{report['scenario']}' "
-          f"({SCENARIOS[report['scenario']].description}){on}")
+    print(f"{report['method']} on scenario '{report['scenario']}' "
+          f"({get_scenario(report['scenario']).description}){on}")
     for ep in report["episodes"]:
         m = ep["metrics"]
         rec = ", ".join(format_number(s["reconfiguration_time"], "{:.1f}")
@@ -130,8 +139,12 @@ def build_parser() -> ArgumentParser:
     parser = ArgumentParser(description="The paper's CCC reference policy on swarm-env")
     parser.add_argument("--eval", action="store_true",
                         help="run the evaluation (the paper's experiment by default)")
-    parser.add_argument("--scenario", default="paper", choices=sorted(SCENARIOS),
-                        help="strike scenario (default: paper)")
+    parser.add_argument("--scenario", default="paper",
+                        choices=sorted([*SCENARIOS, *COMM_SCENARIOS]),
+                        help="strike or communication scenario (default: paper)")
+    parser.add_argument("--method", default="ccc", choices=METHODS,
+                        help="ccc (the centralised oracle, default), distributed-ccc, "
+                             "local-scripted or no-repair")
     parser.add_argument("--episodes", type=positive_int, default=1,
                         help="episodes, on seeds --seed, --seed + 1, ... (default 1)")
     parser.add_argument("--seed", type=seed_type, default=EVAL_SEEDS[0],
@@ -158,7 +171,7 @@ def main(argv=None) -> dict | None:
     check_outputs(parser, args)
     return run(args.scenario, args.episodes, args.seed, args.json, args.plot,
                progress=not args.no_progress, control_dt=args.control_dt, video=args.video,
-               env=grid_overrides(args))
+               env=grid_overrides(args), method=args.method)
 
 
 if __name__ == "__main__":

@@ -37,6 +37,20 @@ and held-out seeds, and :func:`get_scenario` finds them too.
 ``repair-cluster`` ``cluster``: four adjacent holes
 ``repair-suite``  the six suite scenarios (``single`` ... ``overload``) in equal shares
 ================  ===============================================================
+
+Communication scenarios (:data:`COMM_SCENARIOS`, docs/communication.md), all under local
+information (``observation="local"``), on the held-out seeds:
+
+=================  ==============================================================
+``lossy``          ``several``'s strikes; packet loss 0.3, a message used 5 steps
+``delayed``        ``several``'s strikes; latency 5 steps per hop
+``jammed``         ``several``'s strikes; a jamming zone (1.6 spacings) over the first
+                   victim's slot, moving with the formation, from 4 s to 14 s
+``partitioned``    the three slots two hops from a random corner: its three UAVs are
+                   cut off from the rest (two partitions)
+``local-<name>``   each suite scenario (``single`` ... ``overload``) with its own
+                   strikes on the same seeds, under local information
+=================  ==============================================================
 """
 
 from __future__ import annotations
@@ -262,14 +276,100 @@ if any(min(t for t, _ in SCENARIOS[m].env_kwargs(0)["strikes"]) != FIRST_STRIKE
     raise RuntimeError("a training scenario's member does not strike first at FIRST_STRIKE")
 
 
-def get_scenario(name: str) -> Scenario | TrainingScenario:
-    """The scenario (or training scenario) called ``name``; ValueError listing the valid
-    names otherwise."""
-    found = SCENARIOS.get(name) or TRAINING_SCENARIOS.get(name)
+LOCAL = {"observation": "local"}
+"""Env arguments of local information (the relayed knowledge tables are kept)."""
+JAM_START, JAM_DURATION = 4.0, 10.0  # s: the jamming zone of ``jammed``
+JAM_RADIUS = 1.6  # spacings: covers the centre slot, its 4 neighbours and 4 diagonals
+
+
+def _lossy(rng, grid):
+    return {**_several(rng, grid), **LOCAL, "comm": {"packet_loss": 0.3, "hold": 5}}
+
+
+def _delayed(rng, grid):
+    return {**_several(rng, grid), **LOCAL, "comm": {"latency": 5}}
+
+
+def _jammed(rng, grid):
+    kwargs = _several(rng, grid)
+    first = kwargs["strikes"][0][1][0] - 1  # over the first victim's slot, with the formation
+    offset = slot_offsets(grid.rows, grid.cols, grid.spacing)[first]
+    v = np.asarray(grid.velocity, dtype=float)
+    centre = offset + v * JAM_START  # the formed start puts slot 0 at the world origin
+    zone = {"time": JAM_START, "duration": JAM_DURATION,
+            "centre": (float(centre[0]), float(centre[1])),
+            "radius": JAM_RADIUS * float(grid.spacing), "velocity": (float(v[0]), float(v[1]))}
+    return {"strikes": {"schedule": kwargs["strikes"], "jamming": [zone]}, **LOCAL}
+
+
+def _partitioned(rng, grid):
+    """Strike the three slots two hops from a random corner: its triangle of three slots
+    is cut off from the rest of the formation (two partitions)."""
+    if grid.rows < 4 or grid.cols < 4:
+        raise ValueError(f"scenario 'partitioned' cuts off a corner: a {grid.rows} x "
+                         f"{grid.cols} grid needs at least 4 x 4")
+    corner = int(rng.integers(4))
+    r0, c0 = (0 if corner < 2 else grid.rows - 1), (0 if corner % 2 == 0 else grid.cols - 1)
+    dr, dc = (1 if r0 == 0 else -1), (1 if c0 == 0 else -1)
+    victims = [(r0 + dr * a) * grid.cols + c0 + dc * (2 - a) for a in range(3)]
+    return {"strikes": [(5.0, sorted(k + 1 for k in victims))], **LOCAL}
+
+
+@dataclass(frozen=True)
+class LocalScenario:
+    """A suite scenario under local information: the same strikes on the same seeds as
+    ``base``, the env observing locally (the interface of :class:`Scenario`)."""
+
+    name: str
+    base: str
+
+    @property
+    def description(self) -> str:
+        """The base scenario's strikes, under local information."""
+        return f"{SCENARIOS[self.base].description}, local information"
+
+    @property
+    def duration(self) -> float:
+        """The base scenario's episode length (s) on the default formation."""
+        return SCENARIOS[self.base].duration
+
+    def env_kwargs(self, seed: int, **overrides: Any) -> dict[str, Any]:
+        """The base scenario's ``parallel_env`` arguments for ``seed`` with
+        ``observation="local"`` (``overrides`` win)."""
+        return SCENARIOS[self.base].env_kwargs(seed, **{**LOCAL, **overrides})
+
+
+COMM_SCENARIOS: dict[str, Scenario | LocalScenario] = {s.name: s for s in (
+    Scenario("lossy", "three non-adjacent interior UAVs at 5 s; packet loss 0.3 (hold 5 "
+                      "steps), local information", 40.0, _lossy),
+    Scenario("delayed", "three non-adjacent interior UAVs at 5 s; latency 5 steps, local "
+                        "information", 40.0, _delayed),
+    Scenario("jammed", "three non-adjacent interior UAVs at 5 s; a jamming zone over the "
+                       "first one's slot and its 8 neighbours, moving with the formation, "
+                       "4-14 s; local information", 40.0, _jammed),
+    Scenario("partitioned", "the three UAVs two hops from a random corner at 5 s: the "
+                            "corner's three UAVs are cut off; local information", 40.0,
+             _partitioned),
+    *(LocalScenario(f"local-{name}", name) for name in SUITE),
+)}
+"""The communication scenarios (docs/communication.md): degraded links and the suite
+under local information, on the held-out seeds like the others."""
+
+
+def get_scenario(name: str) -> Scenario | TrainingScenario | LocalScenario:
+    """The scenario (or training or communication scenario) called ``name``; ValueError
+    listing the valid names otherwise."""
+    found = SCENARIOS.get(name) or TRAINING_SCENARIOS.get(name) or COMM_SCENARIOS.get(name)
     if found is None:
         raise ValueError(f"unknown scenario {name!r}; choose from "
-                         f"{', '.join([*SCENARIOS, *TRAINING_SCENARIOS])}")
+                         f"{', '.join(all_scenario_names())}")
     return found
+
+
+def all_scenario_names() -> list[str]:
+    """Every scenario an evaluation can name: the strike, communication and training
+    scenarios."""
+    return [*SCENARIOS, *COMM_SCENARIOS, *TRAINING_SCENARIOS]
 
 
 def is_training(name: str) -> bool:

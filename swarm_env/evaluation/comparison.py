@@ -20,6 +20,8 @@ Per episode (all from the env's episode metrics or the recorded trace):
   (``p - v_f t``), summed over alive UAVs from the first strike to the end, so the cruise
   does not count; UAVs holding formation add their small jitter (the no-repair baseline
   shows it).
+- ``restored_fraction``: the share of the episode's strikes restored;
+  ``connected_fraction``: the env's share of steps with a connected communication graph.
 - ``planning_time`` (s): wall time of the policy's ``act`` calls that made plans (the
   planner plus assignment; CCC's and the whole-formation planners' alike).
 """
@@ -43,7 +45,8 @@ from swarm_env.scenarios import EVAL_SEEDS, get_scenario
 METHODS = ("ccc", "whole-formation", "pso", "rrt", "collocation", "no-repair")
 FIG13_SCENARIOS = ("single", "several", "overload")  # the paper's three groups of bars
 METRICS = ("reconfiguration_time", "hole_seconds", "path_length", "energy", "min_distance",
-           "planning_time", "collision_events", "unrestored", "coverage_mean")
+           "planning_time", "collision_events", "unrestored", "coverage_mean",
+           "connected_fraction", "restored_fraction")
 QUICK_DURATION = 25.0  # s per episode in quick mode (strikes at 5 s)
 
 
@@ -110,6 +113,8 @@ def episode_row(method: str, result: EpisodeResult, timed: TimedPolicy,
         "envelope_losses": m["crashed"] + m["out_of_bounds"],
         "unrestored": m["unrestored_strikes"],
         "strikes": len(times),
+        "restored_fraction": (len(restored) / len(times)) if times else 1.0,
+        "connected_fraction": m["connected_fraction"],
         "coverage_final": m["coverage_final"],
         "coverage_mean": m["coverage_mean"],
         "plans": plans,
@@ -208,15 +213,25 @@ EVALUATION_COLUMNS = (("coverage_mean", "coverage", "{:.4f}"),
                       ("energy", "energy (1e3)", "{:.0f}"))
 
 
+COMM_COLUMNS = (("hole_seconds", "hole-seconds", "{:.1f}"),
+                ("restored_fraction", "restored", "{:.2f}"),
+                ("collision_events", "collisions", "{:.2f}"),
+                ("connected_fraction", "connected", "{:.2f}"),
+                ("reconfiguration_time", "reconf. time (s)", "{:.1f}"))
+"""The columns of the communication scenarios' table (docs/communication.md)."""
+
+
 def format_table(report: dict, columns=COLUMNS) -> str:
     """Plain-text table: mean [95% interval] per method and scenario, plus restorations.
 
-    ``columns``: (metric, title, format) triples, :data:`COLUMNS` (the Fig. 13 comparison)
-    or :data:`EVALUATION_COLUMNS` (learned policies against the baselines). Intervals as
+    ``columns``: (metric, title, format) triples, :data:`COLUMNS` (the Fig. 13 comparison),
+    :data:`EVALUATION_COLUMNS` (learned policies against the baselines) or
+    :data:`COMM_COLUMNS` (the communication scenarios). Intervals as
     :func:`~swarm_env.evaluation.stats.format_estimate` prints them (none below 3 episodes).
     """
     lines = []
-    header = f"{'scenario':<10}{'method':<17}" + "".join(f"{title:>22}" for _, title, _ in
+    wide = max([10, *(len(name) + 1 for name in report["settings"]["scenarios"])])
+    header = f"{'scenario':<{wide}}{'method':<17}" + "".join(f"{title:>22}" for _, title, _ in
                                                          columns) + f"{'restored':>10}"
     lines.append(header)
     lines.append("-" * len(header))
@@ -230,7 +245,7 @@ def format_table(report: dict, columns=COLUMNS) -> str:
                 text = stats.format_estimate(entry[key], fmt, scale)
                 cells.append(f" {'-' if text == 'n/a' else text:>21}")
             restored = entry["strikes"] - entry["unrestored_total"]
-            lines.append(f"{scenario:<10}{method:<17}" + "".join(cells)
+            lines.append(f"{scenario:<{wide}}{method:<17}" + "".join(cells)
                          + f"{restored:>6}/{entry['strikes']}")
         lines.append("")
     return "\n".join(lines).rstrip() + "\n"

@@ -36,7 +36,7 @@ from typing import NamedTuple
 import numpy as np
 
 from swarm_env.config import EnvConfig
-from swarm_env.control.repair import intercept_time
+from swarm_env.control.repair import RepairPlan, intercept_time
 from swarm_env.policies.ccc import SETTLED_POSITION, SETTLED_SPEED, CCCSettings
 from swarm_env.policies.tracking import TrackingPolicy
 from swarm_env.sim.coverage import heading_of, trailing_order
@@ -89,7 +89,7 @@ class BeliefRepairPolicy(TrackingPolicy):
     Build with the env's config (it must keep the knowledge tables:
     ``observation="local"`` or ``comm={"knowledge": True}``); ``reset`` every episode,
     ``act(observations, env)`` every step. ``flights`` holds the current flights,
-    ``history`` one record per flight started, ``events`` what was decided.
+    ``history`` every flight started (a ``RepairPlan``), ``events`` what was decided.
     """
 
     name = "belief-repair"
@@ -209,10 +209,13 @@ class BeliefRepairPolicy(TrackingPolicy):
         velocity = (r0 + self.formation_velocity * safe[:, None]) / safe[:, None]
         self._set(ok, slot=want, t_start=np.full(len(pos), now), duration=safe, start=start,
                   velocity=velocity, leap=leap)
+        vf = (float(self.formation_velocity[0]), float(self.formation_velocity[1]))
         for i in np.flatnonzero(ok):  # one record per flight (events, not the hot path)
-            self.history.append({"uav": f"uav_{i + 1}", "slot": int(want[i]) + 1,
-                                 "t_start": now, "t_b": float(safe[i]),
-                                 "leap_height": float(leap[i])})
+            self.history.append(RepairPlan(
+                uav=int(i), slot=int(want[i]), t_start=now, duration=float(safe[i]),
+                start=tuple(float(x) for x in start[i]),
+                velocity=(float(velocity[i, 0]), float(velocity[i, 1])), slot_velocity=vf,
+                leap_height=float(leap[i])))
         self._log(now, "repair", uavs=_names(ok), slots=(want[ok] + 1).tolist())
 
     def _retire(self, now: float, g, plan_world: np.ndarray) -> None:
