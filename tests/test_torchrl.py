@@ -19,6 +19,7 @@ from swarm_env.benchmarl import SwarmTask, TaskConfig  # noqa: E402
 from swarm_env.evaluation.runner import run_episode  # noqa: E402
 from swarm_env.scenarios import SCENARIOS, scenario_kwargs  # noqa: E402
 from swarm_env.torchrl import SwarmTorchRLEnv, TorchRLPolicy, load_benchmarl_policy  # noqa: E402
+from swarm_env.training.benchmarl.tasks import COMM_TASKS  # noqa: E402
 from swarm_env.training.distribution import REPAIR_TASKS  # noqa: E402
 from swarm_env.training.sb3.config import TrainConfig  # noqa: E402
 
@@ -282,12 +283,13 @@ def test_task_configs():
     assert {**default.grid(), **train["env"]} == default.env_kwargs(default.curriculum[-1])
     assert swarm_env.make_config(**train["env"]) == \
         swarm_env.make_config(**default.env_kwargs(default.curriculum[-1]))
-    assert {t.name.lower() for t in SwarmTask} == {"train", *SCENARIOS, *REPAIR_TASKS}
+    assert {t.name.lower() for t in SwarmTask} == {"train", *SCENARIOS, *COMM_TASKS,
+                                                   *REPAIR_TASKS}
     for task in SwarmTask:
         config = task.get_from_yaml().config
         name = task.name.lower()
         expected = REPAIR_TASKS[name].scenario if name in REPAIR_TASKS else \
-            (None if task is SwarmTask.TRAIN else name)
+            COMM_TASKS.get(name, None if task is SwarmTask.TRAIN else name)
         assert config["scenario"] == expected
     with pytest.raises(ValueError, match="colour"):
         SwarmTask.TRAIN.get_task({"colour": "red"})

@@ -29,7 +29,7 @@ from swarm_env.config import (
     JamEvent,
     make_config,
 )
-from swarm_env.scenarios import SCENARIOS
+from swarm_env.scenarios import COMM_SCENARIOS, SCENARIOS
 from swarm_env.sim.engine import EPISODE_METRICS, STEP_METRICS
 from swarm_env.sim.geometry import GEOMETRY_FIELDS
 from swarm_env.sim.local_observation import LOCAL_OBSERVATION_LAYOUT
@@ -43,6 +43,7 @@ from swarm_env.sim.observation import (
 from swarm_env.sim.reward import REWARD_DESCRIPTIONS, REWARD_TERMS
 from swarm_env.training.benchmarl.recipe import CONFIG_FILES, config_yaml
 from swarm_env.training.benchmarl.tasks import (
+    COMM_TASKS,
     TASK_YAML_DIR,
     TRAIN_TASK_YAML,
     repair_task_yaml,
@@ -133,6 +134,9 @@ def tables() -> dict[str, str]:
         "scenarios": _table(("scenario", "length on 6 x 6 (s)", "strikes"),
                             [(f"`{s.name}`", f"{s.duration:g}", s.description)
                              for s in SCENARIOS.values()]),
+        "comm_scenarios": _table(("scenario", "length on 6 x 6 (s)", "strikes and links"),
+                                 [(f"`{s.name}`", f"{s.duration:g}", s.description)
+                                  for s in COMM_SCENARIOS.values()]),
         "targeting": _table(("targeting", "victims"),
                             [(f"`{name}`", text) for name, text in TARGETING.items()]),
     }
@@ -153,6 +157,8 @@ def generated_files() -> dict[Path, str]:
     return {ROOT / TRAIN_TASK_YAML: train_task_yaml(),
             **{ROOT / TASK_YAML_DIR / f"{name}.yaml": scenario_task_yaml(name)
                for name in SCENARIOS},
+            **{ROOT / TASK_YAML_DIR / f"{task}.yaml": scenario_task_yaml(name, task)
+               for task, name in COMM_TASKS.items()},
             **{ROOT / TASK_YAML_DIR / f"{name}.yaml": repair_task_yaml(name)
                for name in REPAIR_TASKS},
             **{ROOT / CONF_DIR / path: config_yaml(part) for part, path in CONFIG_FILES.items()}}

@@ -26,6 +26,10 @@ its held-out seeds :data:`~swarm_env.scenarios.EVAL_SEEDS`. A task config
 ``env`` (``parallel_env`` keyword arguments); BenchMARL's ``num_envs`` becomes the number of
 swarms of one batched :class:`~swarm_env.envs.torchrl.SwarmTorchRLEnv`.
 
+The communication scenarios (``LOSSY``, ``DELAYED``, ``JAMMED``, ``PARTITIONED``,
+``LOCAL_SINGLE`` ... ``LOCAL_OVERLOAD``: :data:`swarm_env.scenarios.COMM_SCENARIOS`, the
+yaml's ``scenario`` spelled with a hyphen, ``local-single``) are tasks the same way.
+
 The repair ladder (``REPAIR_ONE``, ``REPAIR_THREE``, ``REPAIR_CLUSTER``, ``REPAIR_SUITE``:
 :data:`swarm_env.training.distribution.REPAIR_TASKS`) is the task variant standard MARL
 learns from scratch, with its tuned recipe (:mod:`swarm_env.training.benchmarl.recipe`)
@@ -63,7 +67,7 @@ except ImportError as exc:  # pragma: no cover - exercised only without the extr
                       f"'.[marl]' (missing: {exc.name})") from exc
 
 from swarm_env.envs.torchrl import SwarmTorchRLEnv
-from swarm_env.scenarios import SCENARIOS, TRAINING_SCENARIOS
+from swarm_env.scenarios import COMM_SCENARIOS, SCENARIOS, TRAINING_SCENARIOS
 
 ENV_NAME = "swarm"
 """The environment's name in BenchMARL (``task=swarm/<task>``)."""
@@ -81,7 +85,7 @@ class TaskConfig:
 
     def check(self) -> dict:
         """The config as a dict; ValueError naming a bad field or scenario."""
-        names = [*SCENARIOS, *TRAINING_SCENARIOS]
+        names = [*SCENARIOS, *COMM_SCENARIOS, *TRAINING_SCENARIOS]
         if self.scenario is not None and self.scenario not in names:
             raise ValueError(f"TaskConfig.scenario: unknown scenario {self.scenario!r}; "
                              f"choose from {', '.join(names)}")
@@ -192,6 +196,16 @@ class SwarmTask(Task):
     REPAIR_THREE = None
     REPAIR_CLUSTER = None
     REPAIR_SUITE = None
+    LOSSY = None
+    DELAYED = None
+    JAMMED = None
+    PARTITIONED = None
+    LOCAL_SINGLE = None
+    LOCAL_SEVERAL = None
+    LOCAL_CLUSTER = None
+    LOCAL_LEADING = None
+    LOCAL_REPEATED = None
+    LOCAL_OVERLOAD = None
 
     @staticmethod
     def associated_class():
