@@ -3,7 +3,8 @@
 The frame follows the formation: target slots (light squares), holes (red squares),
 communication links (grey lines), UAVs coloured by altitude (blue = 20 m below the nominal
 altitude, green at it, red = 20 m above) and strikes (black crosses on the slots the
-struck UAVs held, which move with the formation, until the strike's holes are restored). A
+struck UAVs held, which move with the formation, until the strike's holes are restored),
+active jamming zones (purple circles; their links are cut, so no grey line crosses them). A
 caption gives the time, holes, coverage and alive UAVs; a legend row explains the symbols.
 """
 
@@ -21,6 +22,7 @@ HOLE = np.array([235, 80, 80], dtype=np.uint8)
 LINK = np.array([150, 150, 150], dtype=np.uint8)
 STRIKE = np.array([20, 20, 20], dtype=np.uint8)
 TEXT = np.array([30, 30, 30], dtype=np.uint8)
+JAM = np.array([150, 60, 200], dtype=np.uint8)
 STRIKE_MEMORY = 5.0  # seconds a strike stays drawn at least
 
 
@@ -69,6 +71,17 @@ class _Canvas:
         mask &= (rr >= 0) & (rr < self.size) & (cc >= 0) & (cc < self.size)
         self.img[rr[mask], cc[mask]] = colour
 
+    def ring(self, xy, radius: float, colour) -> None:
+        """A circle of ``radius`` m around world ``xy``, two pixels thick."""
+        n = max(16, int(2 * np.pi * radius * self.scale))
+        angle = np.linspace(0.0, 2 * np.pi, n, endpoint=False)
+        for r in (radius, radius - 1.0 / self.scale):
+            pts = np.rint(self.px(np.asarray(xy) + r * np.stack([np.cos(angle),
+                                                                 np.sin(angle)], -1)))
+            pts = pts.astype(int)
+            ok = (pts >= 0).all(axis=1) & (pts < self.size).all(axis=1)
+            self.img[pts[ok, 1], pts[ok, 0]] = colour
+
     def cross(self, xy, half_px: float, colour) -> None:
         d = half_px / self.scale
         for s in (1.0, -1.0):
@@ -84,6 +97,10 @@ def render_swarm(engine, b: int = 0, size: int = 512) -> np.ndarray:
     half = 0.45 * cfg.spacing
     for s in np.flatnonzero(g.target):
         canvas.rect(g.slot_world[s, :2], half, HOLE if g.holes[s] else SLOT)
+    now = float(g.time)
+    for zone in cfg.strikes.jamming:  # active jamming zones (StrikeConfig.jamming)
+        if zone.time - 1e-9 <= now < zone.time + zone.duration - 1e-9:
+            canvas.ring(np.array(zone.centre_at(now)), zone.radius, JAM)
     i, j = np.nonzero(np.triu(g.adjacency))
     for a, c in zip(i, j):
         canvas.line(g.pos[a, :2], g.pos[c, :2], LINK)
@@ -91,7 +108,6 @@ def render_swarm(engine, b: int = 0, size: int = 512) -> np.ndarray:
     radius = max(2.0, 0.12 * cfg.spacing * canvas.scale)
     for k in np.flatnonzero(g.alive):
         canvas.disc(g.pos[k, :2], radius, colours[k])
-    now = float(g.time)
     for rec in engine.strike_records(b):  # until restored, and STRIKE_MEMORY s at least
         if rec["reconfiguration_time"] is None or now - rec["time"] <= STRIKE_MEMORY:
             for slot in rec["slots"]:  # on the slot, which moves with the formation
