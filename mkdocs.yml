@@ -20,6 +20,7 @@ nav:
   - Environment reference: env.md
   - Strikes and scenarios: strikes.md
   - The CCC policy: ccc.md
+  - Communication and distributed CCC: communication.md
   - Reproduction record: reproduction.md
   - Fig. 13 comparison: fig13.md
   - Learned repair: learning.md

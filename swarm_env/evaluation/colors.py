@@ -14,6 +14,7 @@ METHOD_COLORS: dict[str, str] = {
     # the paper's controller and the planners of Fig. 13
     "ccc": "#1f77b4",
     "distributed-ccc": "#6baed6",
+    "local-scripted": "#fd8d3c",
     "whole-formation": "#393b79",
     "pso": "#637939",
     "rrt": "#8c6d31",

@@ -258,7 +258,8 @@ def run_and_report(methods, scenarios, episodes: int, seed: int, *, quick: bool 
                    progress: bool = True, quiet: bool = False, env: dict | None = None) -> dict:
     """What ``baselines/compare.py`` and ``agents/evaluate.py`` do: :func:`run_comparison`
     with a progress bar, the table on stdout, and optionally the report as JSON, a Fig. 13
-    style PNG and one video per method (first scenario, first seed); ``env``: env
+    style PNG (with :data:`COMM_COLUMNS`: the communication panels, ``plots.plot_comm``)
+    and one video per method (first scenario, first seed); ``env``: env
     arguments of every scenario (the grid); returns the report."""
     import json
     import sys
@@ -285,8 +286,9 @@ def run_and_report(methods, scenarios, episodes: int, seed: int, *, quick: bool 
         Path(json_path).write_text(json.dumps(report, indent=2))
         print(f"wrote {json_path}")
     if plot_path:
-        from swarm_env.evaluation.plots import plot_fig13
-        print(f"wrote {plot_fig13(report, plot_path)}")
+        from swarm_env.evaluation import plots
+        draw = plots.plot_comm if columns is COMM_COLUMNS else plots.plot_fig13
+        print(f"wrote {draw(report, plot_path)}")
     if video_path:
         for path in record_methods(report["settings"]["methods"], scenarios[0], seed,
                                    video_path, model=model, algo=algo, env=env):

@@ -243,6 +243,48 @@ def plot_fig13(report: dict, path: str | Path,
     return out
 
 
+COMM_PANELS = (("hole_seconds", "hole-seconds (slot s)"),
+               ("restored_fraction", "strikes restored (fraction)"),
+               ("connected_fraction", "time connected (fraction)"))
+"""The metrics of :func:`plot_comm`'s panels: (key of the comparison rows, axis label)."""
+
+
+def plot_comm(report: dict, path: str | Path,
+              title: str = "communication scenarios (mean, 95% interval)") -> Path:
+    """Grouped bars of a comparison report on the communication scenarios to a PNG: one
+    panel per :data:`COMM_PANELS` metric, scenarios along x, one bar per method (colours
+    of :mod:`swarm_env.evaluation.colors`) with its 95% bootstrap interval."""
+    from swarm_env.evaluation.colors import color_of
+
+    plt = _pyplot()
+    methods = report["settings"]["methods"]
+    scenarios = report["settings"]["scenarios"]
+    summary = report["summary"]
+    fig, axes = plt.subplots(len(COMM_PANELS), 1, figsize=(13, 9), sharex=True)
+    width = 0.8 / max(len(methods), 1)
+    x = np.arange(len(scenarios))
+    for ax, (key, label) in zip(axes, COMM_PANELS):
+        for k, method in enumerate(methods):
+            entries = [summary[method][s] for s in scenarios]
+            mean = _values(entries, key, "mean")
+            err = np.nan_to_num(np.stack([mean - _values(entries, key, "low"),
+                                          _values(entries, key, "high") - mean]), nan=0.0)
+            ax.bar(x - 0.4 + width * (k + 0.5), np.nan_to_num(mean, nan=0.0), width,
+                   yerr=err, capsize=2, label=method, color=color_of(method))
+        ax.set_ylabel(label)
+        ax.grid(axis="y", alpha=0.3)
+    axes[0].set_yscale("log")
+    axes[0].set_title(title)
+    axes[0].legend(fontsize=8, ncol=len(methods))
+    axes[-1].set_xticks(x, scenarios, rotation=20)
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(out, dpi=100)
+    plt.close(fig)
+    return out
+
+
 def _mark_phases(ax, run: Path) -> None:
     """Dotted lines where the curriculum of ``run/model.json`` switches phase."""
     config_file = run / "model.json"

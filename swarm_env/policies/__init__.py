@@ -1,6 +1,8 @@
 """Policies that drive the env through its public interface."""
 
 from swarm_env.policies.ccc import CCCPolicy, CCCSettings, NoRepairPolicy, RandomPolicy
+from swarm_env.policies.distributed_ccc import DistributedCCCPolicy, DistributedCCCSettings
+from swarm_env.policies.local_scripted import LocalScriptedPolicy
 from swarm_env.policies.reconfiguration import (
     CollocationPolicy,
     PSOPolicy,
@@ -16,7 +18,10 @@ __all__ = [
     "CCCPolicy",
     "CCCSettings",
     "CollocationPolicy",
+    "DistributedCCCPolicy",
+    "DistributedCCCSettings",
     "FormationTracker",
+    "LocalScriptedPolicy",
     "NoRepairPolicy",
     "PSOPolicy",
     "RRTPolicy",
