@@ -88,6 +88,12 @@ def test_the_registry_builds_every_method_seeded():
             with pytest.raises(ValueError, match="needs a model path"):
                 registry.make_policy(name, config)
             continue
+        if name in registry.LOCAL_INFORMATION_METHODS:  # they need the knowledge tables
+            with pytest.raises(ValueError, match="comm.knowledge"):
+                registry.make_policy(name, config)
+            local = make_config(observation="local")
+            assert isinstance(registry.make_policy(name, local, seed=3), Policy), name
+            continue
         assert isinstance(registry.make_policy(name, config, seed=3), Policy), name
     quick = registry.make_policy("pso", config, seed=7, quick=True).pso
     assert (quick.seed, quick.particles, quick.iterations) == (7, 20, 20)

@@ -69,6 +69,9 @@ POLICIES: dict[str, PolicyFactory] = {
     "sb3": _sb3,  # an SB3 model file (``model``), loaded with ``algo``
 }
 """Policy name -> factory (module docstring), in the order the error messages list them."""
+LOCAL_INFORMATION_METHODS = ("distributed-ccc", "local-scripted")
+"""Methods that act on each UAV's relayed knowledge: their env must keep the tables
+(``observation="local"`` or ``comm={"knowledge": True}``; the communication scenarios do)."""
 
 
 def policy_names() -> str:
@@ -91,5 +94,5 @@ def make_policy(method: str, config: EnvConfig, seed: int = 0, quick: bool = Fal
     return factory(config, seed=seed, quick=quick, model=model, algo=algo)
 
 
-__all__ = ["POLICIES", "QUICK_PSO", "PolicyFactory", "check_policy_name", "make_policy",
-           "policy_names"]
+__all__ = ["LOCAL_INFORMATION_METHODS", "POLICIES", "QUICK_PSO", "PolicyFactory",
+           "check_policy_name", "make_policy", "policy_names"]
