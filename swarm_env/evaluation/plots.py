@@ -235,10 +235,15 @@ def plot_fig13(report: dict, path: str | Path,
     axes[0].set_title(title)
     axes[1].set_title("hole-seconds from the first strike on")
     axes[0].legend(fontsize=7)
+    return _save(plt, fig, path, dpi=110)
+
+
+def _save(plt, fig, path: str | Path, dpi: int) -> Path:
+    """Lay out ``fig``, write it to ``path`` (its folder made) and close it; the path."""
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
-    fig.savefig(out, dpi=110)
+    fig.savefig(out, dpi=dpi)
     plt.close(fig)
     return out
 
@@ -277,12 +282,7 @@ def plot_comm(report: dict, path: str | Path,
     axes[0].set_title(title)
     axes[0].legend(fontsize=8, ncol=len(methods))
     axes[-1].set_xticks(x, scenarios, rotation=20)
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout()
-    fig.savefig(out, dpi=100)
-    plt.close(fig)
-    return out
+    return _save(plt, fig, path, dpi=100)
 
 
 def _mark_phases(ax, run: Path) -> None:
