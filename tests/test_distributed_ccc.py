@@ -20,8 +20,10 @@ from swarm_env.policies.registry import make_policy
 from swarm_env.scenarios import SUITE, scenario_kwargs
 
 HOLE_SECONDS_TOLERANCE = 1.1
-"""Distributed CCC's hole-seconds on perfect links are at most this times the oracle's
-(measured over 20 held-out seeds of every suite scenario: docs/communication.md)."""
+"""Distributed CCC's hole-seconds on perfect links are at most this times the oracle's:
+measured on all 20 held-out seeds of single, several, cluster, leading and repeated (at
+most 1.007 x). On overload it holds on 17 of the 20 (seed 10000 among them); on the other
+three distributed CCC leaves a hole the oracle fills (docs/communication.md)."""
 
 
 def _episode(method: str, scenario: str, seed: int):
