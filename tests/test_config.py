@@ -20,6 +20,7 @@ from swarm_env.config import (
     RANGES,
     RK4_STABILITY,
     AttitudeGains,
+    CommConfig,
     EnvConfig,
     QuadrotorParams,
     RewardWeights,
@@ -209,6 +210,12 @@ def _build(key, value):
         return make_config(reward_weights={"holes": value})
     if name == "schedule.time":
         return make_config(strikes=[(value, [1])])
+    if owner == "CommConfig":
+        return make_config(comm={name: value})
+    if owner == "JamEvent":
+        jam = {"time": 1.0, "duration": 1.0, "centre": (0.0, 0.0), "radius": 5.0}
+        jam[name] = (value, value) if name in ("centre", "velocity") else value
+        return make_config(strikes={"jamming": [jam]})
     return make_config(strikes={name: value})
 
 
@@ -219,7 +226,9 @@ def _just_outside(bound, side):
 
 FIELD_NAME = {"EnvConfig.footprint/spacing": "EnvConfig.footprint",
               "RewardWeights.*": "RewardWeights.holes",
-              "StrikeConfig.schedule.time": r"StrikeConfig.schedule\[0\].time"}
+              "StrikeConfig.schedule.time": r"StrikeConfig.schedule\[0\].time",
+              **{f"JamEvent.{name}": rf"StrikeConfig.jamming\[0\].{name}"
+                 for name in ("time", "duration", "centre", "radius", "velocity")}}
 
 
 @pytest.mark.parametrize("key", sorted(RANGES))
@@ -235,7 +244,7 @@ def test_values_outside_the_documented_ranges_raise_naming_the_field(key):
         with pytest.raises(ValueError, match=name) as info:
             _build(key, value)
         assert repr(value) in str(info.value) or "footprint" in key or "scatter_z" in key or \
-            key.split(".")[0] in ("QuadrotorParams",)
+            key.split(".")[0] in ("QuadrotorParams", "JamEvent")
 
 
 def test_huge_python_ints_are_out_of_range_not_a_crash():
@@ -388,7 +397,17 @@ def extreme_configs(draw):
                "schedule": [(0.0, [draw(st.integers(1, n))])]}
     if targeting == "region":
         strikes["region"] = [draw(st.integers(1, n))]
+    strikes["jamming"] = [{"time": draw(extreme(0.0, 0.2)), "duration": draw(extreme(1e-9, 1e6)),
+                           "centre": (draw(ranged("JamEvent.centre")), 0.0),
+                           "radius": draw(ranged("JamEvent.radius")),
+                           "velocity": (0.0, draw(ranged("JamEvent.velocity")))}] \
+        if draw(st.booleans()) else []
+    comm = {"packet_loss": draw(ranged("CommConfig.packet_loss")),
+            "latency": draw(st.integers(0, 3)), "hold": draw(st.integers(0, 3)),
+            "sensing_radius": draw(st.none() | ranged("CommConfig.sensing_radius")),
+            "knowledge": draw(st.booleans())}
     return {
+        "observation": draw(st.sampled_from(["global", "local"])), "comm": comm,
         "rows": rows, "cols": cols, "spacing": spacing, "action_mode": mode,
         "initial": initial, "backend": draw(st.sampled_from(["numpy", "numba"])),
         "altitude": altitude, "ground_level": ground, "envelope_radius": envelope,
@@ -473,7 +492,8 @@ def test_every_dataclass_field_has_a_rule():
                          (QuadrotorParams, lambda k, v: make_config(quadrotor={k: v})),
                          (AttitudeGains, lambda k, v: make_config(attitude_gains={k: v})),
                          (RewardWeights, lambda k, v: make_config(reward_weights={k: v})),
-                         (StrikeConfig, lambda k, v: make_config(strikes={k: v}))):
+                         (StrikeConfig, lambda k, v: make_config(strikes={k: v})),
+                         (CommConfig, lambda k, v: make_config(comm={k: v}))):
         for f in dataclasses.fields(cls):
             if cls is EnvConfig and f.name in ("reward", "quad", "attitude"):
                 continue
@@ -484,6 +504,8 @@ def test_every_dataclass_field_has_a_rule():
 def test_every_field_is_documented():
     import dataclasses
 
-    from swarm_env.config import FIELD_DOCS
+    from swarm_env.config import COMM_FIELD_DOCS, FIELD_DOCS, JAM_FIELD_DOCS, CommConfig, JamEvent
 
     assert [f.name for f in dataclasses.fields(EnvConfig)] == list(FIELD_DOCS)
+    assert [f.name for f in dataclasses.fields(CommConfig)] == list(COMM_FIELD_DOCS)
+    assert [f.name for f in dataclasses.fields(JamEvent)] == list(JAM_FIELD_DOCS)

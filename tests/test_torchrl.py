@@ -19,6 +19,7 @@ from swarm_env.benchmarl import SwarmTask, TaskConfig  # noqa: E402
 from swarm_env.evaluation.runner import run_episode  # noqa: E402
 from swarm_env.scenarios import SCENARIOS, scenario_kwargs  # noqa: E402
 from swarm_env.torchrl import SwarmTorchRLEnv, TorchRLPolicy, load_benchmarl_policy  # noqa: E402
+from swarm_env.training.benchmarl.tasks import COMM_TASKS  # noqa: E402
 from swarm_env.training.distribution import REPAIR_TASKS  # noqa: E402
 from swarm_env.training.sb3.config import TrainConfig  # noqa: E402
 
@@ -38,6 +39,14 @@ def test_check_env_specs_and_shapes():
     assert td["uav", "observation"].shape == (2, 36, 55)
     assert td["state"].shape == (2, 620) and td["uav", "mask"].all()
     assert env.group_map == {"uav": [f"uav_{k}" for k in range(1, 37)]}
+
+
+def test_check_env_specs_with_local_observations():
+    from swarm_env.sim.local_observation import LOCAL_OBS_DIM
+    env = SwarmTorchRLEnv(num_swarms=2, seed=0, max_cycles=6, observation="local",
+                          comm={"latency": 1, "packet_loss": 0.2}, **STRIKE)
+    check_env_specs(env)
+    assert env.reset()["uav", "observation"].shape == (2, 36, LOCAL_OBS_DIM)
 
 
 def test_strike_at_step_one_and_the_time_limit():
@@ -274,12 +283,13 @@ def test_task_configs():
     assert {**default.grid(), **train["env"]} == default.env_kwargs(default.curriculum[-1])
     assert swarm_env.make_config(**train["env"]) == \
         swarm_env.make_config(**default.env_kwargs(default.curriculum[-1]))
-    assert {t.name.lower() for t in SwarmTask} == {"train", *SCENARIOS, *REPAIR_TASKS}
+    assert {t.name.lower() for t in SwarmTask} == {"train", *SCENARIOS, *COMM_TASKS,
+                                                   *REPAIR_TASKS}
     for task in SwarmTask:
         config = task.get_from_yaml().config
         name = task.name.lower()
         expected = REPAIR_TASKS[name].scenario if name in REPAIR_TASKS else \
-            (None if task is SwarmTask.TRAIN else name)
+            COMM_TASKS.get(name, None if task is SwarmTask.TRAIN else name)
         assert config["scenario"] == expected
     with pytest.raises(ValueError, match="colour"):
         SwarmTask.TRAIN.get_task({"colour": "red"})

@@ -18,10 +18,22 @@ import sys
 from pathlib import Path
 
 from swarm_env.cli import ArgumentParser
-from swarm_env.config import FIELD_DOCS, FIELD_RULES, RANGES, TARGETING, EnvConfig, make_config
-from swarm_env.scenarios import SCENARIOS
+from swarm_env.config import (
+    COMM_FIELD_DOCS,
+    FIELD_DOCS,
+    FIELD_RULES,
+    JAM_FIELD_DOCS,
+    RANGES,
+    TARGETING,
+    CommConfig,
+    EnvConfig,
+    JamEvent,
+    make_config,
+)
+from swarm_env.scenarios import COMM_SCENARIOS, SCENARIOS
 from swarm_env.sim.engine import EPISODE_METRICS, STEP_METRICS
 from swarm_env.sim.geometry import GEOMETRY_FIELDS
+from swarm_env.sim.local_observation import LOCAL_OBSERVATION_LAYOUT
 from swarm_env.sim.observation import (
     DECODED_STATE,
     OBSERVATION_LAYOUT,
@@ -32,6 +44,7 @@ from swarm_env.sim.observation import (
 from swarm_env.sim.reward import REWARD_DESCRIPTIONS, REWARD_TERMS
 from swarm_env.training.benchmarl.recipe import CONFIG_FILES, config_yaml
 from swarm_env.training.benchmarl.tasks import (
+    COMM_TASKS,
     TASK_YAML_DIR,
     TRAIN_TASK_YAML,
     repair_task_yaml,
@@ -62,7 +75,7 @@ def _layout(layout) -> list[tuple]:
 
 
 _KEYWORD = {"reward": "reward_weights", "quad": "quadrotor", "attitude": "attitude_gains"}
-_NESTED = ("strikes", "reward", "quad", "attitude")
+_NESTED = ("strikes", "comm", "reward", "quad", "attitude")
 
 
 def _rule(key: str, name: str) -> str:
@@ -84,12 +97,30 @@ def _config_rows() -> list[tuple]:
     return rows
 
 
+def _field_rows(cls, docs: dict[str, str]) -> list[tuple]:
+    """Field, default ('required' if none), accepted range, meaning of each field of a
+    nested dataclass."""
+    rows = []
+    for f in dataclasses.fields(cls):
+        key = f"{cls.__name__}.{f.name}"
+        default = "required" if f.default is dataclasses.MISSING else f"`{f.default!r}`"
+        rows.append((f"`{f.name}`", default, str(RANGES[key]) if key in RANGES else "",
+                     docs[f.name]))
+    return rows
+
+
 def tables() -> dict[str, str]:
     """Markdown of every generated block, by name."""
     reward = make_config().reward
     return {
         "observation": _table(("index", "name", "size", "meaning"),
                               _layout(OBSERVATION_LAYOUT)),
+        "observation_local": _table(("index", "name", "size", "meaning"),
+                                    _layout(LOCAL_OBSERVATION_LAYOUT)),
+        "comm": _table(("field", "default", "accepted", "meaning"),
+                       _field_rows(CommConfig, COMM_FIELD_DOCS)),
+        "jamming": _table(("field", "default", "accepted", "meaning"),
+                          _field_rows(JamEvent, JAM_FIELD_DOCS)),
         "state_uav": _table(("index in block", "name", "size", "meaning"),
                             _layout(STATE_UAV_LAYOUT)),
         "state_global": _table(("global index", "name", "size", "meaning"),
@@ -112,6 +143,9 @@ def tables() -> dict[str, str]:
         "scenarios": _table(("scenario", "length on 6 x 6 (s)", "strikes"),
                             [(f"`{s.name}`", f"{s.duration:g}", s.description)
                              for s in SCENARIOS.values()]),
+        "comm_scenarios": _table(("scenario", "length on 6 x 6 (s)", "strikes and links"),
+                                 [(f"`{s.name}`", f"{s.duration:g}", s.description)
+                                  for s in COMM_SCENARIOS.values()]),
         "targeting": _table(("targeting", "victims"),
                             [(f"`{name}`", text) for name, text in TARGETING.items()]),
     }
@@ -132,6 +166,8 @@ def generated_files() -> dict[Path, str]:
     return {ROOT / TRAIN_TASK_YAML: train_task_yaml(),
             **{ROOT / TASK_YAML_DIR / f"{name}.yaml": scenario_task_yaml(name)
                for name in SCENARIOS},
+            **{ROOT / TASK_YAML_DIR / f"{task}.yaml": scenario_task_yaml(name, task)
+               for task, name in COMM_TASKS.items()},
             **{ROOT / TASK_YAML_DIR / f"{name}.yaml": repair_task_yaml(name)
                for name in REPAIR_TASKS},
             **{ROOT / CONF_DIR / path: config_yaml(part) for part, path in CONFIG_FILES.items()}}

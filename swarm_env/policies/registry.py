@@ -19,6 +19,8 @@ from swarm_env.config import EnvConfig
 from swarm_env.planning.pso import PSOSettings
 from swarm_env.planning.rrt import RRTSettings
 from swarm_env.policies.ccc import CCCPolicy, NoRepairPolicy, RandomPolicy
+from swarm_env.policies.distributed_ccc import DistributedCCCPolicy
+from swarm_env.policies.local_scripted import LocalScriptedPolicy
 from swarm_env.policies.reconfiguration import (
     CollocationPolicy,
     PSOPolicy,
@@ -56,7 +58,9 @@ def _saved(kind: str) -> PolicyFactory:
 
 
 POLICIES: dict[str, PolicyFactory] = {
-    "ccc": lambda config, **_: CCCPolicy(config),
+    "ccc": lambda config, **_: CCCPolicy(config),  # the centralised oracle
+    "distributed-ccc": lambda config, **_: DistributedCCCPolicy(config),
+    "local-scripted": lambda config, **_: LocalScriptedPolicy(config),
     "whole-formation": lambda config, **_: WholeFormationPolicy(config),
     "pso": _pso,
     "rrt": lambda config, *, seed, **_: RRTPolicy(config, RRTSettings(seed=seed)),
@@ -71,6 +75,9 @@ POLICIES: dict[str, PolicyFactory] = {
     "rllib": _saved("rllib"),  # an RLlib checkpoint folder (``model``)
 }
 """Policy name -> factory (module docstring), in the order the error messages list them."""
+LOCAL_INFORMATION_METHODS = ("distributed-ccc", "local-scripted")
+"""Methods that act on each UAV's relayed knowledge: their env must keep the tables
+(``observation="local"`` or ``comm={"knowledge": True}``; the communication scenarios do)."""
 
 
 def policy_names() -> str:
@@ -93,5 +100,5 @@ def make_policy(method: str, config: EnvConfig, seed: int = 0, quick: bool = Fal
     return factory(config, seed=seed, quick=quick, model=model, algo=algo)
 
 
-__all__ = ["POLICIES", "QUICK_PSO", "PolicyFactory", "check_policy_name", "make_policy",
-           "policy_names"]
+__all__ = ["LOCAL_INFORMATION_METHODS", "POLICIES", "QUICK_PSO", "PolicyFactory",
+           "check_policy_name", "make_policy", "policy_names"]
