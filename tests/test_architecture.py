@@ -25,7 +25,7 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "swarm_env"
 LAYERS = {
     "swarm_env._version": 0, "swarm_env.config": 0, "swarm_env.parameters": 0,
-    "swarm_env.comm_config": 0,
+    "swarm_env.comm_config": 0, "swarm_env.config_docs": 0,
     "swarm_env.validation": 0,
     "swarm_env.sim": 1,
     "swarm_env.control": 2, "swarm_env.planning": 2,
