@@ -351,9 +351,10 @@ def test_bad_comm_input_names_the_field():
         make_config(comm={"packetloss": 0.1})
     with pytest.raises(ValueError, match=r"StrikeConfig.jamming\[1\].radius"):
         make_config(strikes={"jamming": [(0, 1, (0, 0), 5), (0, 1, (0, 0), -5)]})
-    with pytest.raises(ValueError, match="knowledge tables of 5000 swarms"):
+    with pytest.raises(ValueError, match="knowledge tables of 4000 swarms"):  # within the
+        # engine's UAV bound (4096 swarms of 1024), beyond the knowledge tables' memory
         SwarmEngine(make_config(rows=32, cols=32, backend="numba", comm={"knowledge": True}),
-                    5000)
+                    4000)
     with pytest.raises(ValueError, match=r"EnvConfig.comm.packet_loss must be 0.0 on the "
                                          "torch backend"):
         make_config(backend="torch", comm={"packet_loss": 0.1})
