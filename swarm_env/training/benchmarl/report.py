@@ -329,7 +329,7 @@ def plot_report(summary: dict, plot_dir: str | Path) -> list[Path]:
                 ax.plot(frames[k - 1:], smooth, color=color_of(method), label=method)
         for ax, metric in zip(axes, ("hole_seconds", "restored_fraction")):
             ax.set(xlabel="training frames (swarm steps)", ylabel=LABELS[metric],
-                   title=f"training episodes: {LABELS[metric]} (mean over seeds, running "
+                   title=f"training episodes: {LABELS[metric]}\n(mean over seeds, running "
                          "mean of 20 batches)")
             ax.grid(alpha=0.3)
             ax.legend(fontsize=8)
