@@ -14,7 +14,7 @@ import pytest
 import swarm_env
 from swarm_env.evaluation.runner import run_episode, run_scenario
 from swarm_env.policies import CCCPolicy
-from swarm_env.policies.registry import POLICIES, make_policy
+from swarm_env.policies.registry import LOCAL_INFORMATION_METHODS, POLICIES, make_policy
 from swarm_env.scenarios import EVAL_SEEDS, SCENARIOS, ScenarioGrid, scenario_kwargs
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -108,7 +108,8 @@ def test_ccc_restores_single_and_several_on_large_formations(scenario, rows, col
 
 
 SLOW_PLANNERS = ("collocation",)  # 6 s an episode on 10 x 10: played on one grid below
-QUICK_POLICIES = [m for m in POLICIES if m != "sb3" and m not in SLOW_PLANNERS]
+SAVED_MODELS = ("sb3", "benchmarl", "rllib")  # methods that play a saved model
+QUICK_POLICIES = [m for m in POLICIES if m not in SAVED_MODELS and m not in SLOW_PLANNERS]
 
 
 @pytest.mark.parametrize("rows, cols, methods", [
@@ -118,10 +119,12 @@ def test_every_policy_flies_every_grid(rows, cols, methods):
     models, which act through their layers) plays it with finite metrics."""
     kwargs = {"rows": rows, "cols": cols, "max_cycles": 40,
               "strikes": [(1.0, [rows * cols // 2, rows * cols // 2 + 1])]}
-    config = swarm_env.make_config(**kwargs)
-    for method in methods:
-        metrics = run_episode(make_policy(method, config, seed=0, quick=True), kwargs,
-                              seed=0).metrics
+    config = swarm_env.make_config(**kwargs)  # the SB3 models below
+    for method in methods:  # the local-information methods fly on local observations
+        env = {**kwargs, "observation": "local"} if method in LOCAL_INFORMATION_METHODS \
+            else kwargs
+        metrics = run_episode(make_policy(method, swarm_env.make_config(**env), seed=0,
+                                          quick=True), env, seed=0).metrics
         assert metrics["length"] == 40 and np.isfinite(metrics["hole_seconds"]), method
     pytest.importorskip("stable_baselines3")
     for model in ("ppo_repair.zip", "shift_repair.zip"):
