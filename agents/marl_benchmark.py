@@ -31,7 +31,7 @@ import sys
 
 from swarm_env.cli import ArgumentParser, add_output, check_outputs, positive_int, run_cli
 from swarm_env.cli import seed as seed_type
-from swarm_env.scenarios import EVAL_SEEDS, SCENARIOS
+from swarm_env.scenarios import COMM_SCENARIOS, EVAL_SEEDS, SCENARIOS
 from swarm_env.training.benchmarl.benchmark import (
     ALGORITHMS,
     DEFAULT_SEEDS,
@@ -80,7 +80,9 @@ def build_parser() -> ArgumentParser:
     p.add_argument("--task", choices=("train", "wrapped", *REPAIR_TASK_NAMES),
                    default="repair_suite",
                    help="repair_one ... repair_suite: the repair ladder, with its tuned "
-                        "recipe (default repair_suite); train: the first round's task and "
+                        "recipe (default repair_suite); repair_local: local information "
+                        "over degraded links, a graph network scored against distributed "
+                        "CCC; train: the first round's task and "
                         "settings; wrapped: train through TorchRL's PettingZoo wrapper")
     p.add_argument("--algorithms", nargs="+", choices=ALGORITHMS, default=list(ALGORITHMS),
                    help="BenchMARL algorithms (default: mappo ippo masac)")
@@ -94,8 +96,10 @@ def build_parser() -> ArgumentParser:
                         + _defaults("frames_per_batch"))
     p.add_argument("--envs", type=positive_int, default=None,
                    help="swarms collected side by side " + _defaults("n_envs"))
-    p.add_argument("--scenarios", nargs="+", choices=sorted(SCENARIOS), default=None,
-                   help="held-out scenarios (default: " + " ".join(SUITE) + ")")
+    p.add_argument("--scenarios", nargs="+", choices=sorted([*SCENARIOS, *COMM_SCENARIOS]),
+                   default=None,
+                   help="held-out scenarios (default: " + " ".join(SUITE) + "; "
+                        "repair_local: lossy delayed jammed partitioned)")
     p.add_argument("--episodes", type=positive_int, default=None,
                    help="held-out seeds per scenario " + _defaults("episodes"))
     p.add_argument("--eval-seed", type=seed_type, default=None,
@@ -119,7 +123,7 @@ def build_parser() -> ArgumentParser:
 
 def settings_of(args) -> BenchmarkSettings:
     """The task's recipe with the flags given on top."""
-    base = TUNED if args.task in REPAIR_TASK_NAMES else LEGACY
+    base = BenchmarkSettings.tuned(args.task) if args.task in REPAIR_TASK_NAMES else LEGACY
     given = {field: getattr(args, flag) for flag, field in FLAGS.items()
              if getattr(args, flag) is not None}
     if "scenarios" in given:

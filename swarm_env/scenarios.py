@@ -36,6 +36,8 @@ and held-out seeds, and :func:`get_scenario` finds them too.
 ``repair-three``  ``several``: three holes, no two adjacent
 ``repair-cluster`` ``cluster``: four adjacent holes
 ``repair-suite``  the six suite scenarios (``single`` ... ``overload``) in equal shares
+``repair-local``  ``lossy``, ``jammed``, ``partitioned`` (communication scenarios below)
+                  in equal shares, all under packet loss 0.3; first strike at 1.5 s
 ================  ===============================================================
 
 Communication scenarios (:data:`COMM_SCENARIOS`, docs/communication.md), all under local
@@ -223,6 +225,23 @@ FIRST_STRIKE = 5.0
 """s: the first strike of every suite scenario (the formation has flown 5 s)."""
 
 
+def _member(name: str):
+    """A training distribution's member: a strike or a communication scenario."""
+    return SCENARIOS[name] if name in SCENARIOS else COMM_SCENARIOS[name]
+
+
+def _earlier(strikes, shift: float):
+    """A scenario's ``strikes`` (a schedule, or a dict with its ``schedule`` and
+    ``jamming`` zones) ``shift`` s earlier; a moving zone starts where it would have been
+    at its new start, so it covers the same part of the formation."""
+    if not isinstance(strikes, dict):
+        return [(t - shift, v) for t, v in strikes]
+    zones = [{**z, "time": z["time"] - shift,
+              "centre": tuple(c - v * shift for c, v in zip(z["centre"], z["velocity"]))}
+             for z in strikes.get("jamming", ())]
+    return {**strikes, "schedule": _earlier(strikes["schedule"], shift), "jamming": zones}
+
+
 @dataclass(frozen=True)
 class TrainingScenario:
     """A training distribution over member scenarios (module docstring), with the
@@ -232,11 +251,12 @@ class TrainingScenario:
     description: str
     members: tuple[str, ...]
     first_strike: float = 0.5  # s, when the first strike of every member fires
+    comm: tuple[tuple[str, Any], ...] | None = None  # one link model for every member
 
     @property
     def duration(self) -> float:
         """Longest episode (s) on the default formation."""
-        return max(SCENARIOS[m].duration for m in self.members) - self.shift
+        return max(_member(m).duration for m in self.members) - self.shift
 
     @property
     def shift(self) -> float:
@@ -250,10 +270,13 @@ class TrainingScenario:
 
     def env_kwargs(self, seed: int, **overrides: Any) -> dict[str, Any]:
         """``parallel_env`` keyword arguments for ``seed``: the member's for that seed, its
-        strikes and episode :attr:`shift` s earlier (``overrides`` win)."""
-        kwargs = SCENARIOS[self.member(seed)].env_kwargs(seed, **overrides)
+        strikes (and jamming zones) and episode :attr:`shift` s earlier (``overrides``
+        win)."""
+        kwargs = _member(self.member(seed)).env_kwargs(seed, **overrides)
+        if self.comm is not None and "comm" not in overrides:
+            kwargs["comm"] = dict(self.comm)
         if "strikes" not in overrides:
-            kwargs["strikes"] = [(t - self.shift, v) for t, v in kwargs["strikes"]]
+            kwargs["strikes"] = _earlier(kwargs["strikes"], self.shift)
         if "max_cycles" not in overrides:
             kwargs["max_cycles"] -= int(round(self.shift / overrides.get("control_dt", 0.1)))
         return kwargs
@@ -271,9 +294,6 @@ TRAINING_SCENARIOS: dict[str, TrainingScenario] = {s.name: s for s in (
                                      "strike at 0.5 s", SUITE),
 )}
 """The rungs of the learning ladder, easiest first (module docstring)."""
-if any(min(t for t, _ in SCENARIOS[m].env_kwargs(0)["strikes"]) != FIRST_STRIKE
-       for t_s in TRAINING_SCENARIOS.values() for m in t_s.members):
-    raise RuntimeError("a training scenario's member does not strike first at FIRST_STRIKE")
 
 
 LOCAL = {"observation": "local"}
@@ -354,6 +374,26 @@ COMM_SCENARIOS: dict[str, Scenario | LocalScenario] = {s.name: s for s in (
 )}
 """The communication scenarios (docs/communication.md): degraded links and the suite
 under local information, on the held-out seeds like the others."""
+
+TRAINING_SCENARIOS["repair-local"] = TrainingScenario(
+    "repair-local", "the strikes and jamming of lossy, jammed and partitioned in equal "
+                    "shares, all under packet loss 0.3 (hold 5 steps), first strike at "
+                    "1.5 s, local information",
+    ("lossy", "jammed", "partitioned"), first_strike=1.5,
+    comm=(("packet_loss", 0.3), ("hold", 5)))
+"""The degraded-link rung (after the communication scenarios it draws from). One env has
+one link model, so every member flies lossy's; ``delayed`` (latency) is left out of
+training, a test of what the policy makes of late messages. The first strike at 1.5 s
+keeps the jamming zone's start (1 s before the strikes) after 0 s."""
+
+
+def _schedule(strikes):
+    return strikes["schedule"] if isinstance(strikes, dict) else strikes
+
+
+if any(min(t for t, _ in _schedule(_member(m).env_kwargs(0)["strikes"])) != FIRST_STRIKE
+       for t_s in TRAINING_SCENARIOS.values() for m in t_s.members):
+    raise RuntimeError("a training scenario's member does not strike first at FIRST_STRIKE")
 
 
 def get_scenario(name: str) -> Scenario | TrainingScenario | LocalScenario:

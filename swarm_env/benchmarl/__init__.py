@@ -30,7 +30,8 @@ The communication scenarios (``LOSSY``, ``DELAYED``, ``JAMMED``, ``PARTITIONED``
 ``LOCAL_SINGLE`` ... ``LOCAL_OVERLOAD``: :data:`swarm_env.scenarios.COMM_SCENARIOS`, the
 yaml's ``scenario`` spelled with a hyphen, ``local-single``) are tasks the same way.
 
-The repair ladder (``REPAIR_ONE``, ``REPAIR_THREE``, ``REPAIR_CLUSTER``, ``REPAIR_SUITE``:
+The repair ladder (``REPAIR_ONE``, ``REPAIR_THREE``, ``REPAIR_CLUSTER``, ``REPAIR_SUITE``,
+``REPAIR_LOCAL``:
 :data:`swarm_env.training.distribution.REPAIR_TASKS`) is the task variant standard MARL
 learns from scratch, with its tuned recipe (:mod:`swarm_env.training.benchmarl.recipe`)
 shipped as this package's hydra configs and loaded by :func:`tuned_configs`::
@@ -196,6 +197,7 @@ class SwarmTask(Task):
     REPAIR_THREE = None
     REPAIR_CLUSTER = None
     REPAIR_SUITE = None
+    REPAIR_LOCAL = None
     LOSSY = None
     DELAYED = None
     JAMMED = None

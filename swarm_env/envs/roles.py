@@ -33,16 +33,30 @@ from __future__ import annotations
 
 import numpy as np
 
+from swarm_env.sim.backends.base import Grid
 from swarm_env.sim.geometry import Geometry
+from swarm_env.sim.observation_modes import OBSERVATION_MODES, true_candidates
 
 SETTLED_SPEED = 0.5
 """m/s: a UAV on its slot moving slower than this relative to the formation has settled
 (the formation frame's own 'holding' speed, :mod:`swarm_env.sim.coverage`)."""
 
 
-def surplus_uavs(geo: Geometry) -> np.ndarray:
-    """Alive UAVs whose slot is outside the target shape (the repair candidates), (B, N)."""
-    return geo.alive & ~np.take_along_axis(geo.target, geo.slot_of, axis=-1)
+surplus_uavs = true_candidates
+"""Alive UAVs whose slot is outside the target shape (the repair candidates), (B, N)."""
+
+
+def candidates_of(config, charged: bool = False):
+    """Who knows itself a repair candidate under ``config``'s observation mode, as a
+    function ``(geometry) -> (B, N) bool`` (:class:`RepairRoles`' ``candidates``); with
+    ``charged``, also every UAV that *is* surplus (the sim's truth): the roles a training
+    env pays, so that a UAV is charged for its slot from its strike on, before the news
+    reaches it, and a UAV that wrongly believes itself surplus pays for the hole its
+    departure opens (under global information both are the truth)."""
+    grid, mode = Grid.of(config), OBSERVATION_MODES[config.observation]
+    if charged:
+        return lambda geo: mode.candidates(geo, grid) | true_candidates(geo)
+    return lambda geo: mode.candidates(geo, grid)
 
 
 def unfilled_uavs(geo: Geometry) -> np.ndarray:
@@ -68,7 +82,7 @@ class AllUAVs:
     group = "uav"
 
     def __init__(self, num_swarms: int, num_uavs: int, team_size: int | None = None,
-                 formation_velocity=(0.0, 0.0)):
+                 formation_velocity=(0.0, 0.0), candidates=None):
         if team_size is not None:
             raise ValueError("team_size is for learners='repair' only")
         self.size = num_uavs
@@ -105,12 +119,16 @@ class AllUAVs:
 class RepairRoles:
     """The role table of B swarms: ``member`` (B, K), the UAV holding each role, -1 idle
     (group ``repair``, agents ``repair_1`` .. ``repair_K``; module docstring);
-    ``formation_velocity`` (m/s) is the env's, for the settling test."""
+    ``formation_velocity`` (m/s) is the env's, for the settling test; ``candidates``
+    ``(geometry) -> (B, N) bool``: who takes a role (default :func:`surplus_uavs`, the
+    sim's truth; a training env: :func:`candidates_of` with ``charged``; a policy playing
+    under local information gives roles to the UAVs that *believe* themselves surplus,
+    :func:`roles_for`, so it reads nothing a UAV has not been told)."""
 
     group = "repair"
 
     def __init__(self, num_swarms: int, num_uavs: int, team_size: int | None = None,
-                 formation_velocity=(4.0, 4.0)):
+                 formation_velocity=(4.0, 4.0), candidates=None):
         if team_size is None:
             raise ValueError("learners='repair' needs a team_size (roles per swarm)")
         if isinstance(team_size, bool) or not isinstance(team_size, (int, np.integer)) \
@@ -121,6 +139,7 @@ class RepairRoles:
         self.agent_names = [f"repair_{k + 1}" for k in range(self.size)]
         self.member = np.full((num_swarms, self.team_size), -1, dtype=np.int64)
         self.formation_velocity = np.asarray(formation_velocity, dtype=float)
+        self.candidates = surplus_uavs if candidates is None else candidates
 
     def reset(self, indices: np.ndarray, geo: Geometry) -> None:
         """Empty the roles of swarms ``indices``, then fill them from ``geo``."""
@@ -128,15 +147,15 @@ class RepairRoles:
         self.update(geo)
 
     def update(self, geo: Geometry) -> np.ndarray:
-        """Release the roles of UAVs that settled on a target slot or died, give free roles
-        to new surplus UAVs (lowest UAV number first); return the table before the update
-        (B, K)."""
+        """Release the roles of UAVs that settled on a target slot (and no longer believe
+        themselves candidates) or died, give free roles to new candidates (lowest UAV
+        number first); return the table before the update (B, K)."""
         before = self.member.copy()
-        surplus = surplus_uavs(geo)
+        surplus = self.candidates(geo)
         m = self.member
         held = m >= 0
         b_idx = np.arange(m.shape[0])[:, None]
-        holding = unsettled_uavs(geo, self.formation_velocity)
+        holding = unsettled_uavs(geo, self.formation_velocity) | surplus
         m[held & ~holding[b_idx, np.maximum(m, 0)]] = -1
         placed = np.zeros_like(surplus)
         bb, kk = np.nonzero(m >= 0)
@@ -177,13 +196,22 @@ LEARNERS = {"uav": AllUAVs, "repair": RepairRoles}
 """Learner view name -> class ``(num_swarms, num_uavs, team_size)`` (module docstring)."""
 
 
+def roles_for(config, num_swarms: int, team_size: int) -> RepairRoles:
+    """The repair roles of ``num_swarms`` swarms of ``config`` (its formation velocity;
+    the candidates its observation mode lets know themselves surplus: :func:`candidates_of`)."""
+    return RepairRoles(num_swarms, config.rows * config.cols, team_size,
+                       config.formation_velocity, candidates_of(config))
+
+
 def make_learners(name: str, num_swarms: int, num_uavs: int, team_size: int | None = None,
-                  formation_velocity=(4.0, 4.0)):
-    """The learner view ``name`` of :data:`LEARNERS`; ValueError naming the valid ones."""
+                  formation_velocity=(4.0, 4.0), candidates=None):
+    """The learner view ``name`` of :data:`LEARNERS` (``candidates``: who takes a repair
+    role, :class:`RepairRoles`); ValueError naming the valid ones."""
     if name not in LEARNERS:
         raise ValueError(f"unknown learners {name!r}; choose from {', '.join(LEARNERS)}")
-    return LEARNERS[name](num_swarms, num_uavs, team_size, formation_velocity)
+    return LEARNERS[name](num_swarms, num_uavs, team_size, formation_velocity, candidates)
 
 
-__all__ = ["LEARNERS", "SETTLED_SPEED", "AllUAVs", "RepairRoles", "make_learners",
+__all__ = ["LEARNERS", "SETTLED_SPEED", "AllUAVs", "RepairRoles", "candidates_of",
+           "make_learners", "roles_for",
            "surplus_uavs", "unfilled_uavs", "unsettled_uavs"]

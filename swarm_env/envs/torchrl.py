@@ -19,6 +19,12 @@ Key                             Shape            Meaning
 ``("uav", "info", <term>)``     [B, N]           the UAV's weighted reward terms of the
                                                  step (``REWARD_TERMS``; they sum to its
                                                  reward before a layer's cost)
+``("uav", "neighbours")``       [B, N, 4, 8]     with ``neighbour_sets`` (local information
+                                                 only): the four heard-neighbour messages
+                                                 (flag, position, velocity, age: the
+                                                 observation's ``heard_*`` blocks, which
+                                                 then leave ``observation``), a set for a
+                                                 graph network over the heard links
 ``"state"``                     [B, state_dim]   ``parallel_env().state()``, float32
 ``"terminated"``                [B, 1]           no UAV of the swarm left
 ``"truncated"``                 [B, 1]           time limit ``max_cycles`` with UAVs alive
@@ -41,8 +47,13 @@ action: through the residual layer, the formation law alone). A role's observati
 reward are its UAV's; an idle role has ``mask = False``, zero observation and reward and
 is ``done``; a role's trajectory is ``terminated`` on every step its holder changes (the
 UAV settled or died, or a new one took it), so no advantage runs from one UAV's flight
-into another's. ``stop_when_restored``: a swarm's episode ends (``terminated``) on the
-step every UAV has settled on a target slot, no hole is left and no strike is pending.
+into another's. Under local information a UAV holds a role while it is surplus or
+believes itself so (``roles.candidates_of(charged=True)``: its return is charged from
+its strike on, and for the hole a wrong belief makes it open), but a holder's action
+takes effect only once the UAV *believes* itself surplus (the residual layer detaches by
+beliefs, ``observation_modes``), so no action can use news that has not reached its UAV.
+``stop_when_restored``: a swarm's episode ends (``terminated``) on the step every UAV has
+settled on a target slot, no hole is left and no strike is pending.
 Finished episodes' metrics land in ``last_episode_metrics[b]`` on the step they end, and
 in the queue ``finished_episodes`` (a training callback reads it).
 
@@ -96,10 +107,11 @@ from swarm_env.config import StrikeConfig, make_config
 from swarm_env.envs.layers.base import learned_array
 from swarm_env.envs.layers.registry import layer_settings as settings_of_layer
 from swarm_env.envs.layers.registry import make_layer
-from swarm_env.envs.roles import make_learners, unsettled_uavs
+from swarm_env.envs.roles import candidates_of, make_learners, unsettled_uavs
 from swarm_env.scenarios import EVAL_SEEDS, TRAIN_SEEDS, get_scenario, is_training
 from swarm_env.sim.engine import SwarmEngine
 from swarm_env.sim.inputs import check_seed
+from swarm_env.sim.local_observation import HEARD, HEARD_DIRECTIONS, MESSAGE_DIM, split_heard
 from swarm_env.sim.reward import REWARD_TERMS
 from swarm_env.validation import FieldTypeError
 
@@ -108,6 +120,7 @@ GROUP = "uav"
 FINISHED_KEPT = 1000
 """Finished episodes' metrics :attr:`SwarmTorchRLEnv.finished_episodes` keeps (the oldest
 go first): a training callback reads and clears them."""
+HEARD_DIM = HEARD.stop - HEARD.start
 _REAL_DTYPES = (torch.bool, torch.uint8, torch.int8, torch.int16, torch.int32, torch.int64,
                 torch.float16, torch.bfloat16, torch.float32, torch.float64)
 
@@ -134,7 +147,7 @@ class SwarmTorchRLEnv(EnvBase):
     (episode seeds, a list), ``seed`` (for :meth:`set_seed`), ``device`` (where the tensors
     live, and with ``backend="torch"`` the engine too; default: the torch backend's device,
     else the CPU), ``action_layer`` and ``layer_settings``, ``learners`` and ``team_size``,
-    ``stop_when_restored`` (module docstring).
+    ``stop_when_restored``, ``neighbour_sets`` (module docstring).
     """
 
     batch_locked = True
@@ -143,7 +156,8 @@ class SwarmTorchRLEnv(EnvBase):
                  seeds: Sequence[int] | None = None, seed: int | None = None,
                  device: str | torch.device | None = None, action_layer: str = "raw",
                  layer_settings: dict | None = None, learners: str = "uav",
-                 team_size: int | None = None, stop_when_restored: bool = False, **kwargs):
+                 team_size: int | None = None, stop_when_restored: bool = False,
+                 neighbour_sets: bool = False, **kwargs):
         if kwargs.get("backend") == "torch" and device is not None:
             kwargs["device"] = device  # one device for the engine and the tensors
         legacy = {k: kwargs.pop(k) for k in ("residual_scale", "shift_settings") if k in kwargs}
@@ -152,7 +166,14 @@ class SwarmTorchRLEnv(EnvBase):
         if not isinstance(stop_when_restored, bool):
             raise ValueError(f"stop_when_restored must be True or False, got "
                              f"{stop_when_restored!r}")
+        if not isinstance(neighbour_sets, bool):
+            raise ValueError(f"neighbour_sets must be True or False, got {neighbour_sets!r}")
         self.config = _env_config(scenario, kwargs)
+        if neighbour_sets and self.config.observation != "local":
+            raise ValueError("neighbour_sets needs observation='local' (the heard "
+                             f"neighbours' messages), got observation="
+                             f"{self.config.observation!r}")
+        self.neighbour_sets = neighbour_sets
         self.action_layer = action_layer
         self.layer = make_layer(self.config, settings)
         self._cand = None  # the layer's candidates of the geometry last observed
@@ -173,7 +194,8 @@ class SwarmTorchRLEnv(EnvBase):
         self.engine = SwarmEngine(self.config, num_swarms)  # ValueError naming num_swarms
         B, N = self.num_swarms, self.num_uavs = self.engine.num_swarms, self.engine.num_uavs
         self.learners = make_learners(learners, B, N, team_size,
-                                      self.config.formation_velocity)
+                                      self.config.formation_velocity,
+                                      candidates_of(self.config, charged=True))
         self.group = self.learners.group
         self._native = self.engine.backend.name == "torch" and self.layer.identity \
             and learners == "uav"
@@ -210,13 +232,18 @@ class SwarmTorchRLEnv(EnvBase):
         def real(shape):
             return Unbounded(shape=shape, dtype=torch.float32, device=dev)
 
+        def box(shape):
+            return Bounded(-clip, clip, shape=shape, dtype=torch.float32, device=dev)
+
         info = Composite({name: real(agents) for name in REWARD_TERMS}, shape=agents,
                          device=dev)
+        inputs = {"observation": box((*agents, e.obs_dim + extra))}
+        if self.neighbour_sets:  # the heard blocks as a set of messages
+            inputs = {"observation": box((*agents, e.obs_dim + extra - HEARD_DIM)),
+                      "neighbours": box((*agents, len(HEARD_DIRECTIONS), MESSAGE_DIM))}
         self.full_observation_spec = Composite(
-            {group: Composite(
-                observation=Bounded(-clip, clip, shape=(*agents, e.obs_dim + extra),
-                                    dtype=torch.float32, device=dev),
-                mask=flag(agents), info=info, shape=agents, device=dev),
+            {group: Composite(**inputs, mask=flag(agents), info=info, shape=agents,
+                              device=dev),
              "state": real((B, e.state_dim))},
             shape=swarm, device=dev)
         self.full_action_spec = Composite(
@@ -338,13 +365,18 @@ class SwarmTorchRLEnv(EnvBase):
             cont = active if before is None else torch.from_numpy(view.continuing(before))
             obs = torch.from_numpy(view.gather(obs.numpy()))
         obs = torch.where(active.unsqueeze(-1), obs.to(torch.float32), 0.0)
+        inputs = {"observation": obs}
+        if self.neighbour_sets:
+            own, heard = split_heard(obs.cpu().numpy())
+            inputs = {"observation": torch.from_numpy(own).to(dev),
+                      "neighbours": torch.from_numpy(heard).to(dev)}
         timeout = steps.to(dev) >= engine.max_cycles
         over = ~torch.as_tensor(engine.alive.any(-1), device=dev)
         if self.stop_when_restored:
             over |= torch.as_tensor(self._restored(), device=dev)
         ended = (~cont | over[:, None]).unsqueeze(-1)  # an agent's trajectory ends
         late = (timeout[:, None] & cont & ~over[:, None]).unsqueeze(-1)
-        group = {"observation": obs, "mask": active,
+        group = {**inputs, "mask": active,
                  "terminated": ended, "truncated": late, "done": ended | late}
         if rewards is not None:
             group["reward"] = torch.as_tensor(rewards, device=dev).to(torch.float32)[..., None]

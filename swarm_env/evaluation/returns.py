@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from swarm_env.envs.roles import RepairRoles
+from swarm_env.envs.roles import RepairRoles, candidates_of
 from swarm_env.evaluation.runner import EpisodeResult, run_episode
 from swarm_env.scenarios import get_scenario
 
@@ -33,8 +33,10 @@ class RoleReturn:
         geo = env.unwrapped.geometry.batched()
         if self.roles is None:
             agents = env.unwrapped.possible_agents
+            config = env.unwrapped.config
             self.roles = RepairRoles(1, len(agents), self.team_size,
-                                     env.unwrapped.config.formation_velocity)
+                                     config.formation_velocity,
+                                     candidates_of(config, charged=True))
             self.roles.reset(np.arange(1), geo)
             self._names = list(agents)
             return

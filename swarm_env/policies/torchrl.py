@@ -32,8 +32,9 @@ except ImportError as exc:  # pragma: no cover - exercised only without the extr
                       f"(missing: {exc.name})") from exc
 
 from swarm_env.envs.layers.registry import layer_settings as settings_of_layer
-from swarm_env.envs.roles import RepairRoles, make_learners
+from swarm_env.envs.roles import RepairRoles, make_learners, roles_for
 from swarm_env.policies.layered import PolicyLayer
+from swarm_env.sim.local_observation import split_heard
 
 
 class TorchRLPolicy:
@@ -82,8 +83,7 @@ class TorchRLPolicy:
         if self.learners == "repair":
             learned = self._role_actions(env, full[0])
         else:
-            data = {(self.group, "observation"): torch.from_numpy(full),
-                    (self.group, "mask"): torch.from_numpy(mask)}
+            data = {**self._inputs(full), (self.group, "mask"): torch.from_numpy(mask)}
             if "state" in self._keys:
                 data["state"] = torch.from_numpy(np.asarray(env.state(), np.float32)[None])
             learned = self.actions(TensorDict(data, batch_size=[1]).to(self.device))[0]
@@ -96,7 +96,7 @@ class TorchRLPolicy:
         geo = env.unwrapped.geometry.batched()
         n, k = obs.shape[0], int(self.team_size)
         if self._roles is None:
-            self._roles = RepairRoles(1, n, n, env.unwrapped.config.formation_velocity)
+            self._roles = roles_for(env.unwrapped.config, 1, n)
             self._roles.reset(np.arange(1), geo)
         else:
             self._roles.update(geo)
@@ -106,13 +106,22 @@ class TorchRLPolicy:
             teams = -(-holders.size // k)
             team_obs = np.zeros((teams * k, obs.shape[-1]), np.float32)
             team_obs[:holders.size] = obs[holders]
-            data = {(self.group, "observation"):
-                    torch.from_numpy(team_obs.reshape(teams, k, -1)),
+            data = {**self._inputs(team_obs.reshape(teams, k, -1)),
                     (self.group, "mask"): torch.from_numpy(
                         (np.arange(teams * k) < holders.size).reshape(teams, k))}
             td = TensorDict(data, batch_size=[teams]).to(self.device)
             out[holders] = self.actions(td).reshape(teams * k, -1)[:holders.size]
         return out
+
+    def _inputs(self, obs: np.ndarray) -> dict:
+        """The actor's observation entries from full observations (..., D): the
+        observation, or (an actor trained with ``neighbour_sets``) its own entries and
+        the heard-neighbour set."""
+        if (self.group, "neighbours") not in self._keys:
+            return {(self.group, "observation"): torch.from_numpy(obs)}
+        own, heard = split_heard(obs)
+        return {(self.group, "observation"): torch.from_numpy(own),
+                (self.group, "neighbours"): torch.from_numpy(heard)}
 
     def actions(self, td: TensorDict) -> np.ndarray:
         """The module's deterministic ``(group, "action")`` for a tensordict, as numpy."""

@@ -45,6 +45,22 @@ LOCAL_OBSERVATION_LAYOUT: tuple[tuple[str, int, str], ...] = (
 )
 LOCAL_OBS_SLICES = layout_slices(LOCAL_OBSERVATION_LAYOUT)
 LOCAL_OBS_DIM = layout_size(LOCAL_OBSERVATION_LAYOUT)
+HEARD_DIRECTIONS = _NEIGHBOUR_NAMES
+"""The grid directions of the heard blocks, in order."""
+HEARD = slice(LOCAL_OBS_SLICES["heard_+x"].start, LOCAL_OBS_SLICES["heard_-y"].stop)
+"""The four heard-neighbour blocks of the local observation (contiguous, +x -x +y -y)."""
+MESSAGE_DIM = (HEARD.stop - HEARD.start) // len(_NEIGHBOUR_NAMES)
+"""Entries of one heard block: flag, position (3), velocity (3), age."""
+
+
+def split_heard(obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A local observation (..., D) (any appended features included) as the UAV's own
+    entries (..., D - 32) and its four heard-neighbour messages (..., 4, 8): the set a
+    graph network aggregates over the heard links."""
+    obs = np.asarray(obs)
+    own = np.concatenate([obs[..., :HEARD.start], obs[..., HEARD.stop:]], axis=-1)
+    heard = obs[..., HEARD].reshape(obs.shape[:-1] + (len(_NEIGHBOUR_NAMES), MESSAGE_DIM))
+    return own, heard
 
 
 def plan_slots(g: Geometry, offsets: np.ndarray, altitude: float) -> np.ndarray:
@@ -112,5 +128,6 @@ def build_local_observations(g: Geometry, rank: np.ndarray, rank_fraction: np.nd
     return np.clip(obs, -obs_clip, obs_clip).astype(np.float32)
 
 
-__all__ = ["LOCAL_OBSERVATION_LAYOUT", "LOCAL_OBS_DIM", "LOCAL_OBS_SLICES",
-           "build_local_observations", "plan_slots"]
+__all__ = ["HEARD", "HEARD_DIRECTIONS", "LOCAL_OBSERVATION_LAYOUT", "LOCAL_OBS_DIM",
+           "LOCAL_OBS_SLICES", "MESSAGE_DIM", "build_local_observations", "plan_slots",
+           "split_heard"]

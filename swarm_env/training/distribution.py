@@ -103,19 +103,28 @@ class RepairTask:
 
     scenario: str  # a name of swarm_env.scenarios.TRAINING_SCENARIOS
     team_size: int  # repair roles per swarm: the most surplus UAVs that fly at once
+    neighbour_sets: bool = False  # local information: the heard messages as a set
 
     def env(self) -> dict:
         """The task's ``SwarmTorchRLEnv`` keyword arguments (besides the scenario)."""
-        return {"learners": "repair", "team_size": self.team_size,
-                "action_layer": "residual", "layer_settings": {"residual_scale": 0.0},
-                "stop_when_restored": True, "reward_weights": dict(REPAIR_REWARD_WEIGHTS)}
+        env = {"learners": "repair", "team_size": self.team_size,
+               "action_layer": "residual", "layer_settings": {"residual_scale": 0.0},
+               "stop_when_restored": True, "reward_weights": dict(REPAIR_REWARD_WEIGHTS)}
+        if self.neighbour_sets:
+            env["neighbour_sets"] = True
+        return env
 
 
 REPAIR_TASKS = {"repair_one": RepairTask("repair-one", 1),
                 "repair_three": RepairTask("repair-three", 3),
                 "repair_cluster": RepairTask("repair-cluster", 4),
-                "repair_suite": RepairTask("repair-suite", 8)}
-"""The repair ladder, easiest first: BenchMARL task name -> rung (module docstring)."""
+                "repair_suite": RepairTask("repair-suite", 8),
+                "repair_local": RepairTask("repair-local", 3, neighbour_sets=True)}
+"""The repair ladder, easiest first: BenchMARL task name -> rung (module docstring).
+``repair_local`` is the degraded-link rung under local information: its roles are the
+UAVs that believe themselves surplus, and each role observes its own entries and the set
+of messages its heard neighbours sent (``SwarmTorchRLEnv(neighbour_sets=True)``), the
+input of a graph network over the sim's links (docs/decentralised.md)."""
 
 
 def repair_task_env(name: str) -> dict:

@@ -47,7 +47,7 @@ import numpy as np
 from swarm_env.config import EnvConfig, make_config
 from swarm_env.envs.layers.registry import DEFAULT_ACTION_LAYER, layer_settings
 from swarm_env.scenarios import EVAL_SEEDS, SUITE, VALIDATION_SEEDS, get_scenario
-from swarm_env.training.benchmarl.recipe import tuned_settings
+from swarm_env.training.benchmarl.recipe import GRAPH_MODEL, tuned_settings
 from swarm_env.training.benchmarl.runs import (
     check_settings_key,
     latest_checkpoint,
@@ -110,6 +110,8 @@ class BenchmarkSettings:
     cols: int = EnvConfig.cols
     task_config: dict = field(default_factory=dict)  # extra task / env arguments
     algorithm_fields: dict = field(default_factory=dict)  # algorithm -> its config fields
+    model: str = "mlp"  # actors' and critics' network: a name of MODELS
+    references: tuple = REFERENCES  # the reference policies scored beside the runs
 
     def validate(self) -> BenchmarkSettings:
         """Raise ValueError naming the first bad field; return self."""
@@ -119,6 +121,13 @@ class BenchmarkSettings:
                                  f"{', '.join(ALGORITHMS)}")
         for name in self.scenarios:
             get_scenario(name)
+        if self.model not in MODELS:
+            raise ValueError(f"unknown model {self.model!r}; choose from {', '.join(MODELS)}")
+        from swarm_env.policies.registry import POLICIES
+        for name in self.references:
+            if name not in POLICIES:
+                raise ValueError(f"unknown reference {name!r}; choose from "
+                                 f"{', '.join(POLICIES)}")
         if self.task not in TASKS:
             raise ValueError(f"unknown task {self.task!r}; choose from {', '.join(TASKS)}")
         if not self.algorithms or not self.seeds or not self.scenarios:
@@ -158,15 +167,15 @@ class BenchmarkSettings:
         return self
 
     @classmethod
-    def tuned(cls, **overrides) -> BenchmarkSettings:
+    def tuned(cls, task: str = "repair_suite", **overrides) -> BenchmarkSettings:
         """The repair ladder's tuned recipe (:func:`~swarm_env.training.benchmarl.recipe.
-        tuned_settings`) on ``repair_suite``; ``overrides`` win."""
-        return cls(**{**tuned_settings(), **overrides})
+        tuned_settings`) on ``task``; ``overrides`` win."""
+        return cls(**{**tuned_settings(task), **overrides})
 
     def run_key(self) -> dict:
         """The settings a run's content depends on (all but which runs to make)."""
         data = self.to_json()
-        return {k: v for k, v in data.items() if k not in ("algorithms", "seeds")}
+        return {k: v for k, v in data.items() if k not in ("algorithms", "seeds", "references")}
 
     @property
     def batches(self) -> int:
@@ -201,6 +210,11 @@ class BenchmarkSettings:
         return {k: list(v) if isinstance(v, tuple) else v for k, v in data.items()}
 
 
+SETTINGS_DEFAULTS = {f.name: f.default for f in dataclasses.fields(BenchmarkSettings)
+                     if f.default is not dataclasses.MISSING}
+"""The fields' defaults: a run recorded before a field existed was made with its default."""
+
+
 # ------------------------------------------------------------------ BenchMARL objects
 def algorithm_config(name: str, settings: BenchmarkSettings | None = None):
     """BenchMARL's config of ``name`` (``mappo``, ``ippo``, ``masac``) from its yaml, with
@@ -222,13 +236,35 @@ def algorithm_config(name: str, settings: BenchmarkSettings | None = None):
     return config
 
 
-def model_config(settings: BenchmarkSettings):
-    """The MLP of actors and critics (``settings.hidden`` cells, tanh)."""
+def _mlp(settings: BenchmarkSettings):
     from benchmarl.models.mlp import MlpConfig
 
     model = MlpConfig.get_from_yaml()
     model.num_cells = list(settings.hidden)
     return model
+
+
+def _graph(settings: BenchmarkSettings):
+    import torch
+    from benchmarl.models.deepsets import DeepsetsConfig
+
+    fields = {k: v for k, v in GRAPH_MODEL.items() if k != "name"}
+    for key in ("local_nn_activation_class", "global_nn_activation_class"):
+        fields[key] = getattr(torch.nn, fields[key].rpartition(".")[2])
+    return DeepsetsConfig(**{**fields, "global_nn_num_cells": list(settings.hidden)})
+
+
+MODELS = {"mlp": _mlp, "graph": _graph}
+"""``BenchmarkSettings.model`` -> the BenchMARL model config of actors and critics:
+``mlp``, an MLP of ``hidden`` cells (tanh) on the observation; ``graph``, a one-hop graph
+network over the heard links (BenchMARL's Deepsets on a task with ``neighbour_sets``: a
+shared encoder of each heard neighbour's message, summed, then an MLP of ``hidden`` cells
+on the sum and the UAV's own entries; recipe ``GRAPH_MODEL``)."""
+
+
+def model_config(settings: BenchmarkSettings):
+    """The BenchMARL model config of actors and critics (:data:`MODELS`)."""
+    return MODELS[settings.model](settings)
 
 
 def experiment_config(settings: BenchmarkSettings, folder: str | Path):
@@ -357,7 +393,7 @@ def train_and_evaluate(algorithm: str, seed: int, settings: BenchmarkSettings,
 
     folder = run_dir(out, algorithm, seed)
     folder.mkdir(parents=True, exist_ok=True)
-    check_settings_key(folder, settings.run_key())
+    check_settings_key(folder, settings.run_key(), SETTINGS_DEFAULTS)
     result_path = folder / "result.json"
     if result_path.is_file():
         return json.loads(result_path.read_text())
@@ -403,7 +439,7 @@ def run_benchmark(settings: BenchmarkSettings, out: str | Path,
         for seed in settings.seeds:
             folder = run_dir(out, algorithm, seed)
             if (folder / "settings.json").is_file():
-                check_settings_key(folder, settings.run_key())
+                check_settings_key(folder, settings.run_key(), SETTINGS_DEFAULTS)
     references = reference_scores(settings, out, progress)
     runs = {}
     total = len(settings.algorithms) * len(settings.seeds)
@@ -429,5 +465,5 @@ def run_benchmark(settings: BenchmarkSettings, out: str | Path,
 __all__ = ["ALGORITHMS", "BenchmarkSettings", "DEFAULT_SEEDS", "HeldOutCurveCallback",
            "MARL_EXTRA", "METRICS", "REFERENCES", "REPAIR_TASK_NAMES", "SUITE",
            "algorithm_config", "episode_scores", "experiment_config", "make_actor_policy",
-           "make_task", "model_config", "reference_scores", "run_benchmark", "run_dir",
+           "MODELS", "make_task", "model_config", "reference_scores", "run_benchmark", "run_dir",
            "suite_scores", "train_and_evaluate"]

@@ -22,6 +22,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 from swarm_env.scenarios import VALIDATION_SEEDS
+from swarm_env.training.benchmarl.scoring import LOCAL_REFERENCES
 
 EXPERIMENT = {
     "sampling_device": "cpu",
@@ -103,21 +104,42 @@ MODEL = {"name": "mlp", "num_cells": [128, 128], "layer_class": "torch.nn.Linear
          "norm_kwargs": None, "num_feature_dims": 1}
 """The MLP of actors and critics (BenchMARL ``MlpConfig``)."""
 
+GRAPH_MODEL = {"name": "deepsets", "aggr": "sum", "local_nn_num_cells": [64],
+               "local_nn_activation_class": "torch.nn.Tanh", "out_features_local_nn": 64,
+               "global_nn_num_cells": [128, 128],
+               "global_nn_activation_class": "torch.nn.Tanh"}
+"""The graph network of the local-information rung (``repair_local``; BenchMARL
+``DeepsetsConfig``): each heard neighbour's message (flag, position, velocity, age)
+through a shared [64] encoder to 64 features, summed over the four links (a neighbour not
+heard sends zeros), then a [128, 128] MLP on the sum and the UAV's own entries: one round
+of message passing over the sim's links per control step."""
+
 CONFIG_FILES = {"experiment": "experiment/swarm_repair.yaml",
                 **{name: f"algorithm/{name}.yaml" for name in ALGORITHMS},
-                "model": "model/layers/swarm_mlp.yaml"}
+                "model": "model/layers/swarm_mlp.yaml",
+                "graph_model": "model/layers/swarm_graph.yaml"}
 """Recipe part -> its hydra config file, relative to the package's ``conf`` folder."""
 _SCHEMAS = {"experiment": "experiment_config", "mappo": "mappo_config",
             "ippo": "ippo_config", "masac": "masac_config"}  # the model has none
 
 
-def tuned_settings() -> dict:
+LOCAL_TASK = {"model": "graph", "scenarios": ("lossy", "delayed", "jammed", "partitioned"),
+              "references": LOCAL_REFERENCES}
+"""What the local-information rung ``repair_local`` changes in the recipe: the graph
+network (:data:`GRAPH_MODEL`), scored on the four degraded-link scenarios next to the
+oracle CCC, the distributed CCC, the scripted local rule and no repair."""
+TASK_SETTINGS = {"repair_local": LOCAL_TASK}
+"""Task -> the recipe fields it changes (the other rungs take the recipe as it is)."""
+
+
+def tuned_settings(task: str = "repair_suite") -> dict:
     """The recipe as :class:`~swarm_env.training.benchmarl.benchmark.BenchmarkSettings`
-    fields: the same numbers the config files hold, on ``repair_suite``, with the
-    evaluation protocol of docs/benchmark.md (curve and selection on validation seeds)."""
+    fields: the same numbers the config files hold, on ``task`` (its
+    :data:`TASK_SETTINGS` applied), with the evaluation protocol of docs/benchmark.md
+    (curve and selection on validation seeds)."""
     exp, ppo = EXPERIMENT, ALGORITHMS["ippo"]
     return {
-        "task": "repair_suite", "frames": exp["max_n_frames"],
+        "task": task, "frames": exp["max_n_frames"],
         "n_envs": exp["on_policy_n_envs_per_worker"],
         "frames_per_batch": exp["on_policy_collected_frames_per_batch"],
         "minibatch_size": exp["on_policy_minibatch_size"],
@@ -132,6 +154,7 @@ def tuned_settings() -> dict:
         "episodes": 20, "curve_points": 10, "curve_episodes": 1,
         "curve_seed": VALIDATION_SEEDS[0], "validation_episodes": 4,
         "algorithm_fields": {name: dict(fields) for name, fields in ALGORITHMS.items()},
+        **TASK_SETTINGS.get(task, {}),
     }
 
 
@@ -151,9 +174,11 @@ def _yaml_value(value) -> str:
 
 
 def config_yaml(part: str) -> str:
-    """The text of the hydra config file of ``part`` (``experiment``, an algorithm name or
-    ``model``): BenchMARL's schema in the defaults list, then the recipe's fields."""
-    fields = {"experiment": EXPERIMENT, "model": MODEL, **ALGORITHMS}[part]
+    """The text of the hydra config file of ``part`` (``experiment``, an algorithm name,
+    ``model`` or ``graph_model``): BenchMARL's schema in the defaults list, then the
+    recipe's fields."""
+    fields = {"experiment": EXPERIMENT, "model": MODEL, "graph_model": GRAPH_MODEL,
+              **ALGORITHMS}[part]
     defaults = ["defaults:", f"  - {_SCHEMAS[part]}", "  - _self_", ""] \
         if part in _SCHEMAS else []  # BenchMARL's model files have no defaults list
     return "\n".join([
@@ -162,5 +187,5 @@ def config_yaml(part: str) -> str:
         *(f"{key}: {_yaml_value(value)}" for key, value in fields.items())]) + "\n"
 
 
-__all__ = ["ALGORITHMS", "CONFIG_FILES", "EXPERIMENT", "MODEL", "config_yaml",
-           "tuned_settings"]
+__all__ = ["ALGORITHMS", "CONFIG_FILES", "EXPERIMENT", "GRAPH_MODEL", "LOCAL_TASK", "MODEL",
+           "TASK_SETTINGS", "config_yaml", "tuned_settings"]

@@ -27,7 +27,7 @@ import numpy as np
 from swarm_env.evaluation import stats
 from swarm_env.evaluation.colors import color_of
 from swarm_env.evaluation.report import bootstrap_interval, format_interval, markdown_table
-from swarm_env.training.benchmarl.scoring import METRICS, REFERENCES
+from swarm_env.training.benchmarl.scoring import LOCAL_REFERENCES, METRICS, REFERENCES
 
 LOWER_IS_BETTER = {"hole_seconds": True, "hole_seconds_norm": True,
                    "restored_fraction": False, "collision_events": True}
@@ -65,7 +65,8 @@ def score_matrix(results: dict, algorithm: str, metric: str) -> np.ndarray:
 def summarize_benchmark(results: dict) -> dict:
     """The report's numbers: per method the suite aggregates (IQM, mean with intervals),
     per-scenario IQM of hole-seconds, probability of improvement over CCC, wall times."""
-    methods = list(results["runs"]) + [r for r in REFERENCES if r in results["references"]]
+    known = dict.fromkeys((*REFERENCES, *LOCAL_REFERENCES))
+    methods = list(results["runs"]) + [r for r in known if r in results["references"]]
     scenarios = results["settings"]["scenarios"]
     ccc = {m: score_matrix(results, "ccc", m) for m in AGGREGATES + ("hole_seconds",)}
     out = {"methods": {}, "scenarios": scenarios}

@@ -36,9 +36,10 @@ def write_json(path: Path, data) -> None:
     os.replace(tmp, path)
 
 
-def check_settings_key(folder: Path, key: dict) -> None:
+def check_settings_key(folder: Path, key: dict, defaults: dict | None = None) -> None:
     """Record ``key`` (the settings a run depends on) in ``folder``, or check that a run
-    already there was made with it: ValueError naming the fields that differ."""
+    already there was made with it: ValueError naming the fields that differ (a field the
+    record lacks counts as ``defaults[field]``: the run predates it)."""
     path = folder / "settings.json"
     if not path.is_file():
         write_json(path, key)
@@ -48,7 +49,8 @@ def check_settings_key(folder: Path, key: dict) -> None:
     except (OSError, ValueError) as exc:
         raise ValueError(f"{path} is unreadable ({exc}); remove the run folder {folder} to "
                          "start it again") from exc
-    differ = sorted(k for k in {*key, *found} if key.get(k) != found.get(k))
+    defaults = defaults or {}
+    differ = sorted(k for k in {*key, *found} if key.get(k) != found.get(k, defaults.get(k)))
     if differ:
         detail = ", ".join(f"{k} {found.get(k)!r} (now {key.get(k)!r})" for k in differ[:4])
         raise ValueError(f"the run in {folder} was made with other settings: {detail}; use "

@@ -19,6 +19,9 @@ from swarm_env.evaluation.runner import evaluate
 from swarm_env.training.benchmarl.runs import write_json
 
 REFERENCES = ("ccc", "no-repair", "scripted", "guidance")
+LOCAL_REFERENCES = ("ccc", "distributed-ccc", "local-scripted", "no-repair")
+"""The references of a policy under local information: the oracle CCC, the distributed
+CCC and the scripted local rule (docs/communication.md), and no repair."""
 METRICS = ("hole_seconds", "restored_fraction", "collision_events")
 
 
@@ -66,14 +69,15 @@ def reference_key(settings) -> dict:
     return {"scenarios": list(settings.scenarios),
             "seeds": {"final": settings.eval_seeds(), "curve": settings.curve_seeds(),
                       "validation": settings.validation_seeds()},
-            "grid": settings.grid(), "references": list(REFERENCES)}
+            "grid": settings.grid(), "references": list(settings.references)}
 
 
 def reference_scores(settings, out: str | Path | None = None,
                      progress: Callable[[str], None] | None = None) -> dict:
     """``{"final": {reference: {scenario: {metric: [..]}}}, "curve": ..., "validation":
-    ...}``: CCC, no-repair, scripted and guidance on the final evaluation's, the curve's and
-    the validation seeds, cached in ``out/references.json`` (recomputed when the seeds,
+    ...}``: the policies ``settings.references`` (CCC, no-repair, scripted and guidance;
+    under local information :data:`LOCAL_REFERENCES`) on the final evaluation's, the
+    curve's and the validation seeds, cached in ``out/references.json`` (recomputed when the seeds,
     scenarios, grid or references differ)."""
     from swarm_env.policies.registry import make_policy
 
@@ -85,7 +89,7 @@ def reference_scores(settings, out: str | Path | None = None,
         if cached.get("key") == key:
             return cached["scores"]
     scores = {name: {} for name in sets}
-    for name in REFERENCES:
+    for name in settings.references:
         started = time.perf_counter()
         for which, seeds in sets.items():
             scores[which][name] = suite_scores(
@@ -99,5 +103,5 @@ def reference_scores(settings, out: str | Path | None = None,
 
 
 
-__all__ = ["METRICS", "REFERENCES", "episode_scores", "make_actor_policy", "reference_key",
-           "reference_scores", "suite_scores"]
+__all__ = ["LOCAL_REFERENCES", "METRICS", "REFERENCES", "episode_scores",
+           "make_actor_policy", "reference_key", "reference_scores", "suite_scores"]
