@@ -94,6 +94,24 @@ def test_summary_normalises_by_no_repair_and_compares_with_ccc():
     assert "| mappo | 3 |" in text and "| ccc | 1 |" in text
 
 
+def test_paired_differences_against_the_distributed_ccc_seed_by_seed():
+    """Each run minus the reference on the same held-out seed: runs 10, 12, 14 against a
+    reference of 11 on single give +1 (mean over runs), each run -1, +1, +3; a reference
+    the benchmark did not score has no table."""
+    results = _results()
+    results["references"]["distributed-ccc"] = _scores(11.0)
+    summary = summarize_benchmark(results)
+    assert set(summary["paired"]) == {"distributed-ccc", "ccc"}
+    single = summary["paired"]["distributed-ccc"]["mappo"]["single"]
+    assert single["diff"]["mean"] == pytest.approx(1.0)
+    assert single["per_run"] == pytest.approx([-1.0, 1.0, 3.0])
+    assert single["unrestored_episodes"] == 0 and single["episodes"] == 6
+    several = summary["paired"]["ccc"]["mappo"]["several"]  # 20, 24, 28 against 16
+    assert several["diff"]["mean"] == pytest.approx(8.0)
+    assert "minus distributed-ccc" in format_markdown(summary, results)
+    assert set(summarize_benchmark(_results())["paired"]) == {"ccc"}
+
+
 def test_marl_eval_json_structure():
     data = marl_eval_json(_results())
     assert list(data) == ["swarm"] and set(data["swarm"]) == set(SCENARIOS)

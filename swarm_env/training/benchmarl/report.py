@@ -100,9 +100,42 @@ def summarize_benchmark(results: dict) -> dict:
             entry["train_return"] = {"first": float(np.mean([r[0] for r in returns])),
                                      "last": float(np.mean([r[-1] for r in returns]))}
         out["methods"][method] = entry
+    out["paired"] = {ref: paired_differences(results, ref) for ref in PAIRED_REFERENCES
+                     if ref in results["references"]}
     out["curves"] = curves(results)
     out["training_curves"] = training_curves(results)
     out["selected"] = selected_runs(results)
+    return out
+
+
+PAIRED_REFERENCES = ("distributed-ccc", "ccc")
+"""The references each run is compared with seed by seed, when the benchmark scored them."""
+
+
+def paired_differences(results: dict, reference: str) -> dict:
+    """Per algorithm and scenario: the hole-seconds minus ``reference``'s on the same
+    held-out seed (negative: fewer), averaged over the runs, with its mean and Student-t
+    95 % interval over the held-out seeds (``diff``); each run's mean difference
+    (``per_run``); the mean collisions per episode and the episodes with a strike left
+    unrestored, over all runs' episodes."""
+    ref = results["references"][reference]
+    out = {}
+    for algorithm, runs in results["runs"].items():
+        out[algorithm] = {}
+        for scenario in results["settings"]["scenarios"]:
+            base = np.asarray(ref[scenario]["hole_seconds"], float)
+            per = np.stack([np.asarray(runs[s]["scores"][scenario]["hole_seconds"], float)
+                            for s in sorted(runs, key=int)])
+            restored = np.concatenate([runs[s]["scores"][scenario]["restored_fraction"]
+                                       for s in runs])
+            collisions = np.concatenate([runs[s]["scores"][scenario]["collision_events"]
+                                         for s in runs])
+            out[algorithm][scenario] = {
+                "diff": stats.estimate(per.mean(axis=0) - base),
+                "per_run": [float(v) for v in (per - base).mean(axis=1)],
+                "collisions": float(np.mean(collisions)),
+                "unrestored_episodes": int(np.sum(np.asarray(restored) < 1.0)),
+                "episodes": int(restored.size)}
     return out
 
 
@@ -233,6 +266,20 @@ def format_markdown(summary: dict, results: dict) -> str:
                                                          "{:.2f}")
                                          for s in summary["scenarios"]]
                              for method, e in methods.items()))
+    for ref, table in summary.get("paired", {}).items():
+        lines += ["", f"Hole-seconds minus {ref}'s on the same held-out seed (negative: "
+                  "fewer), the runs' mean per seed, mean and Student-t 95 % interval over "
+                  "the seeds; each run's mean; collisions per episode and episodes left "
+                  "with a hole, over every run's episodes:", ""]
+        lines += markdown_table(
+            ["method", "scenario", f"minus {ref}", "per run", "collisions",
+             "unrestored episodes"],
+            ([method, scenario, format_interval(
+                {"point": e["diff"]["mean"], "low": e["diff"]["low"],
+                 "high": e["diff"]["high"]}, "{:+.1f}"),
+              ", ".join(f"{v:+.1f}" for v in e["per_run"]), f"{e['collisions']:.2f}",
+              f"{e['unrestored_episodes']}/{e['episodes']}"]
+             for method, per in table.items() for scenario, e in per.items()))
     if summary.get("selected"):
         lines += ["", "Model selection (the suite IQM of hole-seconds / no-repair on the "
                   "validation seeds 20000+, never the held-out ones):", ""]
@@ -358,6 +405,6 @@ def write_report(results: dict, out: str | Path, report_path: str | Path | None 
     return paths
 
 
-__all__ = ["AGGREGATES", "LOWER_IS_BETTER", "curves", "format_markdown", "marl_eval_json",
-           "plot_report", "score_matrix", "selected_runs", "summarize_benchmark",
-           "training_curves", "write_report"]
+__all__ = ["AGGREGATES", "LOWER_IS_BETTER", "PAIRED_REFERENCES", "curves", "format_markdown",
+           "marl_eval_json", "paired_differences", "plot_report", "score_matrix",
+           "selected_runs", "summarize_benchmark", "training_curves", "write_report"]
