@@ -28,6 +28,7 @@ nav:
   - Ray RLlib: rllib.md
   - TorchRL and BenchMARL: torchrl.md
   - MARL baselines: benchmark.md
+  - Learned decentralised repair: decentralised.md
   - Performance: performance.md
   - Backends (numpy, numba, torch): backends.md
   - Design: design.md
