@@ -47,7 +47,8 @@ import numpy as np
 from swarm_env.config import EnvConfig, make_config
 from swarm_env.envs.layers.registry import DEFAULT_ACTION_LAYER, layer_settings
 from swarm_env.scenarios import EVAL_SEEDS, SUITE, VALIDATION_SEEDS, get_scenario
-from swarm_env.training.benchmarl.recipe import GRAPH_MODEL, tuned_settings
+from swarm_env.training.benchmarl.models import MODELS, model_config
+from swarm_env.training.benchmarl.recipe import tuned_settings
 from swarm_env.training.benchmarl.runs import (
     check_settings_key,
     latest_checkpoint,
@@ -234,37 +235,6 @@ def algorithm_config(name: str, settings: BenchmarkSettings | None = None):
     if settings is not None and settings.lmbda is not None and hasattr(config, "lmbda"):
         config.lmbda = settings.lmbda
     return config
-
-
-def _mlp(settings: BenchmarkSettings):
-    from benchmarl.models.mlp import MlpConfig
-
-    model = MlpConfig.get_from_yaml()
-    model.num_cells = list(settings.hidden)
-    return model
-
-
-def _graph(settings: BenchmarkSettings):
-    import torch
-    from benchmarl.models.deepsets import DeepsetsConfig
-
-    fields = {k: v for k, v in GRAPH_MODEL.items() if k != "name"}
-    for key in ("local_nn_activation_class", "global_nn_activation_class"):
-        fields[key] = getattr(torch.nn, fields[key].rpartition(".")[2])
-    return DeepsetsConfig(**{**fields, "global_nn_num_cells": list(settings.hidden)})
-
-
-MODELS = {"mlp": _mlp, "graph": _graph}
-"""``BenchmarkSettings.model`` -> the BenchMARL model config of actors and critics:
-``mlp``, an MLP of ``hidden`` cells (tanh) on the observation; ``graph``, a one-hop graph
-network over the heard links (BenchMARL's Deepsets on a task with ``neighbour_sets``: a
-shared encoder of each heard neighbour's message, summed, then an MLP of ``hidden`` cells
-on the sum and the UAV's own entries; recipe ``GRAPH_MODEL``)."""
-
-
-def model_config(settings: BenchmarkSettings):
-    """The BenchMARL model config of actors and critics (:data:`MODELS`)."""
-    return MODELS[settings.model](settings)
 
 
 def experiment_config(settings: BenchmarkSettings, folder: str | Path):
