@@ -10,8 +10,10 @@ every hole a UAV flies to is one its own table says is open.
 
 Per step, batch-first over the UAVs:
 
-1. **Beliefs** (:mod:`swarm_env.sim.knowledge`): believed holes, and whether the own slot
-   lies outside the believed target shape (a repair candidate).
+1. **Beliefs** (:mod:`swarm_env.sim.knowledge`) from the table's current owners
+   (:func:`~swarm_env.sim.knowledge.current_owners`: a UAV listed on two slots holds only
+   its newest-stamped one): believed holes, and whether the own slot lies outside the
+   believed target shape (a repair candidate).
 2. **Assignment**: the subclass's :meth:`BeliefRepairPolicy._assign` gives each UAV the
    hole it goes for now (-1: none): the consensus-based auction of
    :class:`~swarm_env.policies.distributed_ccc.DistributedCCCPolicy`, or the local
@@ -40,7 +42,7 @@ from swarm_env.control.repair import RepairPlan, intercept_time
 from swarm_env.policies.ccc import SETTLED_POSITION, SETTLED_SPEED, CCCSettings
 from swarm_env.policies.tracking import TrackingPolicy
 from swarm_env.sim.coverage import heading_of, trailing_order
-from swarm_env.sim.knowledge import believed_holes, believed_target
+from swarm_env.sim.knowledge import believed_holes, believed_target, current_owners
 
 
 class Flights(NamedTuple):
@@ -131,15 +133,16 @@ class BeliefRepairPolicy(TrackingPolicy):
                              "(known_owner has no slot axis): the env must keep them")
         now = float(g.time)
         alive, pos = np.asarray(g.alive), np.asarray(g.pos)
-        holes = believed_holes(g.known_owner, self.rank)
-        surplus = ~np.take_along_axis(believed_target(g.known_owner, self.rank),
+        owner = current_owners(g.known_owner, g.known_time)
+        holes = believed_holes(owner, self.rank)
+        surplus = ~np.take_along_axis(believed_target(owner, self.rank),
                                       g.slot_of[:, None], axis=1)[:, 0]
         plan_world = self._plan_world(g)
         self._retire(now, g, plan_world)
         f = self.flights
         going = np.where(self.arrived, -1, f.slot)
         candidate = alive & surplus & (f.slot < 0)
-        want = self._assign(now, g, holes, candidate, going, plan_world)
+        want = self._assign(now, g, owner, holes, candidate, going, plan_world)
         dropped = (going >= 0) & (want != going)
         if dropped.any():
             self._log(now, "abandoned", uavs=_names(dropped), slots=(going[dropped] + 1).tolist())
@@ -149,9 +152,10 @@ class BeliefRepairPolicy(TrackingPolicy):
             self._start(now, new, want, pos, plan_world)
         return self._track(now, g, plan_world)
 
-    def _assign(self, now, g, holes, candidate, going, plan_world) -> np.ndarray:
-        """The hole (N,) each UAV goes for now (-1: none); ``going`` (N,) the hole it flies
-        to (-1: none), ``candidate`` (N,) the UAVs free to take one."""
+    def _assign(self, now, g, owner, holes, candidate, going, plan_world) -> np.ndarray:
+        """The hole (N,) each UAV goes for now (-1: none); ``owner`` (N, S) the current
+        owners of each UAV's table, ``holes`` (N, S) its believed holes, ``going`` (N,) the
+        hole it flies to (-1: none), ``candidate`` (N,) the UAVs free to take one."""
         raise NotImplementedError
 
     # ---------------------------------------------------------------- helpers

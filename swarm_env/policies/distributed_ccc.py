@@ -93,17 +93,17 @@ class DistributedCCCPolicy(BeliefRepairPolicy):
         self.priority = np.full(n, np.inf)  # s, the claim's bid (arrival + penalty)
         self.rounds: list[int] = []  # exchange rounds per step (latency 0: to agreement)
 
-    def _assign(self, now, g, holes, candidate, going, plan_world) -> np.ndarray:
+    def _assign(self, now, g, owner, holes, candidate, going, plan_world) -> np.ndarray:
         """The auction of the module docstring: the hole each UAV has claimed (N,)."""
         step = int(round(now / self.config.control_dt))
-        alive = auction.believed_alive(np.asarray(g.known_owner))
+        alive = auction.believed_alive(owner)
         claim = going.copy()
         eta = np.where(claim >= 0, self.priority, np.inf)
         bid = np.where(candidate[:, None] & holes,
                        self.arrival_times(now, np.asarray(g.pos), plan_world), np.inf)
         bidding = candidate & np.isfinite(bid).any(axis=1)
         if bidding.any():
-            cut = self._believed_cut(np.asarray(g.known_owner), np.asarray(g.slot_of), bidding)
+            cut = self._believed_cut(owner, np.asarray(g.slot_of), bidding)
             bid = bid + np.where(cut, self.auction_settings.cut_penalty, 0.0)[:, None]
         senders, ages = np.asarray(g.heard_uav), np.asarray(g.heard_age)
         in_step = bool(np.any((senders >= 0) & (ages == 0)))

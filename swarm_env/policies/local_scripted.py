@@ -23,9 +23,9 @@ class LocalScriptedPolicy(BeliefRepairPolicy):
 
     name = "local-scripted"
 
-    def _assign(self, now, g, holes, candidate, going, plan_world) -> np.ndarray:
+    def _assign(self, now, g, owner, holes, candidate, going, plan_world) -> np.ndarray:
         """The own matched hole of every alive UAV that is a candidate or flies one (N,)."""
-        matched = own_hole(np.asarray(g.known_owner), np.asarray(g.slot_of), self.rank,
+        matched = own_hole(owner, np.asarray(g.slot_of), self.rank,
                            self.offsets[:, :2])
         return np.where(candidate | (going >= 0), matched, -1)
 

@@ -66,7 +66,7 @@ class FormationTracker:
                                   cfg.cols, pos, cfg.comm_radius)
         stale = None if heard is None else staleness(
             adjacency, heard.heard_uav, heard.heard_pos, heard.heard_vel, heard.heard_age,
-            pos, vel)
+            pos, vel, s["formation_velocity"], cfg.control_dt)
         acc = consensus_acceleration(pos, vel, self.offsets[formation_slots],
                                      topology.laplacian(adjacency), s["formation_velocity"],
                                      cfg.altitude, self.consensus, self.drag, stale)

@@ -8,6 +8,8 @@ axis N, the quantities a decentralised policy reasons with. They read nothing bu
 table, the grid's static layout and the mission plan, so whatever they return a UAV could
 compute on board:
 
+- :func:`current_owners`: the table with every stale entry of a UAV listed on several
+  slots dropped (a UAV holds one slot: its newest-stamped slot is the one it holds);
 - :func:`believed_dead`: slots believed unowned, the believed number of UAVs lost;
 - :func:`believed_target`: the believed target shape, the grid minus that many trailing
   slots (the heading is a mission parameter: ``Grid.rank``);
@@ -28,6 +30,25 @@ Shapes: S slots, ``rank`` (S,) each slot's trailing rank (0 = the trailing corne
 from __future__ import annotations
 
 import numpy as np
+
+
+def current_owners(known_owner: np.ndarray, known_time: np.ndarray) -> np.ndarray:
+    """The knowledge tables (..., N, S) int with each UAV kept only on the slots where its
+    stamp is its newest in that table, -1 on its older slots.
+
+    A UAV holds one slot, so ``w`` listed on slot s at stamp t and on s' at a later stamp
+    means w left s after t. Nobody may have sensed s since: the slot of an isolated UAV
+    whose grid neighbours were struck lies outside everyone's sensing range once it
+    leaves, and the table would count it owned for ever (one believed UAV lost too few,
+    the believed target one slot too large). ``known_time`` (..., N, S) s the stamps.
+    """
+    owner = np.asarray(known_owner)
+    stamp = np.asarray(known_time)
+    n = owner.shape[-2]
+    listed = owner[..., :, :, None] == np.arange(n)  # (..., N, S, N UAVs listed)
+    newest = np.where(listed, stamp[..., None], -np.inf).max(axis=-2)  # (..., N, N)
+    own_newest = np.take_along_axis(newest, np.maximum(owner, 0), axis=-1)
+    return np.where((owner >= 0) & (stamp < own_newest), -1, owner)
 
 
 def believed_dead(known_owner: np.ndarray) -> np.ndarray:
@@ -101,5 +122,5 @@ def own_hole(known_owner: np.ndarray, slot_of: np.ndarray, rank: np.ndarray,
     return np.take_along_axis(matched, np.asarray(slot_of)[..., None], axis=-1)[..., 0]
 
 
-__all__ = ["believed_dead", "believed_holes", "believed_surplus", "believed_target",
+__all__ = ["believed_dead", "current_owners", "believed_holes", "believed_surplus", "believed_target",
            "local_matching", "own_hole", "slot_distances"]

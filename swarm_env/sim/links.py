@@ -127,7 +127,8 @@ def heard_links(heard_uav: np.ndarray, members: np.ndarray) -> np.ndarray:
 
 def staleness(links: np.ndarray, heard_uav: np.ndarray, heard_pos: np.ndarray,
               heard_vel: np.ndarray, heard_age: np.ndarray, pos: np.ndarray,
-              vel: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+              vel: np.ndarray, reference_velocity: np.ndarray, control_dt: float
+              ) -> tuple[np.ndarray, np.ndarray] | None:
     """The estimate errors the consensus adds to its Laplacian terms, or None when every
     estimate it uses is exact.
 
@@ -141,6 +142,10 @@ def staleness(links: np.ndarray, heard_uav: np.ndarray, heard_pos: np.ndarray,
     used = (heard_uav >= 0) & np.take_along_axis(links, j, axis=-1)  # (..., N, 4)
     if not np.any(used & (heard_age > 0)):
         return None
+    ref = np.zeros(3)
+    ref[:2] = np.asarray(reference_velocity, dtype=float)[:2]
+    # the sim dead-reckons with the sender's velocity; the law predicts with the reference
+    est = heard_pos + (ref - heard_vel) * (heard_age * control_dt)[..., None]
     dx = np.zeros(pos.shape)
     dv = np.zeros(vel.shape)
     for k in range(heard_uav.shape[-1]):
@@ -148,7 +153,7 @@ def staleness(links: np.ndarray, heard_uav: np.ndarray, heard_pos: np.ndarray,
         true_x = np.take_along_axis(pos, jk, axis=-2)
         true_v = np.take_along_axis(vel, jk, axis=-2)
         on = used[..., k, None]
-        dx += np.where(on, true_x - heard_pos[..., k, :], 0.0)
+        dx += np.where(on, true_x - est[..., k, :], 0.0)
         dv += np.where(on, true_v - heard_vel[..., k, :], 0.0)
     return dx, dv
 

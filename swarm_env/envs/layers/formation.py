@@ -50,7 +50,7 @@ class FormationLayer(ActionLayer):
         among the ``attached`` UAVs (B, N) bool, on the heard estimates."""
         links = heard_links(geo.heard_uav, attached)
         stale = staleness(links, geo.heard_uav, geo.heard_pos, geo.heard_vel, geo.heard_age,
-                          geo.pos, geo.vel)
+                          geo.pos, geo.vel, self.w, self.config.control_dt)
         return consensus_acceleration(geo.pos, geo.vel, self.offsets[geo.slot_of],
                                       topology.laplacian(links), self.w,
                                       self.config.altitude, self.settings.consensus,
