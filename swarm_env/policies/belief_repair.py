@@ -24,8 +24,16 @@ Per step, batch-first over the UAVs:
    whose hole was dropped before it arrived abandons its flight and rejoins the consensus.
 4. **Execution** exactly as CCC's (:class:`~swarm_env.policies.tracking.FormationTracker`):
    the consensus of eq. 13 over the heard graph on the heard estimates for UAVs in
-   formation, NFTSM (eq. 17-18) on the plan for UAVs flying one; on arrival the env hands
-   the UAV the slot, it tracks the slot until settled (CCC's ``SETTLED_*``) and rejoins.
+   formation, NFTSM (eq. 17-18) on the plan for UAVs flying one; once the flight's time is
+   up the UAV tracks the hole where *its heard neighbours* place the formation
+   (:meth:`BeliefRepairPolicy.frame_origins`: the formation drifts from the mission plan
+   while many UAVs are away, by 0.9 m on ``overload`` seed 10007, more than the fill
+   radius, and a UAV holding the plan's slot position would never be handed the slot),
+   and one still not handed the slot 3 s later searches on a spiral around it
+   (:func:`search_spiral`: the fill rule handing it the slot is its feedback; a UAV
+   whose heard neighbours all fly repairs too has no estimate but the plan);
+   on arrival the env hands the UAV the slot, it tracks the slot until settled (CCC's
+   ``SETTLED_*``) and rejoins.
 
 Plans are kept as arrays over the UAVs (:class:`Flights`), their references computed for
 all at once (:func:`flight_reference`, the same numbers as ``RepairPlan.reference``).
@@ -43,6 +51,7 @@ from swarm_env.policies.ccc import SETTLED_POSITION, SETTLED_SPEED, CCCSettings
 from swarm_env.policies.tracking import TrackingPolicy
 from swarm_env.sim.coverage import heading_of, trailing_order
 from swarm_env.sim.knowledge import believed_holes, believed_target, current_owners
+from swarm_env.sim.topology import grid_neighbours
 
 
 class Flights(NamedTuple):
@@ -85,6 +94,29 @@ def flight_reference(f: Flights, t: float, formation_velocity: np.ndarray
     return pos, vel, acc
 
 
+SEARCH_AFTER = 3.0  # s after a flight's time: a UAV not yet handed its hole searches
+SEARCH_PITCH = 0.8  # m between the spiral's turns: below 2 x fill_radius (1 m), so it
+# passes within the fill radius of every point it encircles
+SEARCH_RATE = 1.0  # rad/s, the spiral's turn rate
+SEARCH_RADIUS = 3.0  # m, the widest turn; then it starts again from the centre
+
+
+def search_spiral(tau: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Offsets (K, 2) m, their velocities (K, 2) m/s and accelerations (K, 2) m/s^2 of an
+    Archimedean spiral ``r = b theta``, ``theta = SEARCH_RATE tau`` (``b`` from
+    :data:`SEARCH_PITCH`), ``tau`` (K,) s since the search began, restarting at
+    :data:`SEARCH_RADIUS`: the search of a repair UAV whose frame estimate misses its
+    hole by more than the fill radius."""
+    b = SEARCH_PITCH / (2 * np.pi)
+    w = SEARCH_RATE
+    theta = np.mod(w * np.asarray(tau, dtype=float), SEARCH_RADIUS / b)
+    c, s = np.cos(theta), np.sin(theta)
+    pos = b * theta[:, None] * np.column_stack([c, s])
+    vel = b * w * np.column_stack([c - theta * s, s + theta * c])
+    acc = b * w * w * np.column_stack([-2 * s - theta * c, 2 * c - theta * s])
+    return pos, vel, acc
+
+
 class BeliefRepairPolicy(TrackingPolicy):
     """Base of the repair policies that act on local information (module docstring).
 
@@ -109,6 +141,7 @@ class BeliefRepairPolicy(TrackingPolicy):
         self.rank = np.empty(len(offsets), dtype=np.int64)
         self.rank[order] = np.arange(len(offsets))
         self.formation_velocity = np.asarray(config.formation_velocity, dtype=float)
+        self.neighbours = grid_neighbours(config.rows, config.cols)  # (S, 4), as heard_uav
         self.reset()
 
     def reset(self, seed: int | None = None) -> None:
@@ -138,7 +171,8 @@ class BeliefRepairPolicy(TrackingPolicy):
         surplus = ~np.take_along_axis(believed_target(owner, self.rank),
                                       g.slot_of[:, None], axis=1)[:, 0]
         plan_world = self._plan_world(g)
-        self._retire(now, g, plan_world)
+        origins = self.frame_origins(g)
+        self._retire(now, g, origins)
         f = self.flights
         going = np.where(self.arrived, -1, f.slot)
         candidate = alive & surplus & (f.slot < 0)
@@ -150,7 +184,7 @@ class BeliefRepairPolicy(TrackingPolicy):
         new = (want >= 0) & (want != going)
         if new.any():
             self._start(now, new, want, pos, plan_world)
-        return self._track(now, g, plan_world)
+        return self._track(now, g, origins)
 
     def _assign(self, now, g, owner, holes, candidate, going, plan_world) -> np.ndarray:
         """The hole (N,) each UAV goes for now (-1: none); ``owner`` (N, S) the current
@@ -163,6 +197,27 @@ class BeliefRepairPolicy(TrackingPolicy):
         """Slot positions (S, 3) m in the mission plan (``plan_origin + E``, altitude)."""
         out = self.offsets.copy()
         out[:, :2] += np.asarray(g.plan_origin)
+        out[:, 2] = self.config.altitude
+        return out
+
+    def frame_origins(self, g) -> np.ndarray:
+        """Each UAV's estimate (N, 2) m of the formation frame's origin: the mean over its
+        heard neighbours of their (estimated) position minus their slot's offset, among
+        those within half a spacing of the plan (a neighbour flying a repair is not on its
+        slot); the plan's origin where none is."""
+        plan = np.asarray(g.plan_origin, dtype=float)
+        nbr = self.neighbours[np.asarray(g.slot_of)]  # (N, 4) slots of the grid neighbours
+        guess = np.asarray(g.heard_pos)[..., :2] - self.offsets[np.maximum(nbr, 0), :2]
+        near = np.sum((guess - plan) ** 2, axis=-1) < (0.5 * self.config.spacing) ** 2
+        use = (np.asarray(g.heard_uav) >= 0) & (nbr >= 0) & near
+        count = use.sum(axis=1)
+        mean = np.einsum("nk,nkd->nd", use.astype(float), guess) / np.maximum(count, 1)[:, None]
+        return np.where((count > 0)[:, None], mean, plan)
+
+    def _slot_world(self, origins: np.ndarray, slots: np.ndarray) -> np.ndarray:
+        """World positions (K, 3) m of ``slots`` (K,) in the frames ``origins`` (K, 2)."""
+        out = self.offsets[np.maximum(slots, 0)].copy()
+        out[:, :2] += origins
         out[:, 2] = self.config.altitude
         return out
 
@@ -222,9 +277,10 @@ class BeliefRepairPolicy(TrackingPolicy):
                 leap_height=float(leap[i])))
         self._log(now, "repair", uavs=_names(ok), slots=(want[ok] + 1).tolist())
 
-    def _retire(self, now: float, g, plan_world: np.ndarray) -> None:
+    def _retire(self, now: float, g, origins: np.ndarray) -> None:
         """Flights of struck UAVs end; a UAV the env handed its hole has arrived, and its
-        flight ends once it has settled on the slot (CCC's rule)."""
+        flight ends once it has settled on the slot (CCC's rule) in its own estimate of
+        the frame (``origins`` (N, 2) m, :meth:`frame_origins`)."""
         f = self.flights
         on = f.slot >= 0
         struck = on & ~np.asarray(g.alive)
@@ -232,7 +288,7 @@ class BeliefRepairPolicy(TrackingPolicy):
         if (handed & ~self.arrived).any():
             self._log(now, "arrived", uavs=_names(handed & ~self.arrived))
         self.arrived = self.arrived | handed
-        slot_pos = plan_world[np.maximum(f.slot, 0)]
+        slot_pos = self._slot_world(origins, f.slot)
         error = np.linalg.norm(np.asarray(g.pos) - slot_pos, axis=1)
         vel = np.asarray(g.vel)
         speed = np.hypot(*(vel[:, :2] - self.formation_velocity).T)
@@ -242,14 +298,24 @@ class BeliefRepairPolicy(TrackingPolicy):
         if done.any():
             self._set(done, slot=-1)
 
-    def _track(self, now: float, g, plan_world: np.ndarray) -> np.ndarray:
-        """Consensus over the heard graph, NFTSM on the flights (CCC's execution)."""
+    def _track(self, now: float, g, origins: np.ndarray) -> np.ndarray:
+        """Consensus over the heard graph, NFTSM on the flights (CCC's execution); after
+        its flight's time a UAV tracks its hole in its own frame estimate ``origins``."""
         f = self.flights
         tracked = np.flatnonzero(f.slot >= 0)
         pos, vel, acc = flight_reference(f, now, self.formation_velocity)
         after = (now > f.t_start + f.duration)[tracked]
         pos = pos[tracked]
-        pos[after] = plan_world[f.slot[tracked][after]]
+        late = tracked[after]
+        pos[after] = self._slot_world(origins[late], f.slot[late])
+        searching = (now - (f.t_start + f.duration) > SEARCH_AFTER)[late] & ~self.arrived[late]
+        if searching.any():
+            k = late[searching]
+            ds, dv, da = search_spiral(now - (f.t_start[k] + f.duration[k]) - SEARCH_AFTER)
+            sel = np.flatnonzero(after)[searching]
+            pos[sel, :2] += ds
+            vel[k, :2] += dv
+            acc[k, :2] += da
         s = {"alive": np.asarray(g.alive), "position": np.asarray(g.pos),
              "velocity": np.asarray(g.vel), "slot": np.asarray(g.slot_of),
              "formation_velocity": self.formation_velocity}

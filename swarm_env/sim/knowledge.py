@@ -122,5 +122,5 @@ def own_hole(known_owner: np.ndarray, slot_of: np.ndarray, rank: np.ndarray,
     return np.take_along_axis(matched, np.asarray(slot_of)[..., None], axis=-1)[..., 0]
 
 
-__all__ = ["believed_dead", "current_owners", "believed_holes", "believed_surplus", "believed_target",
-           "local_matching", "own_hole", "slot_distances"]
+__all__ = ["believed_dead", "believed_holes", "believed_surplus", "believed_target",
+           "current_owners", "local_matching", "own_hole", "slot_distances"]
