@@ -21,9 +21,9 @@ from swarm_env.scenarios import SUITE, scenario_kwargs
 
 HOLE_SECONDS_TOLERANCE = 1.1
 """Distributed CCC's hole-seconds on perfect links are at most this times the oracle's:
-measured on all 20 held-out seeds of single, several, cluster, leading and repeated (at
-most 1.007 x). On overload it holds on 17 of the 20 (seed 10000 among them); on the other
-three distributed CCC leaves a hole the oracle fills (docs/communication.md)."""
+measured on all 20 held-out seeds of single, several, cluster, leading and repeated
+(docs/communication.md). Overload is the exception: every strike restored by both, but
+up to about 2.5 x the oracle's hole-seconds on a seed (seed 10007)."""
 
 
 def _episode(method: str, scenario: str, seed: int):
@@ -91,6 +91,35 @@ def test_distributed_ccc_repairs_under_loss_and_partitions(scenario):
     result = _episode("distributed-ccc", scenario, 10_000)
     assert result.metrics["unrestored_strikes"] == 0
     assert result.metrics["collision_events"] == 0
+
+
+@pytest.mark.parametrize("seed", [10_005, 10_007, 10_010])
+def test_distributed_ccc_restores_every_overload_strike(seed):
+    # 10005, 10010: an isolated corner UAV's vacated slot stayed believed owned (nobody
+    # within sensing range); 10007: the formation drifted 0.9 m off the plan while seven
+    # UAVs were away, and three repair UAVs hovered at the plan's slot outside the fill
+    # radius. Both left one strike unrestored before.
+    result = _episode("distributed-ccc", "local-overload", seed)
+    assert result.metrics["unrestored_strikes"] == 0
+    assert result.metrics["holes_final"] == 0
+    assert result.metrics["collision_events"] == 0
+
+
+def test_distributed_ccc_restores_under_latency():
+    # 5 steps per hop: eq. 13 on the sender's own dead reckoning oscillated and nobody
+    # restored (0/20); the reference prediction keeps the formation. (Seed 10000 still
+    # keeps one hole: docs/communication.md.)
+    result = _episode("distributed-ccc", "delayed", 10_001)
+    assert result.metrics["unrestored_strikes"] == 0
+    assert result.metrics["collision_events"] == 0
+
+
+def test_a_uav_listed_on_two_slots_holds_only_the_newest():
+    from swarm_env.sim.knowledge import current_owners
+    owner = np.array([[0, 1, -1, 0], [2, 1, 0, 3]])  # believer 0 lists UAV 0 on 0 and 3
+    stamp = np.array([[11.4, 3.0, 5.0, 15.0], [1.0, 1.0, 1.0, 1.0]])
+    out = current_owners(owner, stamp)
+    np.testing.assert_array_equal(out, [[-1, 1, -1, 0], [2, 1, 0, 3]])
 
 
 def test_local_scripted_flies_each_surplus_uav_to_its_own_matched_hole():

@@ -170,3 +170,44 @@ def test_the_laplacian_of_the_links_is_the_rule_of_eq_8():
 def test_the_links_need_positions_with_a_comm_radius():
     with pytest.raises(ValueError, match="positions"):
         links.uav_links(np.arange(36), np.ones(36, bool), 6, 6, comm_radius=SPACING)
+
+
+FILL_BOUND_PCT = 1.0
+"""% of the spacing: the no-strike formation error stays below this under latency (the fill
+radius is 5 %). The sender's own dead reckoning broke it from 4 steps on (seed 10000, 20 s:
+6.1 % at latency 5, 16.6 % at 8, with holes); the reference prediction keeps 0.21 %."""
+
+
+@pytest.mark.parametrize("latency, backend", [(5, "numpy"), (5, "numba"), (8, "numpy")])
+def test_the_consensus_holds_the_formation_under_latency(latency, backend):
+    from swarm_env.evaluation.runner import run_episode
+    from swarm_env.scenarios import get_scenario
+    kwargs = get_scenario("delayed").env_kwargs(10_000, strikes=[], max_cycles=200,
+                                                comm={"latency": latency}, backend=backend)
+    result = run_episode(CCCPolicy.for_env(swarm_env.parallel_env(**kwargs)), kwargs,
+                         10_000, record=True)
+    error = np.asarray(result.trace.formation_error_pct)
+    assert error[50:].max() < FILL_BOUND_PCT
+    assert result.metrics["hole_seconds"] == 0.0
+
+
+def test_the_consensus_predicts_a_heard_neighbour_with_the_reference_velocity():
+    # one heard neighbour, 5 steps old, flying 1 m/s faster than the reference in x
+    heard_uav = np.array([[1, -1, -1, -1], [-1, -1, -1, -1]])
+    sent = np.array([10.0, 0.0, 100.0])
+    v_sent = np.array([3.0, 2.0, 0.0])
+    age, dt, ref = 5, 0.1, np.array([2.0, 2.0])
+    heard_vel = np.zeros((2, 4, 3))
+    heard_vel[0, 0] = v_sent
+    heard_pos = np.zeros((2, 4, 3))
+    heard_pos[0, 0] = sent + v_sent * age * dt  # the sim's estimate: its own dead reckoning
+    heard_age = np.array([[age, 0, 0, 0], [0, 0, 0, 0]])
+    pos = np.array([[0.0, 0.0, 100.0], [12.0, 1.0, 100.0]])
+    vel = np.array([[2.0, 2.0, 0.0], [3.0, 2.0, 0.0]])
+    both = np.array([[False, True], [True, False]])
+    dx, dv = links.staleness(both, heard_uav, heard_pos, heard_vel, heard_age, pos, vel, ref,
+                             dt)
+    predicted = sent + np.array([*ref, 0.0]) * age * dt
+    np.testing.assert_allclose(dx[0], pos[1] - predicted)
+    np.testing.assert_allclose(dv[0], vel[1] - v_sent)
+    assert not dx[1].any() and not dv[1].any()
