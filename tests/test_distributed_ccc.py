@@ -107,19 +107,20 @@ def test_distributed_ccc_restores_every_overload_strike(seed):
 
 def test_distributed_ccc_restores_under_latency():
     # 5 steps per hop: eq. 13 on the sender's own dead reckoning oscillated and nobody
-    # restored (0/20); the reference prediction keeps the formation. (Seed 10000 still
-    # keeps one hole: docs/communication.md.)
-    result = _episode("distributed-ccc", "delayed", 10_001)
+    # restored (0/20); with the reference prediction the formation holds, and a UAV that
+    # lost its hole flies back to its slot (seed 10000 kept a hole at its slot before).
+    result = _episode("distributed-ccc", "delayed", 10_000)
     assert result.metrics["unrestored_strikes"] == 0
     assert result.metrics["collision_events"] == 0
 
 
 def test_a_uav_listed_on_two_slots_holds_only_the_newest():
     from swarm_env.sim.knowledge import current_owners
-    owner = np.array([[0, 1, -1, 0], [2, 1, 0, 3]])  # believer 0 lists UAV 0 on 0 and 3
-    stamp = np.array([[11.4, 3.0, 5.0, 15.0], [1.0, 1.0, 1.0, 1.0]])
+    # 4 UAVs, 4 slots; believer 0 lists UAV 0 on slot 0 (stamp 11.4) and on slot 3 (15)
+    owner = np.array([[0, 1, -1, 0], [2, 1, 0, 3], [0, 1, 2, 3], [0, 1, 2, 3]])
+    stamp = np.array([[11.4, 3.0, 5.0, 15.0], [1.0] * 4, [1.0] * 4, [0.0] * 4])
     out = current_owners(owner, stamp)
-    np.testing.assert_array_equal(out, [[-1, 1, -1, 0], [2, 1, 0, 3]])
+    np.testing.assert_array_equal(out, [[-1, 1, -1, 0], *owner[1:]])
 
 
 def test_local_scripted_flies_each_surplus_uav_to_its_own_matched_hole():

@@ -17,6 +17,23 @@ law reads the neighbours' *estimates* x_hat, v_hat instead of their states: eq. 
 ``sum_k (v_i - v_hat_k)`` is ``(L v)_i + sum_k (v_k - v_hat_k)``, the Laplacian on the true
 states plus a staleness correction (``swarm_env.sim.links.staleness``), exactly 0 when the
 estimates are the states (perfect links), so the perfect-link numbers stay the same bits.
+
+**Delay.** A message ``tau`` s old is predicted to the present with the *reference*
+velocity (``x_hat = x_k(t - tau) + v0 tau``, ``v_hat = v_k(t - tau)``), not the sender's
+own. In the deviations ``e = x - E - v0 t`` the law then reads, per horizontal channel,
+``e_i'' = -a1 e_i' - sum_k [e_i' - e_k'(t - tau_ik)] - a2 sum_k [e_i - e_k(t - tau_ik)]``:
+own state now, neighbours delayed. Its characteristic matrix is
+``P(s) - A(s) (s + a2)`` with ``P = diag(s^2 + (a1 + d_i) s + a2 d_i)`` and A the heard
+adjacency with entries ``exp(-s tau_ik)``, of modulus <= 1 for ``Re s >= 0``. With
+``a1 = a2`` (Table 2) ``p_i(s) = (s + a1)(s + d_i)`` and ``|s + d_i| > d_i`` for
+``Re s >= 0, s != 0``: every row is strictly diagonally dominant, so no root crosses into
+the right half plane for *any* delays (Gershgorin; generally when
+``a1^2 >= 2 d_max (a2 - a1)``); ``s = 0`` is the formation's free translation. Dead
+reckoning with the sender's velocity adds ``a2 tau s`` to the delayed coupling, which
+breaks the dominance at low frequency: measured without strikes (seed 10000, no-repair)
+it lost the formation from 4 steps of latency on (482 hole-seconds at 5), the reference
+prediction keeps it within 0.2-0.8 % of the spacing up to 30 steps. The vertical channel
+(first order, no reference climb) uses the heard altitude as sent.
 """
 
 from __future__ import annotations

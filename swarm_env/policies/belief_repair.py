@@ -33,7 +33,8 @@ Per step, batch-first over the UAVs:
    (:func:`search_spiral`: the fill rule handing it the slot is its feedback; a UAV
    whose heard neighbours all fly repairs too has no estimate but the plan);
    on arrival the env hands the UAV the slot, it tracks the slot until settled (CCC's
-   ``SETTLED_*``) and rejoins.
+   ``SETTLED_*``) and rejoins. A UAV that lost its hole and is not surplus (its beliefs
+   changed while it flew) flies back to its own slot the same way (no leap) and rejoins.
 
 Plans are kept as arrays over the UAVs (:class:`Flights`), their references computed for
 all at once (:func:`flight_reference`, the same numbers as ``RepairPlan.reference``).
@@ -175,7 +176,7 @@ class BeliefRepairPolicy(TrackingPolicy):
         self._retire(now, g, origins)
         f = self.flights
         going = np.where(self.arrived, -1, f.slot)
-        candidate = alive & surplus & (f.slot < 0)
+        candidate = alive & surplus & ((f.slot < 0) | self.arrived)
         want = self._assign(now, g, owner, holes, candidate, going, plan_world)
         dropped = (going >= 0) & (want != going)
         if dropped.any():
@@ -184,6 +185,9 @@ class BeliefRepairPolicy(TrackingPolicy):
         new = (want >= 0) & (want != going)
         if new.any():
             self._start(now, new, want, pos, plan_world)
+        home = dropped & ~new & alive & ~surplus
+        if home.any():
+            self._return(now, home, g, origins)
         return self._track(now, g, origins)
 
     def _assign(self, now, g, owner, holes, candidate, going, plan_world) -> np.ndarray:
@@ -276,6 +280,26 @@ class BeliefRepairPolicy(TrackingPolicy):
                 velocity=(float(velocity[i, 0]), float(velocity[i, 1])), slot_velocity=vf,
                 leap_height=float(leap[i])))
         self._log(now, "repair", uavs=_names(ok), slots=(want[ok] + 1).tolist())
+
+    def _return(self, now: float, home: np.ndarray, g, origins: np.ndarray) -> None:
+        """The UAVs ``home`` (N,) bool lost their hole and are needed on their own slot:
+        a straight flight back at ``v_max`` at the formation's altitude, no leap (the
+        consensus' vertical channel, ``b1`` = 0.05 1/s, would take some 20 s to bring down
+        a UAV that abandoned a leap, and its slot is a hole until it is back)."""
+        pos = np.asarray(g.pos)
+        slot = np.asarray(g.slot_of)
+        r0 = self._slot_world(origins, slot)[:, :2] - pos[:, :2]
+        t_b = intercept_time(r0, self.formation_velocity, self.settings.v_max)
+        ok = home & np.isfinite(t_b) & (t_b > 0)
+        if not ok.any():
+            return
+        safe = np.where(ok, t_b, 1.0)
+        start = np.column_stack([pos[:, :2], np.full(len(pos), self.config.altitude)])
+        velocity = (r0 + self.formation_velocity * safe[:, None]) / safe[:, None]
+        self._set(ok, slot=slot, t_start=np.full(len(pos), now), duration=safe, start=start,
+                  velocity=velocity, leap=np.zeros(len(pos)))
+        self.arrived = self.arrived | ok  # on its own slot already: settles, then rejoins
+        self._log(now, "return", uavs=_names(ok))
 
     def _retire(self, now: float, g, origins: np.ndarray) -> None:
         """Flights of struck UAVs end; a UAV the env handed its hole has arrived, and its

@@ -135,8 +135,12 @@ def staleness(links: np.ndarray, heard_uav: np.ndarray, heard_pos: np.ndarray,
     For each UAV i, the sums over its heard directions k whose pair (i, heard_uav) is in
     ``links`` (..., N, N) of ``x_j - x_hat_k`` and ``v_j - v_hat_k`` (..., N, 3): then
     ``L x + dx`` is eq. 13's ``sum_k (x_i - x_hat_k)``. ``heard_*`` (..., N, 4[, 3]) are the
-    geometry's, ``pos``, ``vel`` (..., N, 3) the true states (m, m/s). None (exactly 0)
-    when no such estimate is older than the step (``heard_age`` 0).
+    geometry's, ``pos``, ``vel`` (..., N, 3) the true states (m, m/s). The law's estimate
+    ``x_hat`` is the sent position predicted over the message's age (``heard_age`` steps
+    of ``control_dt`` s) with the ``reference_velocity`` (2,) m/s (the formation's),
+    not the sender's own as the geometry's ``heard_pos`` is: the delay-robust form of
+    :mod:`swarm_env.control.consensus`. None (exactly 0) when no such estimate is older
+    than the step (``heard_age`` 0).
     """
     j = np.maximum(heard_uav, 0)
     used = (heard_uav >= 0) & np.take_along_axis(links, j, axis=-1)  # (..., N, 4)
@@ -145,6 +149,7 @@ def staleness(links: np.ndarray, heard_uav: np.ndarray, heard_pos: np.ndarray,
     ref = np.zeros(3)
     ref[:2] = np.asarray(reference_velocity, dtype=float)[:2]
     # the sim dead-reckons with the sender's velocity; the law predicts with the reference
+    # (stable for any delay: swarm_env.control.consensus)
     est = heard_pos + (ref - heard_vel) * (heard_age * control_dt)[..., None]
     dx = np.zeros(pos.shape)
     dv = np.zeros(vel.shape)
