@@ -23,7 +23,8 @@ HOLE_SECONDS_TOLERANCE = 1.1
 """Distributed CCC's hole-seconds on perfect links are at most this times the oracle's:
 measured on all 20 held-out seeds of single, several, cluster, leading and repeated
 (docs/communication.md). Overload is the exception: every strike restored by both, but
-up to about 2.5 x the oracle's hole-seconds on a seed (seed 10007)."""
+up to 1.25 x the oracle's hole-seconds on a seed (seed 10005; mean 1.01); seed 10000
+holds the tolerance."""
 
 
 def _episode(method: str, scenario: str, seed: int):
