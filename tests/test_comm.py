@@ -293,8 +293,10 @@ def test_the_consensus_on_heard_estimates_is_eq_13_on_the_estimates():
     g = engine.geometry.swarm(0)
     members = np.array(g.alive)
     graph = links.heard_links(g.heard_uav, members)
+    cfg = engine.config
+    ref = np.array([*cfg.formation_velocity, 0.0])
     stale = links.staleness(graph, g.heard_uav, g.heard_pos, g.heard_vel, g.heard_age,
-                            g.pos, g.vel)
+                            g.pos, g.vel, cfg.formation_velocity, cfg.control_dt)
     assert stale is not None
     offsets = np.zeros((N, 3))
     offsets[:, :2] = topology.slot_offsets(6, 6, 10.0)[g.slot_of]
@@ -305,7 +307,10 @@ def test_the_consensus_on_heard_estimates_is_eq_13_on_the_estimates():
         for k in range(4):
             j = g.heard_uav[i, k]
             if j >= 0 and members[i] and members[j]:
-                direct_e[i] += (g.pos[i] - offsets[i]) - (g.heard_pos[i, k] - offsets[j])
+                # the sent position predicted over its age with the reference velocity
+                sent = g.heard_pos[i, k] - g.heard_vel[i, k] * g.heard_age[i, k] * cfg.control_dt
+                x_hat = sent + ref * g.heard_age[i, k] * cfg.control_dt
+                direct_e[i] += (g.pos[i] - offsets[i]) - (x_hat - offsets[j])
                 direct_v[i] += g.vel[i] - g.heard_vel[i, k]
     np.testing.assert_allclose(lap_e, direct_e, atol=1e-10)
     np.testing.assert_allclose(lap_v, direct_v, atol=1e-10)
