@@ -21,7 +21,8 @@ Per step, batch-first over the UAVs:
 3. **Plans**: a UAV whose hole changed gets CCC's flight (eq. 15-16: straight at ``v_max``
    to intercept the moving slot, a parabolic leap whose height grows with the number of
    earlier arrivals it knows of, capped so the climb rate stays within ``v_max``); one
-   whose hole was dropped before it arrived abandons its flight and rejoins the consensus.
+   whose hole was dropped before it arrived abandons its flight and bids again, or, no
+   longer surplus, flies home (item 4).
 4. **Execution** exactly as CCC's (:class:`~swarm_env.policies.tracking.FormationTracker`):
    the consensus of eq. 13 over the heard graph on the heard estimates for UAVs in
    formation, NFTSM (eq. 17-18) on the plan for UAVs flying one; once the flight's time is
