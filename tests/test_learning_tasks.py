@@ -13,11 +13,7 @@ from swarm_env.sim.engine import SwarmEngine
 from swarm_env.training.distribution import REPAIR_TASKS
 
 REFERENCES = ("ccc", "scripted", "guidance", "no-repair")
-LOCAL_REFERENCES = ("ccc", "distributed-ccc", "no-repair")
-"""The references of the local-information rung. Not ``local-scripted``: on TRAIN_SEEDS[2]
-(jammed) its repair leaves up to 11 holes from 20 s on, formation UAVs pushed off slots
-no role owns, which the per-role reward (every shared term off) does not charge, so its
-return beats no-repair's while its hole-seconds (122) do not (docs/decentralised.md)."""
+LOCAL_REFERENCES = ("ccc", "distributed-ccc", "local-scripted", "no-repair")  # local info
 RANKING_SEEDS = TRAIN_SEEDS[:4]
 
 
