@@ -11,8 +11,10 @@ from swarm_env.config import make_config
 from swarm_env.envs.layers.registry import layer_settings, make_layer
 from swarm_env.envs.roles import roles_for, true_candidates
 from swarm_env.scenarios import get_scenario
+from swarm_env.sim.backends.base import Grid
 from swarm_env.sim.engine import SwarmEngine
 from swarm_env.sim.local_observation import LOCAL_OBS_SLICES, split_heard
+from swarm_env.sim.observation_modes import believed_candidates
 from swarm_env.training.benchmarl.benchmark import SETTINGS_DEFAULTS, BenchmarkSettings
 from swarm_env.training.benchmarl.runs import check_settings_key
 
@@ -171,3 +173,46 @@ def test_benchmark_settings_of_the_local_rung_and_old_run_keys(tmp_path):
         BenchmarkSettings.tuned(model="gnn").validate()
     with pytest.raises(ValueError, match="unknown reference 'oracle'"):
         BenchmarkSettings.tuned(references=("oracle",)).validate()
+
+
+SHIPPED = "agents/models/ippo_local_graph"
+
+
+def test_the_shipped_local_model_acts_only_through_uavs_that_were_told():
+    """The shipped graph policy (docs/decentralised.md): on `delayed` seed 10000 its repair
+    roles go only to UAVs that believe themselves surplus, step by step, so it reads
+    nothing a UAV was not told; on `lossy` it leaves fewer hole-seconds than no repair;
+    the same weights fly a 10 x 10 grid."""
+    pytest.importorskip("benchmarl")
+    from pathlib import Path
+
+    from swarm_env.evaluation.runner import run_episode
+    from swarm_env.policies.models import load_model
+    from swarm_env.policies.registry import make_policy
+
+    model = Path(__file__).resolve().parents[1] / SHIPPED
+    policy = load_model(model)
+    kwargs = get_scenario("delayed").env_kwargs(SEED, max_cycles=150)
+    grid = Grid.of(make_config(**kwargs))
+    held, act = [], policy.act
+
+    def act_and_check(observations, env):
+        before = set() if policy._roles is None else set(policy._roles.member[0].tolist())
+        actions = act(observations, env)
+        told = believed_candidates(env.unwrapped.geometry.batched(), grid)[0]
+        new = [u for u in policy._roles.member[0].tolist() if u >= 0 and u not in before]
+        assert told[new].all(), (new, np.flatnonzero(told))  # a role only once told
+        held.extend(new)
+        return actions
+
+    policy.act = act_and_check
+    run_episode(policy, kwargs, SEED, scenario="delayed")
+    assert held  # it did act, for the UAVs that were told
+    lossy = get_scenario("lossy").env_kwargs(SEED)
+    learned = run_episode(load_model(model), lossy, SEED, scenario="lossy")
+    alone = run_episode(make_policy("no-repair", make_config(**lossy), SEED), lossy, SEED,
+                        scenario="lossy")
+    assert learned.metrics["hole_seconds_after_strike"] < \
+        alone.metrics["hole_seconds_after_strike"] - 10.0
+    big = get_scenario("lossy").env_kwargs(SEED, rows=10, cols=10, max_cycles=80)
+    assert run_episode(load_model(model), big, SEED, scenario="lossy").metrics["strikes"]

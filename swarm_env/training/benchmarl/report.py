@@ -290,15 +290,18 @@ def format_markdown(summary: dict, results: dict) -> str:
                                  for a, e in summary["selected"].items()))
     walls = [(m, e) for m, e in summary["methods"].items() if "wall_time" in e]
     if walls:
-        lines += ["", "Wall time per run (s, mean over seeds): training (BenchMARL "
-                  "collection + update, curve evaluations included in update), final "
-                  "evaluation; BenchMARL's mean training episode return (per UAV):", "",
+        lines += ["", "Wall time per run (s, mean over seeds): training (the larger of this "
+                  "process's training time and the sum of BenchMARL's iterations, which "
+                  "counts a resumed run's earlier iterations too), BenchMARL collection + "
+                  "update (curve evaluations included in update), final evaluation; "
+                  "BenchMARL's mean training episode return (per UAV):", "",
                   "| algorithm | frames | total training | collection | "
                   "update + curve evals | final evaluation | training return, first -> "
                   "last batch |", "|---|---|---|---|---|---|---|"]
         for method, e in walls:
             w, r = e["wall_time"], e["train_return"]
-            lines.append(f"| {method} | {e['frames']} | {w['train']:.0f} | "
+            total = max(w["train"], w.get("iteration_time", 0.0))
+            lines.append(f"| {method} | {e['frames']} | {total:.0f} | "
                          f"{w['collection_time']:.0f} | {w['training_time']:.0f} | "
                          f"{w['final_eval']:.0f} | {stats.format_number(r['first'], '{:.2f}')}"
                          f" -> {stats.format_number(r['last'], '{:.2f}')} |")
