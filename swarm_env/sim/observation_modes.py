@@ -4,10 +4,10 @@
 ``local`` (:mod:`swarm_env.sim.local_observation`) only what reached each UAV over the
 links. Each mode also says who knows itself a repair candidate (its slot outside the
 target shape): the sim's truth under ``global``, each UAV's own beliefs under ``local``;
-the learner view of repair roles and the residual layer detach by it. Every face takes
-its observation size from the mode (``SwarmEngine.obs_dim``); the numba backend compiles
-a kernel per mode, the torch backend has ``global`` only. A new mode
-is a layout, a builder here, its name in ``parameters.OBSERVATIONS`` and a kernel in each
+the formation layers detach by it and a playing policy's repair roles follow it. Every
+face takes its observation size from the mode (``SwarmEngine.obs_dim``); the numba
+backend compiles a kernel per mode, the torch backend has ``global`` only. A new mode is a
+layout, a builder here, its name in ``parameters.OBSERVATIONS`` and a kernel in each
 fast backend (docs/design.md, section 8).
 """
 
