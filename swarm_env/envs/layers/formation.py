@@ -14,7 +14,7 @@ limits):
   into the UAV's own in ``tau`` seconds (first order, drag compensated);
 - :meth:`~FormationLayer.surplus`: alive UAVs whose slot left the target shape, as the
   observation mode lets them know it (the sim's truth under ``global``, each UAV's own
-  beliefs under ``local``: ``observation_modes.OBSERVATION_MODES[...].candidates``).
+  beliefs under ``local``: ``roles.candidates_of``).
 """
 
 from __future__ import annotations
@@ -24,11 +24,10 @@ import numpy as np
 from swarm_env.config import EnvConfig
 from swarm_env.control.consensus import consensus_acceleration
 from swarm_env.envs.layers.base import ActionLayer, LayerSettings
+from swarm_env.envs.roles import candidates_of
 from swarm_env.sim import topology
-from swarm_env.sim.backends.base import Grid
 from swarm_env.sim.geometry import Geometry
 from swarm_env.sim.links import heard_links, staleness
-from swarm_env.sim.observation_modes import OBSERVATION_MODES
 
 
 class FormationLayer(ActionLayer):
@@ -44,13 +43,12 @@ class FormationLayer(ActionLayer):
         self.limits = np.array(config.accel_limits)  # (3,) m/s^2
         self.drag = np.array(config.quad.linear_drag)  # (3,) 1/s
         self.w = np.asarray(config.formation_velocity, dtype=float)  # (2,) m/s
-        self._grid = Grid.of(config)
-        self._candidates = OBSERVATION_MODES[config.observation].candidates
+        self._candidates = candidates_of(config)
 
     def surplus(self, geo: Geometry) -> np.ndarray:
         """Alive UAVs that know their slot left the target shape (the repair candidates,
         by the observation mode: module docstring), (B, N)."""
-        return self._candidates(geo, self._grid)
+        return self._candidates(geo)
 
     def consensus(self, geo: Geometry, attached: np.ndarray) -> np.ndarray:
         """The eq. 13 consensus acceleration (B, N, 3), normalised, over the heard graph
