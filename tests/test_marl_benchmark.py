@@ -1,6 +1,7 @@
 """The MARL benchmark (agents/marl_benchmark.py): report statistics, marl-eval JSON,
 resumability, bad input, and one tiny run end to end (marl extra)."""
 
+import dataclasses
 import json
 import sys
 
@@ -13,6 +14,7 @@ from swarm_env.evaluation import stats
 from swarm_env.training.benchmarl.benchmark import (
     METRICS,
     BenchmarkSettings,
+    check_run_key,
     reference_scores,
     run_benchmark,
     run_dir,
@@ -222,6 +224,29 @@ def test_a_rerun_with_other_settings_is_refused_naming_them(tmp_path):
     # the settings that decide which runs to make are not part of a run's key
     more = BenchmarkSettings(algorithms=("mappo", "ippo"), seeds=(0, 1), frames=2400)
     assert more.run_key() == first.run_key()
+
+
+def test_a_run_is_keyed_only_on_what_its_algorithm_reads(tmp_path):
+    """Changing MASAC's recipe (its optimiser steps, its critic) leaves an IPPO run
+    resumable, and a PPO field still refuses it; a run recorded with every algorithm's
+    fields (before the per-algorithm key) still resumes."""
+    tuned = BenchmarkSettings.tuned(algorithms=("ippo",), seeds=(0,))
+    folder = run_dir(tmp_path, "ippo", 0)
+    folder.mkdir(parents=True)
+    (folder / "settings.json").write_text(json.dumps(tuned.run_key()))  # the old, full key
+    fields = {**tuned.algorithm_fields,
+              "masac": {**tuned.algorithm_fields["masac"], "share_param_critic": True}}
+    masac_changed = dataclasses.replace(tuned, off_policy_steps=7, algorithm_fields=fields)
+    check_run_key(folder, masac_changed, "ippo")
+    assert "off_policy_steps" not in masac_changed.run_key("ippo")
+    assert masac_changed.run_key("masac")["off_policy_steps"] == 7
+    with pytest.raises(ValueError, match=r"epochs 8 \(now 4\)"):
+        check_run_key(folder, dataclasses.replace(tuned, epochs=4), "ippo")
+    ippo_changed = {**tuned.algorithm_fields,
+                    "ippo": {**tuned.algorithm_fields["ippo"], "clip_epsilon": 0.1}}
+    with pytest.raises(ValueError, match="algorithm_fields"):
+        check_run_key(folder, dataclasses.replace(tuned, algorithm_fields=ippo_changed),
+                      "ippo")
 
 
 class _Saver:

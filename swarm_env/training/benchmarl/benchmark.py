@@ -69,7 +69,11 @@ from swarm_env.training.benchmarl.scoring import (
 from swarm_env.training.benchmarl.tasks import MARL_EXTRA, REPAIR_TASK_NAMES, TASKS, get_task
 
 ALGORITHMS = ("mappo", "ippo", "masac")
+OFF_POLICY = ("masac",)
 DEFAULT_SEEDS = (0, 1, 2, 3, 4)
+BATCH_FIELDS = {"on": ("minibatch_size", "epochs", "lmbda"),
+                "off": ("off_policy_steps", "off_policy_batch", "off_policy_memory")}
+"""The settings only on-policy (PPO) or only off-policy (MASAC) algorithms read."""
 
 try:  # the curve callback subclasses BenchMARL's; without the extra nothing can train
     from benchmarl.experiment.callback import Callback as _Callback
@@ -173,10 +177,12 @@ class BenchmarkSettings:
         tuned_settings`) on ``task``; ``overrides`` win."""
         return cls(**{**tuned_settings(task), **overrides})
 
-    def run_key(self) -> dict:
-        """The settings a run's content depends on (all but which runs to make)."""
+    def run_key(self, algorithm: str | None = None) -> dict:
+        """The settings a run's content depends on (all but which runs to make); with
+        ``algorithm``, only those that algorithm reads (:func:`algorithm_key`)."""
         data = self.to_json()
-        return {k: v for k, v in data.items() if k not in ("algorithms", "seeds", "references")}
+        key = {k: v for k, v in data.items() if k not in ("algorithms", "seeds", "references")}
+        return key if algorithm is None else algorithm_key(key, algorithm)
 
     @property
     def batches(self) -> int:
@@ -209,6 +215,25 @@ class BenchmarkSettings:
         """The settings as JSON-friendly data."""
         data = dataclasses.asdict(self)
         return {k: list(v) if isinstance(v, tuple) else v for k, v in data.items()}
+
+
+def algorithm_key(key: dict, algorithm: str) -> dict:
+    """A run key without what ``algorithm`` does not read: the other family's batch
+    settings (:data:`BATCH_FIELDS`) and the other algorithms' config fields, so that a
+    change to MASAC's recipe leaves the PPO runs resumable, and the other way round."""
+    drop = BATCH_FIELDS["on" if algorithm in OFF_POLICY else "off"]
+    out = {k: v for k, v in key.items() if k not in drop}
+    if isinstance(out.get("algorithm_fields"), dict):
+        out["algorithm_fields"] = {k: v for k, v in out["algorithm_fields"].items()
+                                   if k == algorithm}
+    return out
+
+
+def check_run_key(folder: Path, settings: BenchmarkSettings, algorithm: str) -> None:
+    """:func:`~swarm_env.training.benchmarl.runs.check_settings_key` of one run of
+    ``algorithm``: both its key and the recorded one seen through :func:`algorithm_key`."""
+    check_settings_key(folder, settings.run_key(algorithm), SETTINGS_DEFAULTS,
+                       project=lambda key: algorithm_key(key, algorithm))
 
 
 SETTINGS_DEFAULTS = {f.name: f.default for f in dataclasses.fields(BenchmarkSettings)
@@ -363,7 +388,7 @@ def train_and_evaluate(algorithm: str, seed: int, settings: BenchmarkSettings,
 
     folder = run_dir(out, algorithm, seed)
     folder.mkdir(parents=True, exist_ok=True)
-    check_settings_key(folder, settings.run_key(), SETTINGS_DEFAULTS)
+    check_run_key(folder, settings, algorithm)
     result_path = folder / "result.json"
     if result_path.is_file():
         return json.loads(result_path.read_text())
@@ -409,7 +434,7 @@ def run_benchmark(settings: BenchmarkSettings, out: str | Path,
         for seed in settings.seeds:
             folder = run_dir(out, algorithm, seed)
             if (folder / "settings.json").is_file():
-                check_settings_key(folder, settings.run_key(), SETTINGS_DEFAULTS)
+                check_run_key(folder, settings, algorithm)
     references = reference_scores(settings, out, progress)
     runs = {}
     total = len(settings.algorithms) * len(settings.seeds)
@@ -432,7 +457,8 @@ def run_benchmark(settings: BenchmarkSettings, out: str | Path,
             "validation_references": references["validation"], "runs": runs}
 
 
-__all__ = ["ALGORITHMS", "BenchmarkSettings", "DEFAULT_SEEDS", "HeldOutCurveCallback",
+__all__ = ["ALGORITHMS", "BATCH_FIELDS", "BenchmarkSettings", "OFF_POLICY", "algorithm_key",
+           "check_run_key", "DEFAULT_SEEDS", "HeldOutCurveCallback",
            "MARL_EXTRA", "METRICS", "REFERENCES", "REPAIR_TASK_NAMES", "SUITE",
            "algorithm_config", "episode_scores", "experiment_config", "make_actor_policy",
            "MODELS", "make_task", "model_config", "reference_scores", "run_benchmark", "run_dir",

@@ -52,7 +52,7 @@ EXPERIMENT = {
     "on_policy_minibatch_size": 1000,
     "off_policy_collected_frames_per_batch": 6000,
     "off_policy_n_envs_per_worker": 30,
-    "off_policy_n_optimizer_steps": 200,
+    "off_policy_n_optimizer_steps": 100,
     "off_policy_train_batch_size": 512,
     "off_policy_memory_size": 300_000,
     "off_policy_init_random_frames": 0,
@@ -91,7 +91,9 @@ ALGORITHMS = {
     # role, each on the team's observations
     "mappo": {**_PPO, "share_param_critic": False},
     "ippo": dict(_PPO),
-    "masac": {"share_param_critic": True, "num_qvalue_nets": 2, "loss_function": "l2",
+    # the same per-role critic for MASAC: BenchMARL's shared centralised Q gives every role
+    # one value of the team's observations and actions
+    "masac": {"share_param_critic": False, "num_qvalue_nets": 2, "loss_function": "l2",
               "delay_qvalue": True, "target_entropy": "auto", "discrete_target_entropy_weight":
               0.2, "alpha_init": 1.0, "min_alpha": None, "max_alpha": None,
               "fixed_alpha": False, "scale_mapping": "biased_softplus_1.0",

@@ -20,6 +20,7 @@ import glob
 import json
 import os
 import types
+from collections.abc import Callable
 from pathlib import Path
 
 
@@ -36,10 +37,12 @@ def write_json(path: Path, data) -> None:
     os.replace(tmp, path)
 
 
-def check_settings_key(folder: Path, key: dict, defaults: dict | None = None) -> None:
+def check_settings_key(folder: Path, key: dict, defaults: dict | None = None,
+                       project: Callable[[dict], dict] | None = None) -> None:
     """Record ``key`` (the settings a run depends on) in ``folder``, or check that a run
     already there was made with it: ValueError naming the fields that differ (a field the
-    record lacks counts as ``defaults[field]``: the run predates it)."""
+    record lacks counts as ``defaults[field]``: the run predates it; ``project`` maps the
+    record to the fields ``key`` holds, e.g. those of one algorithm)."""
     path = folder / "settings.json"
     if not path.is_file():
         write_json(path, key)
@@ -50,6 +53,8 @@ def check_settings_key(folder: Path, key: dict, defaults: dict | None = None) ->
         raise ValueError(f"{path} is unreadable ({exc}); remove the run folder {folder} to "
                          "start it again") from exc
     defaults = defaults or {}
+    if project is not None:
+        found = project(found)
     differ = sorted(k for k in {*key, *found} if key.get(k) != found.get(k, defaults.get(k)))
     if differ:
         detail = ", ".join(f"{k} {found.get(k)!r} (now {key.get(k)!r})" for k in differ[:4])

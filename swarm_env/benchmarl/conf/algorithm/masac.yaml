@@ -4,7 +4,7 @@ defaults:
   - masac_config
   - _self_
 
-share_param_critic: true
+share_param_critic: false
 num_qvalue_nets: 2
 loss_function: "l2"
 delay_qvalue: true

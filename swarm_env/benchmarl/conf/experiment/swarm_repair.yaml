@@ -31,7 +31,7 @@ on_policy_n_minibatch_iters: 8
 on_policy_minibatch_size: 1000
 off_policy_collected_frames_per_batch: 6000
 off_policy_n_envs_per_worker: 30
-off_policy_n_optimizer_steps: 200
+off_policy_n_optimizer_steps: 100
 off_policy_train_batch_size: 512
 off_policy_memory_size: 300000
 off_policy_init_random_frames: 0
