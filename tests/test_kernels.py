@@ -229,3 +229,28 @@ def test_the_backend_registry_names_each_sub_package():
     assert resolve_backend("auto") == "numba"
     with pytest.raises(ValueError, match=r"unknown backend 'jax'.*'numba', 'numpy', 'torch'"):
         resolve_backend("jax")
+
+
+@pytest.mark.skipif(not numba_available(), reason="needs numba")
+def test_the_first_parallel_step_leaves_torchs_thread_count_alone():
+    """A process that set ``torch.set_num_threads(1)`` keeps it through the first parallel
+    engine step (numba's OpenMP layer, started lazily, used to leave the shared OpenMP
+    count at 2: training processes then oversubscribed the cores). A fresh process, since
+    numba's pool starts once per process."""
+    import os
+    import subprocess
+    import sys
+
+    pytest.importorskip("torch")
+    code = ("import numpy as np, torch\n"
+            "torch.set_num_threads(1)\n"
+            "from swarm_env.config import make_config\n"
+            "from swarm_env.sim.engine import SwarmEngine\n"
+            "e = SwarmEngine(make_config(), 30)\n"
+            "e.reset(seeds=list(range(30)))\n"
+            "assert torch.get_num_threads() == 1\n"  # read, as TorchRL's collector does
+            "e.step(np.zeros((30, 36, 3)))\n"
+            "print(torch.get_num_threads())\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, env={**os.environ, "NUMBA_NUM_THREADS": "2"})
+    assert out.stdout.split()[-1] == "1"

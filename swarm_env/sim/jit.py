@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import sys
 import types
 from pathlib import Path
 
@@ -38,6 +39,24 @@ def source_stamp() -> str:
     return digest.hexdigest()[:12]
 
 
+@functools.cache
+def launch_threads() -> None:
+    """Start numba's thread pool now, keeping torch's thread count as it was.
+
+    Started lazily inside the first parallel kernel, numba's OpenMP layer leaves the OpenMP
+    thread count, which torch shares, at numba's own count: a training process that set
+    ``torch.set_num_threads(1)`` ran its networks on 2 threads from the first env step on,
+    and two such processes on 2 cores stalled each other's every op (a tanh of the actor
+    took 10x its time)."""
+    torch = sys.modules.get("torch")
+    before = torch.get_num_threads() if torch is not None else None
+    from numba.np.ufunc.parallel import _launch_threads
+
+    _launch_threads()
+    if torch is not None and torch.get_num_threads() != before:
+        torch.set_num_threads(before)
+
+
 def njit_cached(func, parallel: bool = False, namespace: dict | None = None):
     """``func`` compiled by numba (``cache=True``) under a name salted with the sources.
 
@@ -50,6 +69,8 @@ def njit_cached(func, parallel: bool = False, namespace: dict | None = None):
     clone = types.FunctionType(func.__code__, func.__globals__ if namespace is None else
                                namespace, name, func.__defaults__, func.__closure__)
     clone.__qualname__ = name
+    if parallel:
+        launch_threads()
     return numba.njit(cache=True, parallel=parallel)(clone)
 
 
