@@ -92,10 +92,12 @@ ALGORITHMS = {
     "mappo": {**_PPO, "share_param_critic": False},
     "ippo": dict(_PPO),
     # the same per-role critic for MASAC: BenchMARL's shared centralised Q gives every role
-    # one value of the team's observations and actions
+    # one value of the team's observations and actions. Entropy weight 0.01, not 1: a
+    # role's rewards are a few hundredths per step, so at alpha 1 the entropy bonus outweighed
+    # them 100 to 1 and the policy stayed at maximal entropy for 150k frames (docs/benchmark.md)
     "masac": {"share_param_critic": False, "num_qvalue_nets": 2, "loss_function": "l2",
               "delay_qvalue": True, "target_entropy": "auto", "discrete_target_entropy_weight":
-              0.2, "alpha_init": 1.0, "min_alpha": None, "max_alpha": None,
+              0.2, "alpha_init": 0.01, "min_alpha": None, "max_alpha": None,
               "fixed_alpha": False, "scale_mapping": "biased_softplus_1.0",
               "use_tanh_normal": True, "coupled_discrete_values": True},
 }

@@ -10,7 +10,7 @@ loss_function: "l2"
 delay_qvalue: true
 target_entropy: "auto"
 discrete_target_entropy_weight: 0.2
-alpha_init: 1.0
+alpha_init: 0.01
 min_alpha: null
 max_alpha: null
 fixed_alpha: false
