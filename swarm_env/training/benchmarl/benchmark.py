@@ -50,6 +50,7 @@ from swarm_env.scenarios import EVAL_SEEDS, SUITE, VALIDATION_SEEDS, get_scenari
 from swarm_env.training.benchmarl.models import MODELS, model_config
 from swarm_env.training.benchmarl.recipe import tuned_settings
 from swarm_env.training.benchmarl.runs import (
+    algorithm_key,
     check_settings_key,
     latest_checkpoint,
     make_checkpoints_atomic,
@@ -69,11 +70,7 @@ from swarm_env.training.benchmarl.scoring import (
 from swarm_env.training.benchmarl.tasks import MARL_EXTRA, REPAIR_TASK_NAMES, TASKS, get_task
 
 ALGORITHMS = ("mappo", "ippo", "masac")
-OFF_POLICY = ("masac",)
 DEFAULT_SEEDS = (0, 1, 2, 3, 4)
-BATCH_FIELDS = {"on": ("minibatch_size", "epochs", "lmbda"),
-                "off": ("off_policy_steps", "off_policy_batch", "off_policy_memory")}
-"""The settings only on-policy (PPO) or only off-policy (MASAC) algorithms read."""
 
 try:  # the curve callback subclasses BenchMARL's; without the extra nothing can train
     from benchmarl.experiment.callback import Callback as _Callback
@@ -215,18 +212,6 @@ class BenchmarkSettings:
         """The settings as JSON-friendly data."""
         data = dataclasses.asdict(self)
         return {k: list(v) if isinstance(v, tuple) else v for k, v in data.items()}
-
-
-def algorithm_key(key: dict, algorithm: str) -> dict:
-    """A run key without what ``algorithm`` does not read: the other family's batch
-    settings (:data:`BATCH_FIELDS`) and the other algorithms' config fields, so that a
-    change to MASAC's recipe leaves the PPO runs resumable, and the other way round."""
-    drop = BATCH_FIELDS["on" if algorithm in OFF_POLICY else "off"]
-    out = {k: v for k, v in key.items() if k not in drop}
-    if isinstance(out.get("algorithm_fields"), dict):
-        out["algorithm_fields"] = {k: v for k, v in out["algorithm_fields"].items()
-                                   if k == algorithm}
-    return out
 
 
 def check_run_key(folder: Path, settings: BenchmarkSettings, algorithm: str) -> None:
@@ -457,9 +442,8 @@ def run_benchmark(settings: BenchmarkSettings, out: str | Path,
             "validation_references": references["validation"], "runs": runs}
 
 
-__all__ = ["ALGORITHMS", "BATCH_FIELDS", "BenchmarkSettings", "OFF_POLICY", "algorithm_key",
-           "check_run_key", "DEFAULT_SEEDS", "HeldOutCurveCallback",
-           "MARL_EXTRA", "METRICS", "REFERENCES", "REPAIR_TASK_NAMES", "SUITE",
-           "algorithm_config", "episode_scores", "experiment_config", "make_actor_policy",
+__all__ = ["ALGORITHMS", "BenchmarkSettings", "check_run_key", "DEFAULT_SEEDS",
+           "HeldOutCurveCallback", "MARL_EXTRA", "METRICS", "REFERENCES", "REPAIR_TASK_NAMES",
+           "SUITE", "algorithm_config", "episode_scores", "experiment_config", "make_actor_policy",
            "MODELS", "make_task", "model_config", "reference_scores", "run_benchmark", "run_dir",
            "suite_scores", "train_and_evaluate"]

@@ -37,6 +37,24 @@ def write_json(path: Path, data) -> None:
     os.replace(tmp, path)
 
 
+OFF_POLICY = ("masac",)
+BATCH_FIELDS = {"on": ("minibatch_size", "epochs", "lmbda"),
+                "off": ("off_policy_steps", "off_policy_batch", "off_policy_memory")}
+"""The benchmark settings only on-policy (PPO) or only off-policy (MASAC) algorithms read."""
+
+
+def algorithm_key(key: dict, algorithm: str) -> dict:
+    """A run key without what ``algorithm`` does not read: the other family's batch
+    settings (:data:`BATCH_FIELDS`) and the other algorithms' config fields, so that a
+    change to MASAC's recipe leaves the PPO runs resumable, and the other way round."""
+    drop = BATCH_FIELDS["on" if algorithm in OFF_POLICY else "off"]
+    out = {k: v for k, v in key.items() if k not in drop}
+    if isinstance(out.get("algorithm_fields"), dict):
+        out["algorithm_fields"] = {k: v for k, v in out["algorithm_fields"].items()
+                                   if k == algorithm}
+    return out
+
+
 def check_settings_key(folder: Path, key: dict, defaults: dict | None = None,
                        project: Callable[[dict], dict] | None = None) -> None:
     """Record ``key`` (the settings a run depends on) in ``folder``, or check that a run
@@ -130,5 +148,6 @@ def training_returns(folder: Path, group: str) -> list[float]:
     return [rows[k] for k in sorted(rows)]
 
 
-__all__ = ["check_settings_key", "checkpoints", "latest_checkpoint",
-           "make_checkpoints_atomic", "run_dir", "timers", "training_returns", "write_json"]
+__all__ = ["BATCH_FIELDS", "OFF_POLICY", "algorithm_key", "check_settings_key", "checkpoints",
+           "latest_checkpoint", "make_checkpoints_atomic", "run_dir", "timers", "training_returns",
+           "write_json"]
