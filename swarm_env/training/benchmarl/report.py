@@ -371,17 +371,18 @@ def plot_report(summary: dict, plot_dir: str | Path) -> list[Path]:
     training = {m: pts for m, pts in summary.get("training_curves", {}).items() if pts}
     if training:
         fig, axes = plt.subplots(1, 2, figsize=(12, 4.2))
+        # a running mean over 20 batches, fewer when a run has under 40 points to smooth
+        k = min(20, max(1, min(len(pts) for pts in training.values()) // 2))
         for method, pts in training.items():
             frames = [p["frames"] for p in pts]
             for ax, metric in zip(axes, ("hole_seconds", "restored_fraction")):
                 values = np.array([p[metric] for p in pts])
-                k = min(20, len(values))  # a running mean over 20 batches
                 smooth = np.convolve(values, np.ones(k) / k, mode="valid")
                 ax.plot(frames[k - 1:], smooth, color=color_of(method), label=method)
         for ax, metric in zip(axes, ("hole_seconds", "restored_fraction")):
             ax.set(xlabel="training frames (swarm steps)", ylabel=LABELS[metric],
                    title=f"training episodes: {LABELS[metric]}\n(mean over seeds, running "
-                         "mean of 20 batches)")
+                         f"mean of {k} batches)")
             ax.grid(alpha=0.3)
             ax.legend(fontsize=8)
         fig.tight_layout()
