@@ -69,6 +69,7 @@ except ImportError as exc:  # pragma: no cover - exercised only without the extr
 
 from swarm_env.envs.torchrl import SwarmTorchRLEnv
 from swarm_env.scenarios import COMM_SCENARIOS, SCENARIOS, TRAINING_SCENARIOS
+from swarm_env.training.benchmarl.algorithms import ActiveIppoConfig
 
 ENV_NAME = "swarm"
 """The environment's name in BenchMARL (``task=swarm/<task>``)."""
@@ -239,6 +240,7 @@ def _register() -> None:
     except ImportError:  # pragma: no cover - hydra comes with benchmarl's extras
         return
     store = ConfigStore.instance()
+    store.store(name="swarm_ippo_config", group="algorithm", node=ActiveIppoConfig)
     for task in SwarmTask:
         store.store(name=f"{ENV_NAME}_{task.name.lower()}_config", group="task",
                     node=TaskConfig)
@@ -250,13 +252,13 @@ def tuned_configs(algorithm: str):
     """The repair ladder's tuned recipe for ``algorithm`` (``mappo``, ``ippo``, ``masac``):
     BenchMARL's algorithm config, ``ExperimentConfig`` and ``MlpConfig`` (actors and
     critics) from this package's config files."""
-    from benchmarl.algorithms import IppoConfig, MappoConfig, MasacConfig
+    from benchmarl.algorithms import MappoConfig, MasacConfig
     from benchmarl.experiment import ExperimentConfig
     from benchmarl.models import MlpConfig
 
     from swarm_env.training.benchmarl.recipe import CONFIG_FILES
 
-    classes = {"mappo": MappoConfig, "ippo": IppoConfig, "masac": MasacConfig}
+    classes = {"mappo": MappoConfig, "ippo": ActiveIppoConfig, "masac": MasacConfig}
     if algorithm not in classes:
         raise ValueError(f"unknown algorithm {algorithm!r}; the recipe has "
                          f"{', '.join(classes)}")

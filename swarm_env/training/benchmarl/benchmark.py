@@ -228,12 +228,13 @@ SETTINGS_DEFAULTS = {f.name: f.default for f in dataclasses.fields(BenchmarkSett
 
 # ------------------------------------------------------------------ BenchMARL objects
 def algorithm_config(name: str, settings: BenchmarkSettings | None = None):
-    """BenchMARL's config of ``name`` (``mappo``, ``ippo``, ``masac``) from its yaml, with
-    ``settings.algorithm_fields[name]`` (the tuned recipe's fields) and ``settings.lmbda``
-    (PPO) when set; ValueError naming a field the config does not have."""
-    from benchmarl.algorithms import IppoConfig, MappoConfig, MasacConfig
+    """BenchMARL's config of ``name`` (``mappo``, ``ippo``: ActiveIppo's, ``masac``) from its
+    yaml, with ``settings.algorithm_fields[name]`` and ``settings.lmbda`` (PPO) when set."""
+    from benchmarl.algorithms import MappoConfig, MasacConfig
 
-    configs = {"mappo": MappoConfig, "ippo": IppoConfig, "masac": MasacConfig}
+    from swarm_env.training.benchmarl.algorithms import ActiveIppoConfig
+
+    configs = {"mappo": MappoConfig, "ippo": ActiveIppoConfig, "masac": MasacConfig}
     if name not in configs:
         raise ValueError(f"unknown algorithm {name!r}; choose from {', '.join(ALGORITHMS)}")
     config = configs[name].get_from_yaml()

@@ -90,7 +90,9 @@ ALGORITHMS = {
     # with it MAPPO did not repair at all in 300k frames (docs/benchmark.md); one critic per
     # role, each on the team's observations
     "mappo": {**_PPO, "share_param_critic": False},
-    "ippo": dict(_PPO),
+    # the update on the active roles' steps only (training.benchmarl.algorithms.ActiveIppo):
+    # exact for IPPO's shared networks, about 2.3x faster an update (bench/bench_marl.py)
+    "ippo": {**_PPO, "active_only": True},
     # the same per-role critic for MASAC: BenchMARL's shared centralised Q gives every role
     # one value of the team's observations and actions. Entropy weight 0.01, not 1: a
     # role's rewards are a few hundredths per step, so at alpha 1 the entropy bonus outweighed
@@ -124,7 +126,7 @@ CONFIG_FILES = {"experiment": "experiment/swarm_repair.yaml",
                 "graph_model": "model/layers/swarm_graph.yaml"}
 """Recipe part -> its hydra config file, relative to the package's ``conf`` folder."""
 _SCHEMAS = {"experiment": "experiment_config", "mappo": "mappo_config",
-            "ippo": "ippo_config", "masac": "masac_config"}  # the model has none
+            "ippo": "swarm_ippo_config", "masac": "masac_config"}  # the model has none
 
 
 LOCAL_TASK = {"model": "graph", "scenarios": ("lossy", "delayed", "jammed", "partitioned"),

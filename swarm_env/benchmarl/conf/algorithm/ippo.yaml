@@ -1,7 +1,7 @@
 # The repair ladder's tuned recipe (swarm_env.training.benchmarl.recipe). Generated
 # by tools/gen_docs.py: edit the Python definition, then run it.
 defaults:
-  - ippo_config
+  - swarm_ippo_config
   - _self_
 
 share_param_critic: true
@@ -13,3 +13,4 @@ lmbda: 0.95
 scale_mapping: "biased_softplus_1.0"
 use_tanh_normal: true
 minibatch_advantage: false
+active_only: true
