@@ -8,7 +8,11 @@ MLP (:class:`~swarm_env.training.benchmarl.benchmark.BenchmarkSettings`):
   of the 36 UAVs of a swarm is an agent of the batch;
 - ``tuned-mappo`` and ``tuned-ippo``: MAPPO and IPPO on ``swarm/repair_suite`` with the
   tuned recipe (``BenchmarkSettings.tuned()``): the learners are the swarm's repair roles
-  (a team of 8), so the passive formation UAVs' steps stay out of the update.
+  (a team of 8), so the passive formation UAVs' steps stay out of the update, and IPPO's
+  update skips the idle roles' steps too (``active_only``,
+  :class:`~swarm_env.training.benchmarl.algorithms.ActiveIppo`);
+- ``tuned-ippo-all-steps``: the same IPPO with every role-step in the update
+  (``active_only=False``, how the recipe trained before ActiveIppo).
 
 Each repeat, per entry in turn, one BenchMARL iteration split as
 :class:`~swarm_env.benchmarking.marl.Stepper` does (a collection of a batch, then the
@@ -27,13 +31,17 @@ from pathlib import Path
 from swarm_env.benchmarking.harness import header
 from swarm_env.benchmarking.marl import MARL_VERSIONED, Stepper
 
-RECIPES = {"first-round": ("mappo", "first"), "tuned-mappo": ("mappo", "tuned"),
-           "tuned-ippo": ("ippo", "tuned")}
+RECIPES = {"first-round": ("mappo", "first", {}), "tuned-mappo": ("mappo", "tuned", {}),
+           "tuned-ippo-all-steps": ("ippo", "tuned", {"active_only": False}),
+           "tuned-ippo": ("ippo", "tuned", {})}
 """Entry -> (BenchMARL algorithm, recipe: ``first`` = ``BenchmarkSettings()``, ``tuned`` =
-``BenchmarkSettings.tuned()``)."""
+``BenchmarkSettings.tuned()``, the algorithm's fields changed from that recipe)."""
 LABELS = {"first-round": "first round: MAPPO, `swarm/train`, 36 agents",
           "tuned-mappo": "tuned: MAPPO, `swarm/repair_suite`, 8 roles",
-          "tuned-ippo": "tuned: IPPO, `swarm/repair_suite`, 8 roles"}
+          "tuned-ippo-all-steps": "tuned: IPPO, `swarm/repair_suite`, 8 roles, every "
+                                  "role-step in the update",
+          "tuned-ippo": "tuned: IPPO, `swarm/repair_suite`, 8 roles, active roles' steps "
+                        "only (the recipe)"}
 RECORD_RATE = 950.0
 """End-to-end frames/s of the first round's native MAPPO in the record of
 ``bench/RESULTS_MARL.md`` (issue 22's baseline; goal: 3x)."""
@@ -45,8 +53,12 @@ def recipe_settings(quick: bool = False) -> dict:
 
     base = {"first": BenchmarkSettings(), "tuned": BenchmarkSettings.tuned()}
     out = {}
-    for entry, (algorithm, recipe) in RECIPES.items():
+    for entry, (algorithm, recipe, changed) in RECIPES.items():
         settings = base[recipe]
+        if changed:
+            fields = {**settings.algorithm_fields,
+                      algorithm: {**settings.algorithm_fields[algorithm], **changed}}
+            settings = dataclasses.replace(settings, algorithm_fields=fields)
         if quick:
             settings = dataclasses.replace(settings, n_envs=2, frames_per_batch=40,
                                            minibatch_size=20, epochs=1, frames=400)
@@ -129,12 +141,18 @@ def report(t: dict, settings: dict, repeats: int, command: str, load_before: str
                    f"{s.frames_per_batch / v['collection']:,.0f} | {rate[e]:,.0f} | "
                    f"{v['update'] / total:.0%} |")
     first = rate["first-round"]
+    gain = (t["tuned-ippo-all-steps"]["update"] / t["tuned-ippo"]["update"]
+            if {"tuned-ippo", "tuned-ippo-all-steps"} <= set(t) else None)
     out += [""] + [
         f"- {LABELS[e]}: {rate[e]:,.0f} frames/s end to end, {rate[e] / first:.2f}x the "
         f"first round measured here and {rate[e] / RECORD_RATE:.2f}x the record's "
         f"{RECORD_RATE:.0f} frames/s (goal >= 3x: {3 * RECORD_RATE:,.0f}); per batch, "
         f"collection {t[e]['collection']:.2f} s, update {t[e]['update']:.2f} s"
-        for e in t if e != "first-round"] + [
+        for e in t if e != "first-round"] + ([
+        f"- IPPO on the active roles' steps only: update {gain:.2f}x faster than "
+        "with every role-step, end to end "
+        f"{rate['tuned-ippo'] / rate['tuned-ippo-all-steps']:.2f}x (the same collection)"]
+        if gain else []) + [
         f"- first round: {first:,.0f} frames/s end to end here (the record's "
         f"{RECORD_RATE:.0f} was measured with 1,200-frame batches on a quieter machine: "
         "compare the ratios of one run).",
@@ -145,7 +163,8 @@ def report(t: dict, settings: dict, repeats: int, command: str, load_before: str
         "sample and epoch the update took " + ", ".join(
             f"{t[e]['update'] / (s.epochs * s.frames_per_batch * t[e]['agents']) * 1e6:.1f} "
             f"us ({e})" for e, s in settings.items()) + " (the MLP's width and the "
-        "critic's input set it)."]
+        "critic's input set it; counted over every role-step, also for the entry that "
+        "updates on the active ones only)."]
     return out
 
 
