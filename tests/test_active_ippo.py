@@ -143,3 +143,23 @@ def test_off_it_is_benchmarls_ippo(tmp_path, collected):
     assert out.batch_size == batch.batch_size
     assert dataclasses.asdict(algorithm_config("ippo", BenchmarkSettings())).keys() >= {
         "active_only"}
+
+
+def test_models_that_mix_agents_or_steps_are_refused(tmp_path):
+    from benchmarl.experiment import Experiment
+    from benchmarl.models import GnnConfig, GruConfig, MlpConfig, SequenceModelConfig
+
+    settings = BenchmarkSettings.tuned(task="repair_three", frames=600, frames_per_batch=600,
+                                       n_envs=6, minibatch_size=200, curve_points=1).validate()
+    cfg = experiment_config(settings, tmp_path)
+    cfg.loggers, cfg.checkpoint_interval = [], 0
+    mlp = model_config(settings)
+    # a GNN's config, never built (its torch_geometric is not a dependency): the check
+    # comes before any model is
+    gnn = GnnConfig.__new__(GnnConfig)
+    for model in (GruConfig.get_from_yaml(), SequenceModelConfig(
+            model_configs=[gnn, MlpConfig.get_from_yaml()], intermediate_sizes=[16])):
+        with pytest.raises(ValueError, match="one agent's step at a time"):
+            Experiment(task=make_task(settings),
+                       algorithm_config=algorithm_config("ippo", settings), model_config=model,
+                       critic_model_config=mlp, seed=0, config=cfg)

@@ -11,14 +11,15 @@ number of agents) and sets the minibatch size so that an epoch is one pass over 
 the recipe's number of minibatches: the same optimiser steps per batch, each on the active
 steps alone.
 
-Why that is exact for IPPO with shared actor and critic parameters (both checked): each
-network sees one agent's observation at a time, so which slot of a row a step lands in
-does not matter, and an idle step is never bootstrapped from (a role is ``terminated`` on
-the step its holder changes, and done while idle), so dropping it changes no active
-step's advantage. What changes: the idle steps' terms leave the loss's means (their
-advantage is ``-V(0)``, their value target 0). Not for MAPPO: its critic reads the whole
-team's observations in their slots (and in the ladder every frame has an active role, so
-there are no whole frames to drop either).
+Why that is exact for IPPO with shared actor and critic parameters and models that read
+one agent's step at a time (MLP, deepsets over the agent's own messages; checked: no GNN
+over the agents, no recurrent model): each network sees one agent's observation at a
+time, so which slot of a row a step lands in does not matter, and an idle step is never
+bootstrapped from (a role is ``terminated`` on the step its holder changes, and done while
+idle), so dropping it changes no active step's advantage. What changes: the idle steps'
+terms leave the loss's means (their advantage is ``-V(0)``, their value target 0). Not
+for MAPPO: its critic reads the whole team's observations in their slots (and in the
+ladder every frame has an active role, so there are no whole frames to drop either).
 
 ``active_only=False`` (the default, as BenchMARL's own ``ippo.yaml`` has no such field) is
 BenchMARL's IPPO unchanged; the repair ladder's recipe sets it True
@@ -33,6 +34,7 @@ from dataclasses import dataclass
 import torch
 from benchmarl.algorithms import Ippo, IppoConfig
 from benchmarl.algorithms.common import AlgorithmConfig
+from benchmarl.models import GnnConfig
 from tensordict import TensorDict, TensorDictBase
 
 
@@ -60,14 +62,21 @@ class ActiveIppo(Ippo):
     def __init__(self, active_only: bool, **kwargs):
         super().__init__(**kwargs)
         self.active_only = active_only
-        if active_only:
-            for name, shared in (("share_policy_params (experiment)",
-                                  self.experiment_config.share_policy_params),
-                                 ("share_param_critic", self.share_param_critic)):
-                if not shared:
-                    raise ValueError(f"active_only=True needs {name} = true: with one "
-                                     "network per agent a step's slot in a packed row "
-                                     "would pick the wrong network")
+        if not active_only:
+            return
+        for name, shared in (("share_policy_params (experiment)",
+                              self.experiment_config.share_policy_params),
+                             ("share_param_critic", self.share_param_critic)):
+            if not shared:
+                raise ValueError(f"active_only=True needs {name} = true: with one network "
+                                 "per agent a step's slot in a packed row would pick the "
+                                 "wrong network")
+        parts = [part for config in (self.model_config, self.critic_model_config)
+                 for part in getattr(config, "model_configs", [config])]
+        if self.has_rnn or any(isinstance(part, GnnConfig) for part in parts):
+            raise ValueError("active_only=True needs models that read one agent's step at "
+                             "a time: a recurrent model runs through the dropped steps and "
+                             "a GNN over the group's agents would mix the steps of a row")
 
     def process_batch(self, group: str, batch: TensorDictBase) -> TensorDictBase:
         """BenchMARL's GAE on the whole batch, then (``active_only``) the active steps

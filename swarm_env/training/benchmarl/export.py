@@ -73,6 +73,12 @@ def _run_json(folder: Path, name: str) -> dict | None:
         return None
 
 
+def _benchmarl_name(config) -> str:
+    """BenchMARL's name of the algorithm ``config`` builds (``ippo`` for ActiveIppo's)."""
+    return next(c for c in config.associated_class().__mro__
+                if c.__module__.startswith("benchmarl.")).__name__.lower()
+
+
 def model_info(parts: dict, state: dict, checkpoint: str, run_folder: Path) -> dict:
     """The ``model.json`` of an export (:data:`MODEL_INFO_FIELDS`) from the config parts,
     the checkpoint's state dict, its path inside the export and the run folder."""
@@ -82,7 +88,7 @@ def model_info(parts: dict, state: dict, checkpoint: str, run_folder: Path) -> d
     result = _run_json(run_folder, "result.json") or {}
     return {
         "format": "benchmarl",
-        "algorithm": parts["algorithm_config"].associated_class().__name__.lower(),
+        "algorithm": _benchmarl_name(parts["algorithm_config"]),
         "task": f"swarm/{parts['task'].name.lower()}",
         "learners": env.get("learners", "uav"), "team_size": env.get("team_size"),
         "action_layer": env.get("action_layer", "raw"),
