@@ -1,8 +1,8 @@
-"""ActiveIppo (swarm_env.training.benchmarl.algorithms): the recipe's IPPO updates on the
-active repair roles' steps only. Checked here: the packed batch holds exactly the active
-steps, each network gives a packed step what it gave it in its own slot (so the loss terms
-of the active steps are unchanged), an epoch is one pass over them, and BenchMARL's own
-IPPO is untouched."""
+"""ActiveIppo (swarm_env.training.benchmarl.algorithms): IPPO updating on the active repair
+roles' steps only (``active_only``; off in the recipe). Checked here: the packed batch
+holds exactly the active steps, each network gives a packed step what it gave it in its
+own slot (so the loss terms of the active steps are unchanged), an epoch is one pass over
+them, models that mix agents or steps are refused, and off it is BenchMARL's IPPO."""
 
 import dataclasses
 
@@ -44,18 +44,18 @@ def _experiment(tmp_path, **fields):
 @pytest.fixture(scope="module")
 def collected(tmp_path_factory):
     """An ActiveIppo experiment on repair_three and one collected batch (idle roles in it)."""
-    experiment = _experiment(tmp_path_factory.mktemp("active"))
+    experiment = _experiment(tmp_path_factory.mktemp("active"), active_only=True)
     stepper = Stepper(experiment)
     batch = stepper.collect().detach()
     yield experiment, batch.exclude(*experiment._get_excluded_keys(GROUP))
     stepper.close()
 
 
-def test_the_recipe_turns_it_on_and_benchmarls_ippo_stays_as_it_was():
+def test_it_is_off_unless_asked_for():
+    # the recipe's IPPO and BenchMARL's own ippo.yaml (the first round's) leave it off
     algorithm, _, _ = sb.tuned_configs("ippo")
-    assert isinstance(algorithm, ActiveIppoConfig) and algorithm.active_only
-    assert BenchmarkSettings.tuned().algorithm_fields["ippo"]["active_only"] is True
-    # BenchMARL's own ippo.yaml (the first round's IPPO) has no such field: off
+    assert isinstance(algorithm, ActiveIppoConfig) and not algorithm.active_only
+    assert "active_only" not in BenchmarkSettings.tuned().algorithm_fields["ippo"]
     assert ActiveIppoConfig.get_from_yaml().active_only is False
     assert algorithm_config("ippo", BenchmarkSettings()).active_only is False
 
@@ -133,11 +133,11 @@ def test_an_epoch_is_one_pass_over_the_packed_steps(collected):
 
 def test_separate_networks_per_agent_are_refused(tmp_path):
     with pytest.raises(ValueError, match="share_param_critic"):
-        _experiment(tmp_path, share_param_critic=False)
+        _experiment(tmp_path, active_only=True, share_param_critic=False)
 
 
 def test_off_it_is_benchmarls_ippo(tmp_path, collected):
-    experiment = _experiment(tmp_path, active_only=False)
+    experiment = _experiment(tmp_path)
     _, batch = collected
     out = experiment.algorithm.process_batch(GROUP, batch.clone())
     assert out.batch_size == batch.batch_size
@@ -161,5 +161,7 @@ def test_models_that_mix_agents_or_steps_are_refused(tmp_path):
             model_configs=[gnn, MlpConfig.get_from_yaml()], intermediate_sizes=[16])):
         with pytest.raises(ValueError, match="one agent's step at a time"):
             Experiment(task=make_task(settings),
-                       algorithm_config=algorithm_config("ippo", settings), model_config=model,
+                       algorithm_config=dataclasses.replace(algorithm_config("ippo", settings),
+                                                            active_only=True),
+                       model_config=model,
                        critic_model_config=mlp, seed=0, config=cfg)

@@ -139,20 +139,20 @@ def test_marl_recipes_quick_run_puts_the_tuned_recipe_beside_the_first_round(tmp
                                                                             capsys):
     """bench/bench_marl.py --recipes end to end in quick mode (no timing assertions): the
     first round's MAPPO batches all 36 UAVs of a swarm, the tuned recipe's MAPPO and IPPO
-    only the 8 repair roles, IPPO beside itself with every role-step in the update;
+    only the 8 repair roles, IPPO beside itself updating on the active roles' steps only;
     --envs/--steps do not apply to it (one-line error)."""
     pytest.importorskip("benchmarl")
     module = load_script("bench/bench_marl.py")
     out = tmp_path / "recipes.md"
     result = module.main(["--recipes", "--quick", "--output", str(out)])
     assert {e: r["agents"] for e, r in result.items()} == {
-        "first-round": 36, "tuned-mappo": 8, "tuned-ippo-all-steps": 8, "tuned-ippo": 8}
+        "first-round": 36, "tuned-mappo": 8, "tuned-ippo": 8, "tuned-ippo-active": 8}
     assert all(r["collection"] > 0 and r["update"] > 0 for r in result.values())
     from swarm_env.benchmarking.marl_recipes import recipe_settings
 
-    active = {e: s.algorithm_fields["ippo"]["active_only"]
+    active = {e: s.algorithm_fields["ippo"].get("active_only", False)
               for e, s in recipe_settings(quick=True).items() if "ippo" in e}
-    assert active == {"tuned-ippo-all-steps": False, "tuned-ippo": True}
+    assert active == {"tuned-ippo": False, "tuned-ippo-active": True}
     text = out.read_text()
     assert "`swarm/repair_suite`, 8 roles" in text and "goal >= 3x" in text
     assert "IPPO on the active roles' steps only: update" in text

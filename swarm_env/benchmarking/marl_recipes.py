@@ -8,11 +8,10 @@ MLP (:class:`~swarm_env.training.benchmarl.benchmark.BenchmarkSettings`):
   of the 36 UAVs of a swarm is an agent of the batch;
 - ``tuned-mappo`` and ``tuned-ippo``: MAPPO and IPPO on ``swarm/repair_suite`` with the
   tuned recipe (``BenchmarkSettings.tuned()``): the learners are the swarm's repair roles
-  (a team of 8), so the passive formation UAVs' steps stay out of the update, and IPPO's
-  update skips the idle roles' steps too (``active_only``,
-  :class:`~swarm_env.training.benchmarl.algorithms.ActiveIppo`);
-- ``tuned-ippo-all-steps``: the same IPPO with every role-step in the update
-  (``active_only=False``, how the recipe trained before ActiveIppo).
+  (a team of 8), so the passive formation UAVs' steps stay out of the update;
+- ``tuned-ippo-active``: the same IPPO updating on the active roles' steps only
+  (``active_only=True``, :class:`~swarm_env.training.benchmarl.algorithms.ActiveIppo`;
+  not the recipe: it learned worse, docs/benchmark.md).
 
 Each repeat, per entry in turn, one BenchMARL iteration split as
 :class:`~swarm_env.benchmarking.marl.Stepper` does (a collection of a batch, then the
@@ -32,16 +31,15 @@ from swarm_env.benchmarking.harness import header
 from swarm_env.benchmarking.marl import MARL_VERSIONED, Stepper
 
 RECIPES = {"first-round": ("mappo", "first", {}), "tuned-mappo": ("mappo", "tuned", {}),
-           "tuned-ippo-all-steps": ("ippo", "tuned", {"active_only": False}),
-           "tuned-ippo": ("ippo", "tuned", {})}
+           "tuned-ippo": ("ippo", "tuned", {}),
+           "tuned-ippo-active": ("ippo", "tuned", {"active_only": True})}
 """Entry -> (BenchMARL algorithm, recipe: ``first`` = ``BenchmarkSettings()``, ``tuned`` =
 ``BenchmarkSettings.tuned()``, the algorithm's fields changed from that recipe)."""
 LABELS = {"first-round": "first round: MAPPO, `swarm/train`, 36 agents",
           "tuned-mappo": "tuned: MAPPO, `swarm/repair_suite`, 8 roles",
-          "tuned-ippo-all-steps": "tuned: IPPO, `swarm/repair_suite`, 8 roles, every "
-                                  "role-step in the update",
-          "tuned-ippo": "tuned: IPPO, `swarm/repair_suite`, 8 roles, active roles' steps "
-                        "only (the recipe)"}
+          "tuned-ippo": "tuned: IPPO, `swarm/repair_suite`, 8 roles",
+          "tuned-ippo-active": "IPPO as tuned, the update on the active roles' steps only "
+                               "(`active_only`)"}
 RECORD_RATE = 950.0
 """End-to-end frames/s of the first round's native MAPPO in the record of
 ``bench/RESULTS_MARL.md`` (issue 22's baseline; goal: 3x)."""
@@ -141,8 +139,8 @@ def report(t: dict, settings: dict, repeats: int, command: str, load_before: str
                    f"{s.frames_per_batch / v['collection']:,.0f} | {rate[e]:,.0f} | "
                    f"{v['update'] / total:.0%} |")
     first = rate["first-round"]
-    gain = (t["tuned-ippo-all-steps"]["update"] / t["tuned-ippo"]["update"]
-            if {"tuned-ippo", "tuned-ippo-all-steps"} <= set(t) else None)
+    gain = (t["tuned-ippo"]["update"] / t["tuned-ippo-active"]["update"]
+            if {"tuned-ippo", "tuned-ippo-active"} <= set(t) else None)
     out += [""] + [
         f"- {LABELS[e]}: {rate[e]:,.0f} frames/s end to end, {rate[e] / first:.2f}x the "
         f"first round measured here and {rate[e] / RECORD_RATE:.2f}x the record's "
@@ -151,7 +149,8 @@ def report(t: dict, settings: dict, repeats: int, command: str, load_before: str
         for e in t if e != "first-round"] + ([
         f"- IPPO on the active roles' steps only: update {gain:.2f}x faster than "
         "with every role-step, end to end "
-        f"{rate['tuned-ippo'] / rate['tuned-ippo-all-steps']:.2f}x (the same collection)"]
+        f"{rate['tuned-ippo-active'] / rate['tuned-ippo']:.2f}x (the same collection; not "
+        "the recipe, as it learned worse: docs/benchmark.md)"]
         if gain else []) + [
         f"- first round: {first:,.0f} frames/s end to end here (the record's "
         f"{RECORD_RATE:.0f} was measured with 1,200-frame batches on a quieter machine: "

@@ -22,9 +22,14 @@ for MAPPO: its critic reads the whole team's observations in their slots (and in
 ladder every frame has an active role, so there are no whole frames to drop either).
 
 ``active_only=False`` (the default, as BenchMARL's own ``ippo.yaml`` has no such field) is
-BenchMARL's IPPO unchanged; the repair ladder's recipe sets it True
-(:mod:`swarm_env.training.benchmarl.recipe`). The hydra schema is ``swarm_ippo_config``
-(``conf/algorithm/ippo.yaml`` of :mod:`swarm_env.benchmarl`).
+BenchMARL's IPPO unchanged, and the repair ladder's recipe leaves it so: with it on, the
+update is about 2.2x faster but the learning is not the same (docs/benchmark.md: on 5
+training seeds of ``repair_suite`` the deterministic policies collided about 6x as often
+and three of the five left far more strikes unrestored). Each step's loss terms are
+exact; the optimiser's path is not (its gradients are means over other sets of steps), and
+why that path learns worse is not established here. The hydra schema is
+``swarm_ippo_config`` (``conf/algorithm/ippo.yaml`` of :mod:`swarm_env.benchmarl`):
+``algorithm.active_only=true`` turns it on.
 """
 
 from __future__ import annotations

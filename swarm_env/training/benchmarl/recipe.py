@@ -90,9 +90,10 @@ ALGORITHMS = {
     # with it MAPPO did not repair at all in 300k frames (docs/benchmark.md); one critic per
     # role, each on the team's observations
     "mappo": {**_PPO, "share_param_critic": False},
-    # the update on the active roles' steps only (training.benchmarl.algorithms.ActiveIppo):
-    # exact for IPPO's shared networks, about 2.3x faster an update (bench/bench_marl.py)
-    "ippo": {**_PPO, "active_only": True},
+    # BenchMARL's IPPO (ActiveIppo with active_only false). active_only=true, the update on
+    # the active roles' steps only, is about 2.2x faster an update but learned worse: on 5
+    # seeds its policies collided about 6x as often (docs/benchmark.md)
+    "ippo": dict(_PPO),
     # the same per-role critic for MASAC: BenchMARL's shared centralised Q gives every role
     # one value of the team's observations and actions. Entropy weight 0.01, not 1: a
     # role's rewards are a few hundredths per step, so at alpha 1 the entropy bonus outweighed

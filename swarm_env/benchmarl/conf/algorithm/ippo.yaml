@@ -13,4 +13,3 @@ lmbda: 0.95
 scale_mapping: "biased_softplus_1.0"
 use_tanh_normal: true
 minibatch_advantage: false
-active_only: true
