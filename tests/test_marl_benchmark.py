@@ -202,6 +202,8 @@ def test_tiny_run_end_to_end(tmp_path, swarm_tasks):
     results = run_benchmark(settings, tmp_path, progress=None)
     run = results["runs"]["mappo"][0]
     assert run["frames"] == 600 and [p["frames"] for p in run["curve"]] == [600]
+    # the training episodes of the one batch are recorded at its end, not a batch later
+    assert [p["frames"] for p in run["training_curve"]] == [600]
     assert len(run["scores"]["single"]["hole_seconds"]) == 1 and not run["resumed"]
     result = run_dir(tmp_path, "mappo", 0) / "result.json"
     assert result.is_file()

@@ -321,7 +321,7 @@ class HeldOutCurveCallback(_Callback):
         if scores:
             path = Path(self.folder) / "training_curve.json"
             curve = json.loads(path.read_text()) if path.is_file() else []
-            curve.append({"frames": int(self.experiment.total_frames) + batch.numel(),
+            curve.append({"frames": int(self.experiment.total_frames),  # batch included
                           "episodes": len(scores),
                           **{m: float(np.mean([s[m] for s in scores])) for m in METRICS}})
             write_json(path, curve)
