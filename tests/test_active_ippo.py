@@ -131,6 +131,17 @@ def test_an_epoch_is_one_pass_over_the_packed_steps(collected):
     assert key(seen) == key(packed.get((GROUP, "observation")))
 
 
+def test_a_batch_without_an_active_step_is_kept_whole_and_sampled_as_benchmarl_does(
+        collected):
+    experiment, batch = collected
+    experiment.algorithm.process_batch(GROUP, batch.clone())  # packs: smaller minibatches
+    idle = batch.clone()
+    idle.set((GROUP, "mask"), torch.zeros_like(idle.get((GROUP, "mask"))))
+    out = experiment.algorithm.process_batch(GROUP, idle)
+    assert out.batch_size == batch.batch_size
+    assert experiment.replay_buffers[GROUP].batch_size == 200  # the recipe's minibatch
+
+
 def test_separate_networks_per_agent_are_refused(tmp_path):
     with pytest.raises(ValueError, match="share_param_critic"):
         _experiment(tmp_path, active_only=True, share_param_critic=False)

@@ -93,15 +93,16 @@ class ActiveIppo(Ippo):
         if (group, "mask") not in batch.keys(True):
             raise KeyError(f"active_only=True needs the observation entry ({group!r}, "
                            "'mask'): which agents act on a step")
+        config = self.experiment_config
+        minibatch = config.train_minibatch_size(self.on_policy)
+        buffer = self.experiment.replay_buffers[group]
         if not batch.get((group, "mask")).any():
+            buffer._batch_size = minibatch  # the whole batch, sampled as BenchMARL does
             return batch
         packed = pack_active(batch, group)
-        config = self.experiment_config
-        minibatches = -(-config.train_batch_size(self.on_policy)
-                        // config.train_minibatch_size(self.on_policy))
-        buffer = self.experiment.replay_buffers[group]
         # an on-policy buffer holds one batch: empty it so no row of the last one stays,
         # and sample a pass over the packed rows in the recipe's number of minibatches
+        minibatches = -(-config.train_batch_size(self.on_policy) // minibatch)
         buffer.empty()
         buffer._batch_size = -(-packed.batch_size[0] // minibatches)
         return packed
