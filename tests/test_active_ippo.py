@@ -25,20 +25,21 @@ from swarm_env.training.benchmarl.benchmark import (  # noqa: E402
 GROUP = "repair"
 
 
-def _experiment(tmp_path, **fields):
+def _experiment(tmp_path, model=None, **fields):
+    """A small IPPO experiment on repair_three with ``fields`` set on its algorithm config;
+    ``model``: the actor's model config (default the recipe's MLP, also the critic's)."""
     from benchmarl.experiment import Experiment
 
     torch.manual_seed(0)
     settings = BenchmarkSettings.tuned(task="repair_three", algorithms=("ippo",), seeds=(0,),
                                        frames=1_200, frames_per_batch=600, n_envs=6,
                                        minibatch_size=200, epochs=2, curve_points=1).validate()
-    config = algorithm_config("ippo", settings)
-    for key, value in fields.items():
-        setattr(config, key, value)
+    config = dataclasses.replace(algorithm_config("ippo", settings), **fields)
     cfg = experiment_config(settings, tmp_path)
     cfg.loggers, cfg.checkpoint_interval = [], 0
+    mlp = model_config(settings)
     return Experiment(task=make_task(settings), algorithm_config=config,
-                      model_config=model_config(settings), seed=0, config=cfg)
+                      model_config=model or mlp, critic_model_config=mlp, seed=0, config=cfg)
 
 
 @pytest.fixture(scope="module")
@@ -157,22 +158,12 @@ def test_off_it_is_benchmarls_ippo(tmp_path, collected):
 
 
 def test_models_that_mix_agents_or_steps_are_refused(tmp_path):
-    from benchmarl.experiment import Experiment
     from benchmarl.models import GnnConfig, GruConfig, MlpConfig, SequenceModelConfig
 
-    settings = BenchmarkSettings.tuned(task="repair_three", frames=600, frames_per_batch=600,
-                                       n_envs=6, minibatch_size=200, curve_points=1).validate()
-    cfg = experiment_config(settings, tmp_path)
-    cfg.loggers, cfg.checkpoint_interval = [], 0
-    mlp = model_config(settings)
     # a GNN's config, never built (its torch_geometric is not a dependency): the check
     # comes before any model is
     gnn = GnnConfig.__new__(GnnConfig)
     for model in (GruConfig.get_from_yaml(), SequenceModelConfig(
             model_configs=[gnn, MlpConfig.get_from_yaml()], intermediate_sizes=[16])):
         with pytest.raises(ValueError, match="one agent's step at a time"):
-            Experiment(task=make_task(settings),
-                       algorithm_config=dataclasses.replace(algorithm_config("ippo", settings),
-                                                            active_only=True),
-                       model_config=model,
-                       critic_model_config=mlp, seed=0, config=cfg)
+            _experiment(tmp_path, model=model, active_only=True)
