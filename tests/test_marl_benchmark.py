@@ -301,3 +301,30 @@ def test_checkpoints_are_atomic_and_a_damaged_one_falls_back(tmp_path, monkeypat
     assert heard and "checkpoint_1800.pt" in heard[0]
     (tmp_path / "exp" / "checkpoints" / "checkpoint_1200.pt").write_bytes(b"")
     assert latest_checkpoint(tmp_path) is None  # nothing loads: the run starts again
+
+
+def test_locked_specs_build_the_step_bookkeeping_once_and_collect_the_same_data(
+        tmp_path, swarm_tasks):
+    from swarm_env.benchmarking.marl import Stepper
+    from swarm_env.benchmarking.marl_recipes import make_experiment
+
+    settings = BenchmarkSettings.tuned(task="repair_three", algorithms=("ippo",), seeds=(0,),
+                                       frames=1_200, frames_per_batch=600, n_envs=6,
+                                       minibatch_size=200, epochs=1, curve_points=1,
+                                       max_cycles=60).validate()
+    batches = {}
+    for locked in (True, False):
+        experiment = make_experiment("tuned-ippo", settings, tmp_path / str(locked))
+        env = experiment.collector.env
+        assert env.is_spec_locked  # the benchmark's experiments come locked
+        if not locked:
+            env.set_spec_lock_(False)  # TorchRL's TransformedEnv as BenchMARL builds it
+        assert (env._step_mdp is env._step_mdp) is locked  # built once, or at every step
+        stepper = Stepper(experiment)
+        batches[locked] = [stepper.collect() for _ in range(2)]
+        stepper.close()
+    assert all(b["next", "done"].any() for b in batches[True])  # episodes ended and reset
+    for fast, slow in zip(batches[True], batches[False]):
+        assert set(fast.keys(True, True)) == set(slow.keys(True, True))
+        for key in fast.keys(True, True):
+            assert torch.equal(fast[key], slow[key]), key

@@ -42,6 +42,7 @@ def make_experiment(entry: str, settings, folder: Path):
         experiment_config,
         model_config,
     )
+    from swarm_env.training.benchmarl.experiments import lock_env_specs
     from swarm_env.training.benchmarl.tasks import get_task
 
     if entry == "native":
@@ -55,8 +56,10 @@ def make_experiment(entry: str, settings, folder: Path):
     cfg.loggers = []
     cfg.checkpoint_interval = 0
     folder.mkdir(parents=True, exist_ok=True)
-    return Experiment(task=task, algorithm_config=algorithm_config("mappo"),
-                      model_config=model_config(settings), seed=0, config=cfg)
+    experiment = Experiment(task=task, algorithm_config=algorithm_config("mappo"),
+                            model_config=model_config(settings), seed=0, config=cfg)
+    lock_env_specs(experiment)  # every entry alike, as agents/marl_benchmark.py trains
+    return experiment
 
 
 class Stepper:

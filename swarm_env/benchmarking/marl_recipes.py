@@ -75,14 +75,17 @@ def make_experiment(entry: str, settings, folder: Path):
         make_task,
         model_config,
     )
+    from swarm_env.training.benchmarl.experiments import lock_env_specs
 
     cfg = experiment_config(settings, folder)
     cfg.loggers = []
     cfg.checkpoint_interval = 0
     folder.mkdir(parents=True, exist_ok=True)
-    return Experiment(task=make_task(settings),
-                      algorithm_config=algorithm_config(RECIPES[entry][0], settings),
-                      model_config=model_config(settings), seed=0, config=cfg)
+    experiment = Experiment(task=make_task(settings),
+                            algorithm_config=algorithm_config(RECIPES[entry][0], settings),
+                            model_config=model_config(settings), seed=0, config=cfg)
+    lock_env_specs(experiment)  # as agents/marl_benchmark.py trains
+    return experiment
 
 
 def agents_per_frame(experiment) -> int:

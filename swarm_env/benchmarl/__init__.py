@@ -37,9 +37,10 @@ learns from scratch, with its tuned recipe (:mod:`swarm_env.training.benchmarl.r
 shipped as this package's hydra configs and loaded by :func:`tuned_configs`::
 
     algorithm, experiment, model = tuned_configs("ippo")
-    Experiment(task=SwarmTask.REPAIR_SUITE.get_from_yaml(), algorithm_config=algorithm,
-               model_config=model, critic_model_config=model, seed=0,
-               config=experiment).run()
+    run = Experiment(task=SwarmTask.REPAIR_SUITE.get_from_yaml(), algorithm_config=algorithm,
+                     model_config=model, critic_model_config=model, seed=0, config=experiment)
+    lock_env_specs(run)  # optional: the same data, about 15 % faster collection
+    run.run()
 
 The hydra runner: ``python -m swarm_env.benchmarl algorithm=ippo task=swarm/repair_suite``
 (BenchMARL's ``benchmarl/run.py`` with this package's config folder first on the search
@@ -70,6 +71,7 @@ except ImportError as exc:  # pragma: no cover - exercised only without the extr
 from swarm_env.envs.torchrl import SwarmTorchRLEnv
 from swarm_env.scenarios import COMM_SCENARIOS, SCENARIOS, TRAINING_SCENARIOS
 from swarm_env.training.benchmarl.algorithms import ActiveIppoConfig
+from swarm_env.training.benchmarl.experiments import lock_env_specs
 
 ENV_NAME = "swarm"
 """The environment's name in BenchMARL (``task=swarm/<task>``)."""
@@ -268,4 +270,4 @@ def tuned_configs(algorithm: str):
 
 
 __all__ = ["CONF_DIR", "ENV_NAME", "SwarmTask", "SwarmTaskClass", "TaskConfig",
-           "tuned_configs"]
+           "lock_env_specs", "tuned_configs"]

@@ -15,7 +15,7 @@ except ImportError as exc:  # pragma: no cover - exercised only without the extr
     raise ImportError("python -m swarm_env.benchmarl needs BenchMARL and hydra: pip install "
                       f"-e '.[marl]' (missing: {exc.name})") from exc
 
-from swarm_env.benchmarl import CONF_DIR
+from swarm_env.benchmarl import CONF_DIR, lock_env_specs
 
 
 @hydra.main(version_base=None, config_path=str(CONF_DIR), config_name="config")
@@ -27,7 +27,9 @@ def main(cfg: DictConfig) -> None:
     choices = HydraConfig.get().runtime.choices
     print(f"\nAlgorithm: {choices.algorithm}, Task: {choices.task}\n")
     print(OmegaConf.to_yaml(cfg))
-    load_experiment_from_hydra(cfg, task_name=choices.task).run()
+    experiment = load_experiment_from_hydra(cfg, task_name=choices.task)
+    lock_env_specs(experiment)
+    experiment.run()
 
 
 if __name__ == "__main__":

@@ -47,6 +47,7 @@ import numpy as np
 from swarm_env.config import EnvConfig, make_config
 from swarm_env.envs.layers.registry import DEFAULT_ACTION_LAYER, layer_settings
 from swarm_env.scenarios import EVAL_SEEDS, SUITE, VALIDATION_SEEDS, get_scenario
+from swarm_env.training.benchmarl.experiments import lock_env_specs
 from swarm_env.training.benchmarl.models import MODELS, model_config
 from swarm_env.training.benchmarl.recipe import tuned_settings
 from swarm_env.training.benchmarl.runs import (
@@ -362,6 +363,7 @@ def _experiment(algorithm: str, seed: int, settings: BenchmarkSettings, folder: 
                                 config=experiment_config(settings, folder),
                                 callbacks=[HeldOutCurveCallback(settings, str(folder))])
     make_checkpoints_atomic(experiment)
+    lock_env_specs(experiment)
     return experiment, checkpoint is not None
 
 
@@ -389,7 +391,6 @@ def train_and_evaluate(algorithm: str, seed: int, settings: BenchmarkSettings,
                           settings.eval_seeds(), **settings.grid())
     validation = suite_scores(lambda config, s: policy, settings.scenarios,
                               settings.validation_seeds(), **settings.grid())
-    group = next(iter(experiment.group_map))
     curves = {name: json.loads((folder / f"{name}.json").read_text())
               if (folder / f"{name}.json").is_file() else []
               for name in ("curve", "training_curve")}
@@ -399,7 +400,7 @@ def train_and_evaluate(algorithm: str, seed: int, settings: BenchmarkSettings,
         "curve": curves["curve"], "training_curve": curves["training_curve"],
         "wall_time": {"train": train_time, "final_eval": time.perf_counter() - eval_started,
                       **timers(folder)},
-        "train_returns": training_returns(folder, group),
+        "train_returns": training_returns(folder, next(iter(experiment.group_map))),
         "resumed": resumed,
         "settings": settings.to_json(),
     }
@@ -423,8 +424,7 @@ def run_benchmark(settings: BenchmarkSettings, out: str | Path,
                 check_run_key(folder, settings, algorithm)
     references = reference_scores(settings, out, progress)
     runs = {}
-    total = len(settings.algorithms) * len(settings.seeds)
-    done = 0
+    total, done = len(settings.algorithms) * len(settings.seeds), 0
     for algorithm in settings.algorithms:
         for seed in settings.seeds:
             done += 1
