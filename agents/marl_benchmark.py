@@ -26,7 +26,6 @@ Needs the ``marl`` extra (``pip install 'swarm-env[marl]'``).
 from __future__ import annotations
 
 import dataclasses
-import os
 import sys
 
 from swarm_env.cli import ArgumentParser, add_output, check_outputs, positive_int, run_cli
@@ -61,8 +60,10 @@ def run(settings: BenchmarkSettings, out: str, report: str | None = None,
     """Run (or resume) the benchmark of ``settings`` in ``out``; write the report files."""
     import swarm_env.benchmarl  # noqa: F401  (registers the BenchMARL swarm tasks)
     from swarm_env.training.benchmarl.benchmark import run_benchmark
+    from swarm_env.training.benchmarl.experiments import progress_bar
 
-    results = run_benchmark(settings, out, progress=print if progress else None)
+    with progress_bar(shown=progress):
+        results = run_benchmark(settings, out, progress=print if progress else None)
     from swarm_env.training.benchmarl.report import write_report
     paths = write_report(results, out, report_path=report, plot_dir=plots)
     if progress:
@@ -136,8 +137,6 @@ def main(argv=None) -> dict:
     """Run or resume the benchmark (``--help``); returns the results."""
     p = build_parser()
     args = p.parse_args(argv)
-    if args.no_progress:
-        os.environ["TQDM_DISABLE"] = "1"  # BenchMARL's progress bar
     check_outputs(p, args)
     settings = settings_of(args)
     try:

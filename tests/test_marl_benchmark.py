@@ -328,3 +328,19 @@ def test_locked_specs_build_the_step_bookkeeping_once_and_collect_the_same_data(
         assert set(fast.keys(True, True)) == set(slow.keys(True, True))
         for key in fast.keys(True, True):
             assert torch.equal(fast[key], slow[key]), key
+
+
+
+def test_no_progress_turns_benchmarls_iteration_bar_off_inside_the_run_only(
+        monkeypatch, swarm_tasks):
+    from benchmarl.experiment import experiment
+
+    from swarm_env.training.benchmarl.experiments import progress_bar
+
+    monkeypatch.setenv("TQDM_DISABLE", "1")  # what --no-progress set before: no effect
+    assert not experiment.tqdm(total=2).disable
+    with progress_bar(shown=False):
+        assert experiment.tqdm(total=2).disable
+    assert not experiment.tqdm(total=2).disable
+    with progress_bar(shown=True):
+        assert not experiment.tqdm(total=2).disable
