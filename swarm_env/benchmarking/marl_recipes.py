@@ -11,7 +11,11 @@ MLP (:class:`~swarm_env.training.benchmarl.benchmark.BenchmarkSettings`):
   (a team of 8), so the passive formation UAVs' steps stay out of the update;
 - ``tuned-ippo-active``: the same IPPO updating on the active roles' steps only
   (``active_only=True``, :class:`~swarm_env.training.benchmarl.algorithms.ActiveIppo`;
-  not the recipe: it learned worse, docs/benchmark.md).
+  not the recipe: it learned worse, docs/benchmark.md);
+- ``tuned-ippo-unlocked``: the recipe's IPPO with its env's specs left unlocked, as
+  BenchMARL builds it (every other entry is locked,
+  :func:`~swarm_env.training.benchmarl.experiments.lock_env_specs`, as the MARL benchmark
+  trains): the peer of the lock's gain.
 
 Each repeat, per entry in turn, one BenchMARL iteration split as
 :class:`~swarm_env.benchmarking.marl.Stepper` does (a collection of a batch, then the
@@ -30,16 +34,21 @@ from pathlib import Path
 from swarm_env.benchmarking.harness import header
 from swarm_env.benchmarking.marl import MARL_VERSIONED, Stepper
 
-RECIPES = {"first-round": ("mappo", "first", {}), "tuned-mappo": ("mappo", "tuned", {}),
-           "tuned-ippo": ("ippo", "tuned", {}),
-           "tuned-ippo-active": ("ippo", "tuned", {"active_only": True})}
+RECIPES = {"first-round": ("mappo", "first", {}, True),
+           "tuned-mappo": ("mappo", "tuned", {}, True),
+           "tuned-ippo": ("ippo", "tuned", {}, True),
+           "tuned-ippo-active": ("ippo", "tuned", {"active_only": True}, True),
+           "tuned-ippo-unlocked": ("ippo", "tuned", {}, False)}
 """Entry -> (BenchMARL algorithm, recipe: ``first`` = ``BenchmarkSettings()``, ``tuned`` =
-``BenchmarkSettings.tuned()``, the algorithm's fields changed from that recipe)."""
+``BenchmarkSettings.tuned()``, the algorithm's fields changed from that recipe, whether
+the env's specs are locked)."""
 LABELS = {"first-round": "first round: MAPPO, `swarm/train`, 36 agents",
           "tuned-mappo": "tuned: MAPPO, `swarm/repair_suite`, 8 roles",
           "tuned-ippo": "tuned: IPPO, `swarm/repair_suite`, 8 roles",
           "tuned-ippo-active": "IPPO as tuned, the update on the active roles' steps only "
-                               "(`active_only`)"}
+                               "(`active_only`)",
+          "tuned-ippo-unlocked": "IPPO as tuned, the env's specs unlocked (BenchMARL's "
+                                 "default)"}
 RECORD_RATE = 950.0
 """End-to-end frames/s of the first round's native MAPPO in the record of
 ``bench/RESULTS_MARL.md`` (issue 22's baseline; goal: 3x)."""
@@ -51,7 +60,7 @@ def recipe_settings(quick: bool = False) -> dict:
 
     base = {"first": BenchmarkSettings(), "tuned": BenchmarkSettings.tuned()}
     out = {}
-    for entry, (algorithm, recipe, changed) in RECIPES.items():
+    for entry, (algorithm, recipe, changed, _) in RECIPES.items():
         settings = base[recipe]
         if changed:
             fields = {**settings.algorithm_fields,
@@ -84,7 +93,8 @@ def make_experiment(entry: str, settings, folder: Path):
     experiment = Experiment(task=make_task(settings),
                             algorithm_config=algorithm_config(RECIPES[entry][0], settings),
                             model_config=model_config(settings), seed=0, config=cfg)
-    lock_env_specs(experiment)  # as agents/marl_benchmark.py trains
+    if RECIPES[entry][3]:
+        lock_env_specs(experiment)  # as agents/marl_benchmark.py trains
     return experiment
 
 
@@ -154,7 +164,12 @@ def report(t: dict, settings: dict, repeats: int, command: str, load_before: str
         "with every role-step, end to end "
         f"{rate['tuned-ippo-active'] / rate['tuned-ippo']:.2f}x (the same collection; not "
         "the recipe, as it learned worse: docs/benchmark.md)"]
-        if gain else []) + [
+        if gain else []) + ([
+        f"- the env's specs locked (`lock_env_specs`): collection "
+        f"{t['tuned-ippo-unlocked']['collection'] / t['tuned-ippo']['collection']:.2f}x "
+        "faster than unlocked, end to end "
+        f"{rate['tuned-ippo'] / rate['tuned-ippo-unlocked']:.2f}x (the same data)"]
+        if {"tuned-ippo", "tuned-ippo-unlocked"} <= set(t) else []) + [
         f"- first round: {first:,.0f} frames/s end to end here (the record's "
         f"{RECORD_RATE:.0f} was measured with 1,200-frame batches on a quieter machine: "
         "compare the ratios of one run).",
