@@ -92,7 +92,8 @@ ALGORITHMS = {
     "mappo": {**_PPO, "share_param_critic": False},
     # BenchMARL's IPPO (ActiveIppo with active_only false). active_only=true, the update on
     # the active roles' steps only, is about 2.2x faster an update but learned worse: on 5
-    # seeds its policies collided about 6x as often (docs/benchmark.md)
+    # seeds its policies collided about 6x as often; at lr 1e-4 they did not, but restored
+    # fewer strikes at 300k frames (docs/benchmark.md)
     "ippo": dict(_PPO),
     # the same per-role critic for MASAC: BenchMARL's shared centralised Q gives every role
     # one value of the team's observations and actions. Entropy weight 0.01, not 1: a
