@@ -157,8 +157,11 @@ def test_marl_recipes_quick_run_puts_the_tuned_recipe_beside_the_first_round(tmp
               for e, s in settings.items() if "ippo" in e}
     assert active == {"tuned-ippo": False, "tuned-ippo-active": True,
                       "tuned-ippo-unlocked": False}
-    locked = {e: make_experiment(e, settings[e], tmp_path / e).collector.env.is_spec_locked
-              for e in ("tuned-ippo", "tuned-ippo-unlocked")}
+    built = {e: make_experiment(e, settings[e], tmp_path / e)
+             for e in ("tuned-ippo", "tuned-ippo-unlocked")}
+    locked = {e: experiment.collector.env.is_spec_locked for e, experiment in built.items()}
+    for experiment in built.values():
+        experiment.close()
     assert locked == {"tuned-ippo": True, "tuned-ippo-unlocked": False}
     text = out.read_text()
     assert "`swarm/repair_suite`, 8 roles" in text and "goal >= 3x" in text

@@ -330,7 +330,6 @@ def test_locked_specs_build_the_step_bookkeeping_once_and_collect_the_same_data(
             assert torch.equal(fast[key], slow[key]), key
 
 
-
 def test_no_progress_turns_benchmarls_iteration_bar_off_inside_the_run_only(
         monkeypatch, swarm_tasks):
     from benchmarl.experiment import experiment

@@ -28,7 +28,6 @@ def lock_env_specs(experiment) -> None:
             env.set_spec_lock_(True)
 
 
-
 @contextmanager
 def progress_bar(shown: bool):
     """BenchMARL's iteration bar on, or off (``shown`` False), inside the block; as it
