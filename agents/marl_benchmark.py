@@ -44,7 +44,7 @@ LEGACY = BenchmarkSettings()
 FLAGS = {"frames": "frames", "frames_per_batch": "frames_per_batch", "envs": "n_envs",
          "scenarios": "scenarios", "episodes": "episodes", "eval_seed": "eval_seed",
          "curve_points": "curve_points", "curve_episodes": "curve_episodes",
-         "rows": "rows", "cols": "cols"}
+         "rows": "rows", "cols": "cols", "torch_threads": "torch_threads"}
 """Flag (argparse dest) -> the BenchmarkSettings field it overrides."""
 
 
@@ -114,6 +114,10 @@ def build_parser() -> ArgumentParser:
                         f"{BenchmarkSettings.rows})")
     p.add_argument("--cols", type=positive_int, default=None,
                    help=f"formation grid columns (default {BenchmarkSettings.cols})")
+    p.add_argument("--torch-threads", type=positive_int, default=None,
+                   help="torch's threads while training (default 1: the documented runs' "
+                        "numbers, and two runs side by side on 2 cores; 2 makes one run's "
+                        "update about 1.5x faster on 2 cores, with other bits)")
     add_output(p, "--report", metavar="PATH", suffix=".md",
                help="the markdown report (default OUT/report.md)")
     add_output(p, "--plots", metavar="DIR", directory=True,

@@ -140,15 +140,15 @@ def test_marl_recipes_quick_run_puts_the_tuned_recipe_beside_the_first_round(tmp
     """bench/bench_marl.py --recipes end to end in quick mode (no timing assertions): the
     first round's MAPPO batches all 36 UAVs of a swarm, the tuned recipe's MAPPO and IPPO
     only the 8 repair roles, IPPO beside itself updating on the active roles' steps only
-    and with its env's specs unlocked; --envs/--steps do not apply to it (one-line
-    error)."""
+    and with its env's specs unlocked, and with 2 torch threads; --envs/--steps do not
+    apply to it (one-line error)."""
     pytest.importorskip("benchmarl")
     module = load_script("bench/bench_marl.py")
     out = tmp_path / "recipes.md"
     result = module.main(["--recipes", "--quick", "--output", str(out)])
     assert {e: r["agents"] for e, r in result.items()} == {
         "first-round": 36, "tuned-mappo": 8, "tuned-ippo": 8, "tuned-ippo-active": 8,
-        "tuned-ippo-unlocked": 8}
+        "tuned-ippo-unlocked": 8, "tuned-ippo-2-threads": 8}
     assert all(r["collection"] > 0 and r["update"] > 0 for r in result.values())
     from swarm_env.benchmarking.marl_recipes import make_experiment, recipe_settings
 
@@ -156,7 +156,9 @@ def test_marl_recipes_quick_run_puts_the_tuned_recipe_beside_the_first_round(tmp
     active = {e: s.algorithm_fields["ippo"].get("active_only", False)
               for e, s in settings.items() if "ippo" in e}
     assert active == {"tuned-ippo": False, "tuned-ippo-active": True,
-                      "tuned-ippo-unlocked": False}
+                      "tuned-ippo-unlocked": False, "tuned-ippo-2-threads": False}
+    assert {e for e, s in settings.items() if s.torch_threads != 1} == {"tuned-ippo-2-threads"}
+    assert settings["tuned-ippo-2-threads"].torch_threads == 2
     built = {e: make_experiment(e, settings[e], tmp_path / e)
              for e in ("tuned-ippo", "tuned-ippo-unlocked")}
     locked = {e: experiment.collector.env.is_spec_locked for e, experiment in built.items()}
@@ -167,6 +169,7 @@ def test_marl_recipes_quick_run_puts_the_tuned_recipe_beside_the_first_round(tmp
     assert "`swarm/repair_suite`, 8 roles" in text and "goal >= 3x" in text
     assert "IPPO on the active roles' steps only: update" in text
     assert "the env's specs locked (`lock_env_specs`): collection" in text
+    assert "2 torch threads (`--torch-threads 2`, one run on the 2 cores): update" in text
     capsys.readouterr()
     with pytest.raises(SystemExit) as exc:
         module.main(["--recipes", "--quick", "--envs", "4", "--output", str(tmp_path / "b.md")])

@@ -169,6 +169,7 @@ def test_finished_runs_are_skipped(tmp_path, monkeypatch, swarm_tasks):
     (["--envs", "7"], "multiple of n_envs"),
     (["--seeds", "1", "1"], "distinct"),
     (["--episodes", "-1"], "must be >= 1"),
+    (["--torch-threads", "0"], "must be >= 1"),
 ])
 def test_cli_bad_input_exits_2_with_one_line(argv, message, capsys, tmp_path):
     with pytest.raises(SystemExit) as exc:
@@ -189,9 +190,39 @@ def test_settings_name_the_bad_field():
     for kwargs, message in [({"algorithms": ("dqn",)}, "unknown algorithm"),
                             ({"task": "vmas"}, "unknown task"),
                             ({"lr": -1.0}, "lr"),
+                            ({"torch_threads": 0}, "torch_threads must be an integer >= 1"),
                             ({"action_layer": "teleport"}, "action_layer")]:
         with pytest.raises(ValueError, match=message):
             BenchmarkSettings(**kwargs).validate()
+
+
+def test_a_run_trains_with_the_torch_threads_it_is_given(tmp_path, monkeypatch):
+    """``torch_threads`` (``--torch-threads``) is torch's thread count while the run trains;
+    the default, 1, is what the documented runs used."""
+    import torch
+
+    import swarm_env.training.benchmarl.benchmark as benchmark
+
+    seen = []
+
+    class StopError(Exception):
+        pass
+
+    class Experiment:
+        def run(self):
+            seen.append(torch.get_num_threads())
+            raise StopError
+
+    monkeypatch.setattr(benchmark, "_experiment", lambda *args: (Experiment(), False))
+    before = torch.get_num_threads()
+    try:
+        for threads in (2, 1):
+            with pytest.raises(StopError):
+                train_and_evaluate("mappo", 0, BenchmarkSettings(torch_threads=threads),
+                                   tmp_path / str(threads))
+    finally:
+        torch.set_num_threads(before)
+    assert seen == [2, 1] and BenchmarkSettings().torch_threads == 1
 
 
 def test_tiny_run_end_to_end(tmp_path, swarm_tasks):

@@ -15,7 +15,11 @@ MLP (:class:`~swarm_env.training.benchmarl.benchmark.BenchmarkSettings`):
 - ``tuned-ippo-unlocked``: the recipe's IPPO with its env's specs left unlocked, as
   BenchMARL builds it (every other entry is locked,
   :func:`~swarm_env.training.benchmarl.experiments.lock_env_specs`, as the MARL benchmark
-  trains): the peer of the lock's gain.
+  trains): the peer of the lock's gain;
+- ``tuned-ippo-2-threads``: the recipe's IPPO with 2 torch threads
+  (``BenchmarkSettings.torch_threads``, ``agents/marl_benchmark.py --torch-threads 2``):
+  what one run gains from the second core, which a synchronous update leaves idle (every
+  other entry runs 1 thread, the MARL benchmark's default).
 
 Each repeat, per entry in turn, one BenchMARL iteration split as
 :class:`~swarm_env.benchmarking.marl.Stepper` does (a collection of a batch, then the
@@ -30,25 +34,37 @@ import dataclasses
 import statistics
 import time
 from pathlib import Path
+from typing import NamedTuple
 
 from swarm_env.benchmarking.harness import header
 from swarm_env.benchmarking.marl import MARL_VERSIONED, Stepper
 
-RECIPES = {"first-round": ("mappo", "first", {}, True),
-           "tuned-mappo": ("mappo", "tuned", {}, True),
-           "tuned-ippo": ("ippo", "tuned", {}, True),
-           "tuned-ippo-active": ("ippo", "tuned", {"active_only": True}, True),
-           "tuned-ippo-unlocked": ("ippo", "tuned", {}, False)}
-"""Entry -> (BenchMARL algorithm, recipe: ``first`` = ``BenchmarkSettings()``, ``tuned`` =
-``BenchmarkSettings.tuned()``, the algorithm's fields changed from that recipe, whether
-the env's specs are locked)."""
+
+class Entry(NamedTuple):
+    """One entry of :data:`RECIPES`."""
+
+    algorithm: str  # BenchMARL's algorithm
+    recipe: str  # ``first`` = ``BenchmarkSettings()``, ``tuned`` = ``BenchmarkSettings.tuned()``
+    changed: dict = {}  # the algorithm's fields changed from that recipe
+    locked: bool = True  # the env's specs locked (lock_env_specs)
+    threads: int = 1  # torch's threads (BenchmarkSettings.torch_threads)
+
+
+RECIPES = {"first-round": Entry("mappo", "first"),
+           "tuned-mappo": Entry("mappo", "tuned"),
+           "tuned-ippo": Entry("ippo", "tuned"),
+           "tuned-ippo-active": Entry("ippo", "tuned", {"active_only": True}),
+           "tuned-ippo-unlocked": Entry("ippo", "tuned", locked=False),
+           "tuned-ippo-2-threads": Entry("ippo", "tuned", threads=2)}
+"""Entry name -> what it runs (:class:`Entry`)."""
 LABELS = {"first-round": "first round: MAPPO, `swarm/train`, 36 agents",
           "tuned-mappo": "tuned: MAPPO, `swarm/repair_suite`, 8 roles",
           "tuned-ippo": "tuned: IPPO, `swarm/repair_suite`, 8 roles",
           "tuned-ippo-active": "IPPO as tuned, the update on the active roles' steps only "
                                "(`active_only`)",
           "tuned-ippo-unlocked": "IPPO as tuned, the env's specs unlocked (BenchMARL's "
-                                 "default)"}
+                                 "default)",
+          "tuned-ippo-2-threads": "IPPO as tuned, 2 torch threads (`--torch-threads 2`)"}
 RECORD_RATE = 950.0
 """End-to-end frames/s of the first round's native MAPPO in the record of
 ``bench/RESULTS_MARL.md`` (issue 22's baseline; goal: 3x)."""
@@ -60,8 +76,8 @@ def recipe_settings(quick: bool = False) -> dict:
 
     base = {"first": BenchmarkSettings(), "tuned": BenchmarkSettings.tuned()}
     out = {}
-    for entry, (algorithm, recipe, changed, _) in RECIPES.items():
-        settings = base[recipe]
+    for entry, (algorithm, recipe, changed, _, threads) in RECIPES.items():
+        settings = dataclasses.replace(base[recipe], torch_threads=threads)
         if changed:
             fields = {**settings.algorithm_fields,
                       algorithm: {**settings.algorithm_fields[algorithm], **changed}}
@@ -91,9 +107,9 @@ def make_experiment(entry: str, settings, folder: Path):
     cfg.checkpoint_interval = 0
     folder.mkdir(parents=True, exist_ok=True)
     experiment = Experiment(task=make_task(settings),
-                            algorithm_config=algorithm_config(RECIPES[entry][0], settings),
+                            algorithm_config=algorithm_config(RECIPES[entry].algorithm, settings),
                             model_config=model_config(settings), seed=0, config=cfg)
-    if RECIPES[entry][3]:
+    if RECIPES[entry].locked:
         lock_env_specs(experiment)  # as agents/marl_benchmark.py trains
     return experiment
 
@@ -105,14 +121,19 @@ def agents_per_frame(experiment) -> int:
 
 def measure(settings: dict, repeats: int, folder: Path) -> dict:
     """Per entry: median seconds of one collection and one update, and its agents per
-    frame (module doc); the experiments live in ``folder``."""
+    frame (module doc), each entry with its torch threads (1 restored at the end); the
+    experiments live in ``folder``."""
+    import torch
+
     steppers = {e: Stepper(make_experiment(e, s, folder / e)) for e, s in settings.items()}
     times = {e: {"collection": [], "update": []} for e in settings}
     try:
-        for stepper in steppers.values():  # warm-up: compilation, first resets
+        for entry, stepper in steppers.items():  # warm-up: compilation, first resets
+            torch.set_num_threads(settings[entry].torch_threads)
             stepper.update(stepper.collect())
         for _ in range(repeats):
             for entry, stepper in steppers.items():
+                torch.set_num_threads(settings[entry].torch_threads)
                 t0 = time.perf_counter()
                 batch = stepper.collect()
                 t1 = time.perf_counter()
@@ -121,6 +142,7 @@ def measure(settings: dict, repeats: int, folder: Path) -> dict:
                 times[entry]["update"].append(time.perf_counter() - t1)
         agents = {e: agents_per_frame(s.exp) for e, s in steppers.items()}
     finally:
+        torch.set_num_threads(1)
         for stepper in steppers.values():
             stepper.close()
     return {e: {**{k: statistics.median(v) for k, v in t.items()}, "agents": agents[e]}
@@ -169,7 +191,15 @@ def report(t: dict, settings: dict, repeats: int, command: str, load_before: str
         f"{t['tuned-ippo-unlocked']['collection'] / t['tuned-ippo']['collection']:.2f}x "
         "faster than unlocked, end to end "
         f"{rate['tuned-ippo'] / rate['tuned-ippo-unlocked']:.2f}x (the same data)"]
-        if {"tuned-ippo", "tuned-ippo-unlocked"} <= set(t) else []) + [
+        if {"tuned-ippo", "tuned-ippo-unlocked"} <= set(t) else []) + ([
+        f"- 2 torch threads (`--torch-threads 2`, one run on the 2 cores): update "
+        f"{t['tuned-ippo']['update'] / t['tuned-ippo-2-threads']['update']:.2f}x faster "
+        "than with 1, collection "
+        f"{t['tuned-ippo']['collection'] / t['tuned-ippo-2-threads']['collection']:.2f}x, "
+        f"end to end {rate['tuned-ippo-2-threads'] / rate['tuned-ippo']:.2f}x (the same "
+        "recipe, other bits; the MARL benchmark's default stays 1 thread, the documented "
+        "runs' setting)"]
+        if {"tuned-ippo", "tuned-ippo-2-threads"} <= set(t) else []) + [
         f"- first round: {first:,.0f} frames/s end to end here (the record's "
         f"{RECORD_RATE:.0f} was measured with 1,200-frame batches on a quieter machine: "
         "compare the ratios of one run).",
@@ -185,5 +215,5 @@ def report(t: dict, settings: dict, repeats: int, command: str, load_before: str
     return out
 
 
-__all__ = ["LABELS", "RECIPES", "RECORD_RATE", "agents_per_frame", "make_experiment",
+__all__ = ["Entry", "LABELS", "RECIPES", "RECORD_RATE", "agents_per_frame", "make_experiment",
            "measure", "recipe_settings", "report"]

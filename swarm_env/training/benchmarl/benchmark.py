@@ -1,19 +1,19 @@
 """The MARL benchmark: BenchMARL's MAPPO, IPPO and MASAC x training seeds, each run
 evaluated on the held-out seeds of the strike suite next to CCC, no-repair and scripted.
 
-One *run* is one algorithm trained with one seed for ``frames`` env steps (BenchMARL
-counts a step of a batch of swarms as one frame per swarm: one step of every one of its
-agents, 36 UAVs or K repair roles) on a task of :mod:`swarm_env.training.benchmarl.tasks`
-(``train``: the SB3 training distribution; ``repair_*``: the repair ladder). Every ``frames
-/ curve_points`` frames a callback evaluates the current policy on ``curve_episodes`` seeds
-per scenario from ``curve_seed`` (the sample-efficiency curve; the tuned recipe puts them
-on the validation seeds 20000+), and records the training episodes that finished (their
-hole-seconds under the stochastic training policy); at the end the final policy is scored
-on ``validation_episodes`` validation seeds per scenario (the one score model selection
-may use) and on ``episodes`` held-out seeds (``EVAL_SEEDS``, from 10000) of every scenario
-of ``scenarios``, through :func:`swarm_env.evaluation.runner.evaluate`, the loop every other
-policy of the project is scored with. The reference policies are evaluated once on the
-same seeds. :meth:`BenchmarkSettings.tuned` is the repair ladder's recipe
+One *run* is one algorithm trained with one seed for ``frames`` env steps (BenchMARL counts
+a step of a batch of swarms as one frame per swarm: one step of every one of its agents, 36
+UAVs or K repair roles) on a task of :mod:`swarm_env.training.benchmarl.tasks` (``train``:
+the SB3 training distribution; ``repair_*``: the repair ladder). Every ``frames /
+curve_points`` frames a callback evaluates the current policy on ``curve_episodes`` seeds
+per scenario from ``curve_seed`` (the sample-efficiency curve; the tuned recipe puts them on
+the validation seeds 20000+), and records the training episodes that finished (their
+hole-seconds under the stochastic training policy); at the end the final policy is scored on
+``validation_episodes`` validation seeds per scenario (the one score model selection may
+use) and on ``episodes`` held-out seeds (``EVAL_SEEDS``, from 10000) of every scenario of
+``scenarios``, through :func:`swarm_env.evaluation.runner.evaluate`, the loop every other
+policy of the project is scored with. The reference policies are evaluated once on the same
+seeds. :meth:`BenchmarkSettings.tuned` is the repair ladder's recipe
 (:mod:`~swarm_env.training.benchmarl.recipe`); the class defaults are the first round's
 settings on ``swarm/train`` (docs/benchmark.md), kept so its numbers reproduce.
 
@@ -25,12 +25,11 @@ checkpoint that loads (written atomically, the previous one kept; the replay buf
 MASAC is not checkpointed, so a resumed MASAC run refills it). The references are cached in
 ``out/references.json``.
 
-Per-episode metrics (``METRICS``): ``hole_seconds`` (slot-seconds of coverage holes from
-the first strike on, lower is better), ``restored_fraction`` (strikes restored by the end
-/ strikes) and ``collision_events``: the env's episode metrics, as in
-``agents/evaluate.py``. :mod:`swarm_env.training.benchmarl.report` turns the runs into the
-marl-eval JSON, the tables and the plots.
-"""
+Per-episode metrics (``METRICS``): ``hole_seconds`` (slot-seconds of coverage holes from the
+first strike on, lower is better), ``restored_fraction`` (strikes restored by the end /
+strikes) and ``collision_events``: the env's episode metrics, as in ``agents/evaluate.py``.
+:mod:`swarm_env.training.benchmarl.report` turns the runs into the marl-eval JSON, the
+tables and the plots. """
 
 from __future__ import annotations
 
@@ -115,6 +114,7 @@ class BenchmarkSettings:
     algorithm_fields: dict = field(default_factory=dict)  # algorithm -> its config fields
     model: str = "mlp"  # actors' and critics' network: a name of MODELS
     references: tuple = REFERENCES  # the reference policies scored beside the runs
+    torch_threads: int = 1  # torch's threads while training (the runs' bits depend on it)
 
     def validate(self) -> BenchmarkSettings:
         """Raise ValueError naming the first bad field; return self."""
@@ -138,7 +138,7 @@ class BenchmarkSettings:
         for name in ("frames", "episodes", "curve_points", "curve_episodes", "n_envs", "rows",
                      "cols", "frames_per_batch", "minibatch_size", "epochs",
                      "off_policy_steps", "off_policy_batch", "off_policy_memory",
-                     "checkpoint_every", "validation_episodes"):
+                     "checkpoint_every", "validation_episodes", "torch_threads"):
             value = getattr(self, name)
             low = 0 if name == "validation_episodes" else 1
             if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or \
@@ -380,7 +380,7 @@ def train_and_evaluate(algorithm: str, seed: int, settings: BenchmarkSettings,
     result_path = folder / "result.json"
     if result_path.is_file():
         return json.loads(result_path.read_text())
-    torch.set_num_threads(1)
+    torch.set_num_threads(settings.torch_threads)
     started = time.perf_counter()
     experiment, resumed = _experiment(algorithm, seed, settings, folder, progress)
     experiment.run()
