@@ -39,6 +39,7 @@ BASE = {
     "agents/evaluate.py": {"--quick": [], "--episodes": ["1"], "--scenarios": ["single"],
                            "--methods": ["ccc"], "--no-progress": []},
     "agents/seed_table.py": {"--learned": ["{report}"], "--baselines": ["{report}"]},
+    "agents/collisions.py": {"--scenarios": ["single"], "--episodes": ["1"]},
     "agents/train_ppo.py": {"--output": ["{tmp}/run"], "--timesteps": ["1000"],
                             "--num-swarms": ["1"], "--no-progress": []},
     "agents/marl_benchmark.py": {"--out": ["{tmp}/marl"], "--no-progress": []},
