@@ -17,9 +17,7 @@ baseline. The scenarios and held-out seeds are ``agents/evaluate.py``'s.
 
 from __future__ import annotations
 
-import json
 import sys
-from pathlib import Path
 
 from swarm_env.cli import (
     ArgumentParser,
@@ -32,6 +30,7 @@ from swarm_env.cli import (
     run_cli,
 )
 from swarm_env.cli import seed as seed_type
+from swarm_env.evaluation.report import write_json
 from swarm_env.policies.models import load_model, model_format
 from swarm_env.policies.registry import POLICIES, make_policy
 from swarm_env.scenarios import COMM_SCENARIOS, EVAL_SEEDS, SCENARIOS, SUITE
@@ -83,9 +82,7 @@ def main(argv=None) -> dict:
     report = collision_events(make, args.scenarios, seeds, **grid_overrides(args))
     print(format_events(report), end="")
     if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(report, indent=1))
-        print(f"wrote {args.json}")
+        write_json(args.json, report)
     return report
 
 

@@ -13,11 +13,10 @@ policy leaves fewer hole-seconds than CCC on an episode, and the baselines.
 
 from __future__ import annotations
 
-import json
 import sys
-from pathlib import Path
 
 from swarm_env.cli import ArgumentParser, add_input, add_output, check_outputs, run_cli
+from swarm_env.evaluation.report import write_json
 from swarm_env.evaluation.seed_report import format_seed_report, load_report, seed_report
 
 
@@ -43,9 +42,7 @@ def main(argv=None) -> dict:
                          labels=args.labels)
     print(format_seed_report(report), end="")
     if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(report, indent=2))
-        print(f"wrote {args.json}")
+        write_json(args.json, report)
     return report
 
 

@@ -38,6 +38,7 @@ import numpy as np
 
 from swarm_env.config import make_config
 from swarm_env.evaluation import stats
+from swarm_env.evaluation.report import write_json
 from swarm_env.evaluation.runner import EpisodeResult, run_scenario
 from swarm_env.planning.pso import PSOSettings
 from swarm_env.planning.rrt import RRTSettings
@@ -265,9 +266,7 @@ def run_and_report(methods, scenarios, episodes: int, seed: int, *, quick: bool 
     style PNG (with :data:`COMM_COLUMNS`: the communication panels, ``plots.plot_comm``)
     and one video per method (first scenario, first seed); ``env``: env
     arguments of every scenario (the grid); returns the report."""
-    import json
     import sys
-    from pathlib import Path
 
     from tqdm import tqdm
 
@@ -286,9 +285,7 @@ def run_and_report(methods, scenarios, episodes: int, seed: int, *, quick: bool 
               f"{' (quick mode)' if quick else ''}: mean [95% interval]")
         print(format_table(report, columns), end="")
     if json_path:
-        Path(json_path).parent.mkdir(parents=True, exist_ok=True)
-        Path(json_path).write_text(json.dumps(report, indent=2))
-        print(f"wrote {json_path}")
+        write_json(json_path, report)
     if plot_path:
         from swarm_env.evaluation import plots
         draw = plots.plot_comm if columns is COMM_COLUMNS else plots.plot_fig13

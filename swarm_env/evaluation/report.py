@@ -8,12 +8,14 @@ mean_probability_of_improvement`), as markdown tables (:func:`markdown_table`,
 :func:`format_interval`).
 :mod:`swarm_env.evaluation.seed_report` builds the per-seed report of
 ``agents/evaluate.py`` JSONs, :mod:`swarm_env.training.benchmarl.report` the MARL
-benchmark's.
+benchmark's. :func:`write_json` writes any evaluation report where a CLI's ``--json`` says.
 """
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable, Iterable, Mapping, Sequence
+from pathlib import Path
 
 import numpy as np
 
@@ -50,4 +52,12 @@ def markdown_table(head: Sequence[str], rows: Iterable[Sequence[str]]) -> list[s
     return lines + ["| " + " | ".join(row) + " |" for row in rows]
 
 
-__all__ = ["bootstrap_interval", "format_interval", "markdown_table"]
+def write_json(path: str | Path, report, indent: int = 2) -> None:
+    """Write ``report`` as JSON at ``path`` (its folder made if missing) and print
+    ``wrote <path>``."""
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    Path(path).write_text(json.dumps(report, indent=indent))
+    print(f"wrote {path}")
+
+
+__all__ = ["bootstrap_interval", "format_interval", "markdown_table", "write_json"]
