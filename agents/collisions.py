@@ -33,6 +33,7 @@ from swarm_env.cli import seed as seed_type
 from swarm_env.evaluation.report import write_json
 from swarm_env.policies.models import load_model, model_format
 from swarm_env.policies.registry import POLICIES, make_policy
+from swarm_env.policies.sb3 import ALGORITHMS as SB3_ALGORITHMS
 from swarm_env.scenarios import COMM_SCENARIOS, EVAL_SEEDS, SCENARIOS, SUITE
 
 SAVED = ("sb3", "benchmarl", "rllib")
@@ -47,7 +48,8 @@ def build_parser() -> ArgumentParser:
                    "checkpoint); pickles: trusted only")
     p.add_argument("--method", choices=[m for m in POLICIES if m not in SAVED],
                    default=None, help="a baseline, when no --model is given (default ccc)")
-    p.add_argument("--algo", default="PPO", help="SB3 algorithm of an SB3 --model (PPO)")
+    p.add_argument("--algo", default="PPO", choices=SB3_ALGORITHMS,
+                   help="SB3 algorithm of an SB3 --model (default PPO)")
     p.add_argument("--scenarios", nargs="+", choices=sorted([*SCENARIOS, *COMM_SCENARIOS]),
                    default=list(SUITE), help="scenarios (default: the suite's six)")
     p.add_argument("--episodes", type=positive_int, default=20,

@@ -76,16 +76,16 @@ def recipe_settings(quick: bool = False) -> dict:
 
     base = {"first": BenchmarkSettings(), "tuned": BenchmarkSettings.tuned()}
     out = {}
-    for entry, (algorithm, recipe, changed, _, threads) in RECIPES.items():
-        settings = dataclasses.replace(base[recipe], torch_threads=threads)
-        if changed:
-            fields = {**settings.algorithm_fields,
-                      algorithm: {**settings.algorithm_fields[algorithm], **changed}}
-            settings = dataclasses.replace(settings, algorithm_fields=fields)
+    for entry, spec in RECIPES.items():
+        settings = dataclasses.replace(base[spec.recipe], torch_threads=spec.threads)
+        if spec.changed:
+            own = {**settings.algorithm_fields[spec.algorithm], **spec.changed}
+            settings = dataclasses.replace(
+                settings, algorithm_fields={**settings.algorithm_fields, spec.algorithm: own})
         if quick:
             settings = dataclasses.replace(settings, n_envs=2, frames_per_batch=40,
                                            minibatch_size=20, epochs=1, frames=400)
-        out[entry] = dataclasses.replace(settings, algorithms=(algorithm,)).validate()
+        out[entry] = dataclasses.replace(settings, algorithms=(spec.algorithm,)).validate()
     return out
 
 

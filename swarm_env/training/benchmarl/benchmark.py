@@ -29,7 +29,8 @@ Per-episode metrics (``METRICS``): ``hole_seconds`` (slot-seconds of coverage ho
 first strike on, lower is better), ``restored_fraction`` (strikes restored by the end /
 strikes) and ``collision_events``: the env's episode metrics, as in ``agents/evaluate.py``.
 :mod:`swarm_env.training.benchmarl.report` turns the runs into the marl-eval JSON, the
-tables and the plots. """
+tables and the plots.
+"""
 
 from __future__ import annotations
 
@@ -401,8 +402,7 @@ def train_and_evaluate(algorithm: str, seed: int, settings: BenchmarkSettings,
         "wall_time": {"train": train_time, "final_eval": time.perf_counter() - eval_started,
                       **timers(folder)},
         "train_returns": training_returns(folder, next(iter(experiment.group_map))),
-        "resumed": resumed,
-        "settings": settings.to_json(),
+        "resumed": resumed, "settings": settings.to_json(),
     }
     write_json(result_path, result)
     return result
