@@ -45,8 +45,9 @@ def activities(g) -> np.ndarray:
 def observes(g, neighbours: np.ndarray, i: int, j: int) -> bool:
     """Whether UAV ``j`` is in UAV ``i``'s observation: it owns one of the grid-neighbour
     slots (``neighbours`` (S, 4), -1 for none) of ``i``'s own slot, the four neighbour blocks
-    of the observation (global and local modes). A surplus UAV's slot is its old one, so
-    on a repair flight it sees its old neighbours, not the UAVs it passes."""
+    of the global observation (the local one holds the messages of those slots' owners,
+    when heard). A surplus UAV's slot is its old one, so on a repair flight it sees its
+    old neighbours, not the UAVs it passes."""
     slots = neighbours[g.slot_of[i]]
     return bool(np.any(g.owner[slots[slots >= 0]] == j))
 
