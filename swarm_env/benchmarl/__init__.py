@@ -39,7 +39,7 @@ shipped as this package's hydra configs and loaded by :func:`tuned_configs`::
     algorithm, experiment, model = tuned_configs("ippo")
     run = Experiment(task=SwarmTask.REPAIR_SUITE.get_from_yaml(), algorithm_config=algorithm,
                      model_config=model, critic_model_config=model, seed=0, config=experiment)
-    lock_env_specs(run)  # optional: the same data, a 1.24x faster collection
+    lock_env_specs(run)  # optional: the same data, a 1.06-1.24x faster collection
     run.run()
 
 The hydra runner: ``python -m swarm_env.benchmarl algorithm=ippo task=swarm/repair_suite``

@@ -4,8 +4,8 @@ BenchMARL wraps every env in a TorchRL ``TransformedEnv``, which TorchRL creates
 specs unlocked (its transforms may still change them). TorchRL caches an env's step
 bookkeeping (the ``_StepMDP`` that moves ``("next", ...)`` to the root each step) only
 while its specs are locked, so an unlocked one rebuilds it, key lists and all, at every
-step: about a fifth of a repair-suite collection on this project's machine (locked, it
-is 1.24x faster: ``bench/bench_marl.py --recipes``).
+step: locked, a repair-suite collection is 1.06-1.24x faster on this project's machine,
+the less the faster the machine runs that day (``bench/bench_marl.py --recipes``).
 :func:`lock_env_specs` locks the specs once the experiment is built, when nothing changes
 them any more; a collected batch is the same to the bit (``tests/test_marl_benchmark.py``).
 

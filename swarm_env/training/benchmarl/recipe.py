@@ -91,7 +91,7 @@ ALGORITHMS = {
     # role, each on the team's observations
     "mappo": {**_PPO, "share_param_critic": False},
     # BenchMARL's IPPO (ActiveIppo with active_only false). active_only=true, the update on
-    # the active roles' steps only, is about 2.2x faster an update but learned worse: on 5
+    # the active roles' steps only, is a 2.0-2.5x faster update but learned worse: on 5
     # seeds its policies collided about 6x as often; at lr 1e-4 they did not, but restored
     # fewer strikes at 300k frames (docs/benchmark.md)
     "ippo": dict(_PPO),
